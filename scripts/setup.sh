@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Set up everything the toolkit needs on a fresh Debian machine; idempotent and fast when done.
+#   bash scripts/setup.sh            Debian packages (when missing) + .venv with all extras
+# Environment: PYTHON (interpreter for the venv, default python3), EMBRYO_SKIP_APT=1 to skip apt.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# Debian packages: headless OpenGL (EGL/llvmpipe), a virtual X screen with real key events for
+# PsychoPy, and the audio libraries without which psychtoolbox's keyboard silently returns no keys.
+DEBS=(xvfb xauth xdotool libgl1 libgl1-mesa-dri libglu1-mesa libegl1 libegl-mesa0
+      libjack-jackd2-0 libportaudio2)
+
+missing=()
+for p in "${DEBS[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ "${#missing[@]}" -gt 0 ] && [ "${EMBRYO_SKIP_APT:-0}" != "1" ]; then
+  if [ "$(id -u)" -ne 0 ] && ! command -v sudo >/dev/null; then
+    echo "setup.sh: missing Debian packages (${missing[*]}) and not root; install them with apt-get" >&2
+    exit 2
+  fi
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  echo "setup.sh: installing Debian packages: ${missing[*]}"
+  $SUDO apt-get update -qq || { echo "setup.sh: apt-get update failed; cannot install ${missing[*]}" >&2; exit 2; }
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null \
+    || { echo "setup.sh: apt-get install failed for: ${missing[*]}" >&2; exit 2; }
+fi
+
+PY="${PYTHON:-python3}"
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+  .venv/bin/python -m pip install -q --upgrade pip
+fi
+
+# Reinstall only when the project's requirements changed since the last successful install.
+stamp=.venv/.embryo-installed
+want=$(sha256sum pyproject.toml | cut -d' ' -f1)
+if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  .venv/bin/python -m pip install -q -e ".[render,experiment,cluster,dev]"
+  echo "$want" > "$stamp"
+fi
+echo "setup.sh: ready (.venv/bin/embryo $(.venv/bin/python -c 'import toolkit; print(toolkit.__version__)'))"

@@ -1,0 +1,2 @@
+"""Embryo toolkit."""
+__version__ = "0.1.0"

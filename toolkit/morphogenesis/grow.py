@@ -1,0 +1,115 @@
+"""Growing a digital embryo: the growth cycle that ties the processes together.
+
+One cycle, in order: morphogens are secreted, diffuse and decay; cells divide; doomed cells
+die; cells move; cells grow; the tissue relaxes. Each process can be switched off in the
+genotype. With division off (and death off) the cell count and the faces array never change,
+so every descendant of one mesh corresponds to it vertex for vertex.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from toolkit.mesh import Mesh, icosahedron
+from toolkit.morphogenesis import death, division, mechanics, morphogens
+from toolkit.morphogenesis.genotype import Genotype
+from toolkit.morphogenesis.tissue import Tissue
+from toolkit.morphogenesis.topology import Topology
+
+DEFAULT_CYCLES = 40
+"""Growth cycles per embryo, as in the paper's Figure 1."""
+
+FINAL_RELAXATION = 10
+"""Relaxation steps after the last cycle, so the embryo leaves the simulation at rest."""
+
+
+@dataclass(frozen=True)
+class Embryo:
+    """A grown embryo: its mesh and what it grew from.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        The surface; its triangles are the cells.
+    genotype : Genotype
+        The genes it grew under.
+    cycles : int
+        Growth cycles run.
+    concentration : (m, s) float64
+        Morphogen concentration in each cell at the end.
+    material : (n, 3) float64
+        Where each vertex's tissue sat on the ancestor (unit directions).
+    """
+
+    mesh: Mesh
+    genotype: Genotype
+    cycles: int
+    concentration: np.ndarray = field(repr=False)
+    material: np.ndarray = field(repr=False)
+
+    @property
+    def cells(self) -> int:
+        return len(self.mesh.faces)
+
+
+def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng: Any = None,
+         start: Mesh | None = None, material: np.ndarray | None = None,
+         on_cycle: Callable[[int, Tissue], None] | None = None) -> Embryo:
+    """Grow an embryo from an icosahedron (or from ``start``) under ``genotype``.
+
+    Parameters
+    ----------
+    genotype : Genotype, optional
+        The genes; the default genotype when omitted.
+    cycles : int
+        Number of growth cycles.
+    rng : int, numpy.random.Generator or None
+        Randomness of development (the jitter of division sizes); anything
+        :func:`numpy.random.default_rng` accepts.
+    start : Mesh, optional
+        Closed, outward-wound triangle mesh to grow from instead of the unit icosahedron.
+    material : (n, 3) float64, optional
+        Material directions of ``start``'s vertices (an inherited embryo keeps its own);
+        by default, directions from ``start``'s centroid.
+    on_cycle : callable, optional
+        Called as ``on_cycle(cycle, tissue)`` after every cycle (for progress and studies).
+
+    Returns
+    -------
+    Embryo
+    """
+    genotype = genotype or Genotype()
+    if cycles < 0:
+        raise ValueError(f"cycles = {cycles}; expected a non-negative integer")
+    rng = np.random.default_rng(rng)
+    mesh = start if start is not None else icosahedron()
+    tissue = Tissue.from_mesh(mesh, len(genotype.species))
+    if material is not None:
+        tissue = tissue.with_(material=np.array(material, dtype=np.float64))
+    topology = Topology.of(tissue.faces, len(tissue.vertices))
+    for cycle in range(cycles):
+        tissue, topology = develop(tissue, topology, genotype, rng)
+        if on_cycle is not None:
+            on_cycle(cycle, tissue)
+    tissue = mechanics.relax(tissue, topology, genotype.mechanics, FINAL_RELAXATION)
+    return Embryo(tissue.mesh(), genotype, cycles, tissue.concentration, tissue.material)
+
+
+def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.random.Generator
+            ) -> tuple[Tissue, Topology]:
+    """One growth cycle; returns the new tissue and its topology."""
+    tissue = morphogens.step(tissue, topology, genotype)
+    if genotype.division.enabled:
+        tissue, topology = division.divide(tissue, topology, genotype.division, rng)
+    if genotype.death.enabled:
+        tissue, topology = death.die(tissue, topology, genotype.death)
+    if genotype.movement.enabled:
+        tissue = mechanics.move(tissue, topology, genotype.movement)
+    if genotype.growth.enabled:
+        tissue = mechanics.grow(tissue, topology, genotype.growth)
+    tissue = mechanics.relax(tissue, topology, genotype.mechanics)
+    return tissue, topology

@@ -1,0 +1,86 @@
+"""Cell growth, cell movement, and the mechanical relaxation that follows them.
+
+Growth pushes the surface outward where cells expand; movement slides cells along the surface
+up (or down) a morphogen gradient; relaxation then lets the tissue settle: a tangential part
+evens out cell shapes without changing the form, and a normal part (surface stiffness) keeps
+the surface smooth. Displacements are capped at a fraction of the local cell size, so a cell
+is never pushed through its neighbours in one step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from toolkit.morphogenesis.genotype import Growth, Mechanics, Movement
+from toolkit.morphogenesis.tissue import Tissue, face_cross, face_to_vertex, vertex_normals
+from toolkit.morphogenesis.topology import Topology
+
+MAX_STEP = 0.3
+"""Largest displacement in one step, as a fraction of the mean length of a vertex's edges."""
+
+
+def local_scale(vertices: np.ndarray, topology: Topology) -> np.ndarray:
+    """(n,) mean length of the edges at each vertex."""
+    e = topology.edges
+    length = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
+    total = np.bincount(e[:, 0], length, len(vertices)) + np.bincount(e[:, 1], length,
+                                                                       len(vertices))
+    return total / topology.degree
+
+
+def _capped(step: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(step, axis=1)
+    limit = MAX_STEP * scale
+    factor = np.where(norm > limit, limit / np.maximum(norm, 1e-300), 1.0)
+    return step * factor[:, None]
+
+
+def grow(tissue: Tissue, topology: Topology, genes: Growth) -> Tissue:
+    """Push each vertex outward by the growth of the cells around it."""
+    cross = face_cross(tissue.vertices, tissue.faces)
+    areas = 0.5 * np.linalg.norm(cross, axis=1)
+    excess = tissue.concentration[:, genes.morphogen] - genes.threshold
+    per_cell = genes.basal + genes.rate * excess.clip(0.0)
+    speed = face_to_vertex(per_cell, areas, topology.incidence)
+    step = vertex_normals(cross, topology.incidence) * speed[:, None]
+    return tissue.with_(vertices=tissue.vertices + _capped(step, local_scale(tissue.vertices,
+                                                                                topology)))
+
+
+def surface_gradient(tissue: Tissue, topology: Topology, values: np.ndarray) -> np.ndarray:
+    """(n, 3) tangential gradient at each vertex of a per-cell field ``values``."""
+    v, f = tissue.vertices, tissue.faces
+    cross = face_cross(v, f)
+    double_area = np.linalg.norm(cross, axis=1)
+    normal = cross / double_area[:, None].clip(1e-300)
+    at_vertex = face_to_vertex(values, 0.5 * double_area, topology.incidence)
+    # Linear interpolation over each triangle: grad = sum_i u_i (n x e_i) / (2A), where e_i is
+    # the edge opposite corner i, oriented counter-clockwise.
+    grad = np.zeros_like(cross)
+    for i in range(3):
+        e = v[f[:, (i + 2) % 3]] - v[f[:, (i + 1) % 3]]
+        grad += at_vertex[f[:, i], None] * np.cross(normal, e)
+    grad /= double_area[:, None].clip(1e-300)
+    g = face_to_vertex(grad, 0.5 * double_area, topology.incidence)
+    n = vertex_normals(cross, topology.incidence)
+    return g - np.einsum("ij,ij->i", g, n)[:, None] * n
+
+
+def move(tissue: Tissue, topology: Topology, genes: Movement) -> Tissue:
+    """Slide cells along the surface up the gradient of the movement morphogen."""
+    grad = surface_gradient(tissue, topology, tissue.concentration[:, genes.morphogen])
+    step = _capped(genes.speed * grad, local_scale(tissue.vertices, topology))
+    return tissue.with_(vertices=tissue.vertices + step)
+
+
+def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
+          iterations: int | None = None) -> Tissue:
+    """Let the tissue settle: even out cell shapes (tangential) and smooth the surface."""
+    v = tissue.vertices
+    inv_degree = 1.0 / topology.degree[:, None]
+    for _ in range(genes.iterations if iterations is None else iterations):
+        n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
+        lap = topology.adjacency @ v * inv_degree - v
+        normal_part = np.einsum("ij,ij->i", lap, n)[:, None] * n
+        v = v + genes.relaxation * (lap - normal_part) + genes.bending * normal_part
+    return tissue.with_(vertices=v)

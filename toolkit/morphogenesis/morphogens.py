@@ -1,0 +1,110 @@
+"""Morphogens: secretion by sources, diffusion between neighbouring cells, and decay.
+
+Concentration is an amount per unit area held by each cell. Between two cells that share an
+edge of length ``L`` whose centres are ``d`` apart, the flux is ``D * L / d`` times the
+difference in concentration (a finite-volume Laplacian on the cell adjacency graph), so the
+field does not depend on how finely the tissue is divided. Each cycle is one backward-Euler
+step, solved by conjugate gradients from the previous field: stable for any cell size.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from toolkit.morphogenesis.genotype import Genotype
+from toolkit.morphogenesis.tissue import Tissue, face_cross
+from toolkit.morphogenesis.topology import Topology
+
+
+def secretion(tissue: Tissue, genotype: Genotype) -> np.ndarray:
+    """(m, s) secretion rate of each species by each cell, per cycle.
+
+    A source secretes from the tissue within about ``width`` radians of its direction on the
+    ancestor, strongest at the centre; the rate is scaled by the species' decay so that
+    ``strength`` is the steady concentration a lone, non-diffusing cell would reach.
+    """
+    m = tissue.faces.shape[0]
+    rate = np.zeros((m, len(genotype.species)))
+    if not genotype.sources:
+        return rate
+    cell_dirs = tissue.material[tissue.faces].sum(axis=1)
+    cell_dirs /= np.linalg.norm(cell_dirs, axis=1, keepdims=True).clip(1e-12)
+    directions = np.array([s.direction for s in genotype.sources])
+    cosines = cell_dirs @ directions.T
+    for k, source in enumerate(genotype.sources):
+        decay = genotype.species[source.species].decay
+        profile = np.exp((cosines[:, k] - 1.0) / (source.width**2 / 2.0))
+        rate[:, source.species] += source.strength * decay * profile
+    return rate
+
+
+def flux_matrix(tissue: Tissue, topology: Topology) -> tuple[sp.csr_matrix, np.ndarray]:
+    """(m, m) symmetric graph Laplacian with weights ``L / d`` over shared edges.
+
+    Also returns the position of each diagonal entry in the matrix's data array, so that a
+    multiple of the mass can be added to the diagonal without building a new sparse matrix.
+    """
+    v, f = tissue.vertices, tissue.faces
+    edge_vec = v[topology.edges[:, 0]] - v[topology.edges[:, 1]]
+    length = np.sqrt(np.einsum("ij,ij->i", edge_vec, edge_vec))
+    centroids = v[f].mean(axis=1)
+    fa, fb = topology.edge_faces[:, 0], topology.edge_faces[:, 1]
+    gap = centroids[fa] - centroids[fb]
+    w = length / np.sqrt(np.einsum("ij,ij->i", gap, gap)).clip(1e-9)
+    m = len(f)
+    diag = np.bincount(fa, w, m) + np.bincount(fb, w, m)
+    rows = np.concatenate([fa, fb, np.arange(m)])
+    cols = np.concatenate([fb, fa, np.arange(m)])
+    vals = np.concatenate([-w, -w, diag])
+    laplacian = sp.csr_matrix((vals, (rows, cols)), shape=(m, m))
+    laplacian.sort_indices()
+    row_of = np.repeat(np.arange(m), np.diff(laplacian.indptr))
+    return laplacian, np.flatnonzero(laplacian.indices == row_of)
+
+
+def step(tissue: Tissue, topology: Topology, genotype: Genotype, dt: float = 1.0) -> Tissue:
+    """One cycle of secretion, diffusion and decay for every species."""
+    areas = 0.5 * np.linalg.norm(face_cross(tissue.vertices, tissue.faces), axis=1)
+    sec = secretion(tissue, genotype)
+    laplacian, diagonal_at = flux_matrix(tissue, topology)
+    out = np.empty_like(tissue.concentration)
+    for s, species in enumerate(genotype.species):
+        # (A (1 + dt k) + dt D K) c' = A (c + dt q): symmetric positive definite.
+        data = laplacian.data * (dt * species.diffusion)
+        data[diagonal_at] += areas * (1.0 + dt * species.decay)
+        matrix = sp.csr_matrix((data, laplacian.indices, laplacian.indptr),
+                               shape=laplacian.shape)
+        rhs = areas * (tissue.concentration[:, s] + dt * sec[:, s])
+        out[:, s] = conjugate_gradient(matrix, rhs, tissue.concentration[:, s],
+                                       data[diagonal_at])
+    return tissue.with_(concentration=out)
+
+
+def conjugate_gradient(matrix: sp.csr_matrix, rhs: np.ndarray, x0: np.ndarray,
+                       diagonal: np.ndarray, rtol: float = 1e-3, max_iter: int = 500
+                       ) -> np.ndarray:
+    """Jacobi-preconditioned conjugate gradients (deterministic; no SciPy version quirks).
+
+    Stops when the residual is ``rtol`` times the right-hand side; the previous cycle's field
+    is an excellent first guess, so a few iterations usually suffice.
+    """
+    x = x0.copy()
+    r = rhs - matrix @ x
+    stop = (rtol * max(float(np.sqrt(rhs @ rhs)), 1e-300)) ** 2
+    inv_diag = 1.0 / diagonal
+    z = r * inv_diag
+    p = z.copy()
+    rz = float(r @ z)
+    for _ in range(max_iter):
+        if float(r @ r) <= stop:
+            break
+        q = matrix @ p
+        alpha = rz / float(p @ q)
+        x += alpha * p
+        r -= alpha * q
+        z = r * inv_diag
+        rz_new = float(r @ z)
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+    return x
