@@ -11,7 +11,7 @@ from toolkit.morphogenesis.genotype import (
     Source,
     Species,
 )
-from toolkit.morphogenesis.grow import DEFAULT_CYCLES, Embryo, grow
+from toolkit.morphogenesis.grow import DEFAULT_CYCLES, Embryo, grow, seeded
 
 __all__ = ["DEFAULT_CYCLES", "Death", "Division", "Embryo", "Genotype", "GenotypeError",
-           "Growth", "Mechanics", "Movement", "Source", "Species", "grow"]
+           "Growth", "Mechanics", "Movement", "Source", "Species", "grow", "seeded"]

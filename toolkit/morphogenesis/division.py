@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from toolkit.morphogenesis.genotype import Division
-from toolkit.morphogenesis.tissue import Tissue
+from toolkit.morphogenesis.tissue import Tissue, face_cross
 from toolkit.morphogenesis.topology import Topology
 
 
@@ -29,26 +29,27 @@ def division_size(concentration: np.ndarray, genes: Division, rng: np.random.Gen
     return np.maximum(size, genes.min_cell_size)
 
 
-def divide(tissue: Tissue, topology: Topology, genes: Division, rng: np.random.Generator,
-           rounds: int = 1) -> tuple[Tissue, Topology]:
-    """Divide every cell that is larger than its division size (up to ``rounds`` times).
+def divide(tissue: Tissue, topology: Topology, genes: Division, rng: np.random.Generator
+           ) -> tuple[Tissue, Topology]:
+    """Divide every cell larger than its division size and let neighbours rearrange.
 
-    ``topology`` is that of ``tissue``; returns the new tissue and its topology.
+    Cells are divided along terminal longest edges and pairs of cells rearrange where that
+    makes them more Delaunay, in one batch on disjoint cells (a cell not handled this cycle
+    is handled the next). ``topology`` is that of ``tissue``; returns the new tissue and its
+    topology.
     """
     size = division_size(tissue.concentration[:, genes.morphogen], genes, rng)
-    for _ in range(rounds):
-        edge_len = np.linalg.norm(tissue.vertices[topology.edges[:, 0]]
-                                  - tissue.vertices[topology.edges[:, 1]], axis=1)
-        wanted = edge_len[topology.face_edges].max(axis=1) > size
-        if not wanted.any():
-            break
-        split = _terminal_edges(wanted, edge_len, topology)
-        tissue, size = _bisect(tissue, topology, split, size)
-        topology = Topology.of(tissue.faces, len(tissue.vertices))
-    tissue, flipped = rearrange(tissue, topology)
-    if flipped:
-        topology = Topology.of(tissue.faces, len(tissue.vertices))
-    return tissue, topology
+    edge_len = np.linalg.norm(tissue.vertices[topology.edges[:, 0]]
+                              - tissue.vertices[topology.edges[:, 1]], axis=1)
+    wanted = edge_len[topology.face_edges].max(axis=1) > size
+    split = _terminal_edges(wanted, edge_len, topology) if wanted.any() else wanted[:0]
+    busy = np.zeros(len(tissue.faces), dtype=bool)
+    busy[topology.edge_faces[split].ravel()] = True
+    tissue, flipped = rearrange(tissue, topology, busy)
+    if len(split) == 0 and flipped == 0:
+        return tissue, topology
+    tissue = _bisect(tissue, topology, split)
+    return tissue, Topology.of(tissue.faces, len(tissue.vertices))
 
 
 FLAT = 0.9
@@ -56,53 +57,53 @@ FLAT = 0.9
 swap changes the tissue's connectivity but not its form."""
 
 
-def rearrange(tissue: Tissue, topology: Topology) -> tuple[Tissue, int]:
+def rearrange(tissue: Tissue, topology: Topology, busy: np.ndarray | None = None
+              ) -> tuple[Tissue, int]:
     """Swap every non-Delaunay shared edge of two nearly coplanar cells (one batch).
 
-    The swapped edges share no cell. Returns the new tissue and how many edges were swapped.
+    The swapped edges share no cell, and no cell marked ``busy``. Returns the new tissue and
+    how many edges were swapped.
     """
     v, f = tissue.vertices, tissue.faces
     fa, fb = topology.edge_faces[:, 0], topology.edge_faces[:, 1]
     sa, sb = topology.edge_slots[:, 0], topology.edge_slots[:, 1]
     a, b = f[fa, sa], f[fa, (sa + 1) % 3]
     c, d = f[fa, (sa + 2) % 3], f[fb, (sb + 2) % 3]
-    excess = _angle(v, c, a, b) + _angle(v, d, b, a) - np.pi
-    cross_a = np.cross(v[b] - v[a], v[c] - v[a])
-    cross_b = np.cross(v[a] - v[b], v[d] - v[b])
-    na = cross_a / np.linalg.norm(cross_a, axis=1, keepdims=True).clip(1e-300)
-    nb = cross_b / np.linalg.norm(cross_b, axis=1, keepdims=True).clip(1e-300)
+    cross = face_cross(v, f)
+    double_area = np.sqrt(np.einsum("ij,ij->i", cross, cross)).clip(1e-300)
+    # Delaunay test: the angles at c and d facing edge ab sum past 180 degrees exactly when
+    # their cotangents sum below zero; cot = (x . y) / |x cross y| = (x . y) / (2 area).
+    cot_c = np.einsum("ij,ij->i", v[a] - v[c], v[b] - v[c]) / double_area[fa]
+    cot_d = np.einsum("ij,ij->i", v[a] - v[d], v[b] - v[d]) / double_area[fb]
+    excess = -(cot_c + cot_d)
+    cos_dihedral = np.einsum("ij,ij->i", cross[fa], cross[fb]) / (double_area[fa]
+                                                                  * double_area[fb])
+    free = ~busy[fa] & ~busy[fb] if busy is not None else True
+    e = np.flatnonzero((excess > 1e-9) & (cos_dihedral > FLAT) & (topology.degree[a] > 3)
+                       & (topology.degree[b] > 3) & (c != d) & free)
+    a, b, c, d = a[e], b[e], c[e], d[e]
     n = len(v)
-    candidate = (excess > 1e-6) & (np.einsum("ij,ij->i", na, nb) > FLAT)
-    candidate &= (topology.degree[a] > 3) & (topology.degree[b] > 3) & (c != d)
     new_key = np.minimum(c, d) * n + np.maximum(c, d)
-    old_key = topology.edges[:, 0] * n + topology.edges[:, 1]
-    candidate &= ~np.isin(new_key, old_key)
+    keep = ~np.isin(new_key, topology.edges[:, 0] * n + topology.edges[:, 1])
     # The new cells (a, d, c) and (d, b, c) must face the same way as the old pair.
-    mean_n = na + nb
+    facing = cross[fa[e]] / double_area[fa[e], None] + cross[fb[e]] / double_area[fb[e], None]
     for p, q, r in ((a, d, c), (d, b, c)):
-        candidate &= np.einsum("ij,ij->i", np.cross(v[q] - v[p], v[r] - v[p]), mean_n) > 0
-    chosen = _independent(np.flatnonzero(candidate), excess, topology)
-    if len(chosen):
-        _, first = np.unique(new_key[chosen], return_index=True)
-        chosen = chosen[np.sort(first)]
-    if len(chosen) == 0:
+        keep &= np.einsum("ij,ij->i", np.cross(v[q] - v[p], v[r] - v[p]), facing) > 0
+    chosen = _independent(e[keep], excess, topology)
+    # Two swaps must not create the same edge (possible around a vertex of degree 4).
+    pick = np.isin(e, chosen)
+    _, first = np.unique(new_key[pick], return_index=True)
+    k = np.flatnonzero(pick)[np.sort(first)]
+    if len(k) == 0:
         return tissue, 0
     faces = f.copy()
-    e = chosen
-    faces[fa[e]] = np.stack([a[e], d[e], c[e]], axis=1)
-    faces[fb[e]] = np.stack([d[e], b[e], c[e]], axis=1)
+    faces[fa[e[k]]] = np.stack([a[k], d[k], c[k]], axis=1)
+    faces[fb[e[k]]] = np.stack([d[k], b[k], c[k]], axis=1)
     conc = tissue.concentration.copy()
-    mixed = 0.5 * (conc[fa[e]] + conc[fb[e]])
-    conc[fa[e]] = mixed
-    conc[fb[e]] = mixed
-    return tissue.with_(faces=faces, concentration=conc), len(e)
-
-
-def _angle(v: np.ndarray, apex: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    x, y = v[p] - v[apex], v[q] - v[apex]
-    cos = np.einsum("ij,ij->i", x, y) / (
-        np.linalg.norm(x, axis=1) * np.linalg.norm(y, axis=1)).clip(1e-300)
-    return np.arccos(cos.clip(-1.0, 1.0))
+    mixed = 0.5 * (conc[fa[e[k]]] + conc[fb[e[k]]])
+    conc[fa[e[k]]] = mixed
+    conc[fb[e[k]]] = mixed
+    return tissue.with_(faces=faces, concentration=conc), len(k)
 
 
 def _independent(edges: np.ndarray, priority: np.ndarray, topology: Topology) -> np.ndarray:
@@ -142,9 +143,11 @@ def _terminal_edges(wanted: np.ndarray, edge_len: np.ndarray, topology: Topology
     return np.unique(longest[candidates][terminal[longest[candidates]]])
 
 
-def _bisect(tissue: Tissue, topology: Topology, split: np.ndarray, size: np.ndarray
-            ) -> tuple[Tissue, np.ndarray]:
-    """Bisect each edge in ``split`` (no two share a cell) and both cells beside it."""
+def _bisect(tissue: Tissue, topology: Topology, split: np.ndarray) -> Tissue:
+    """Bisect each edge in ``split`` (no two share a cell) and both cells beside it.
+
+    The cells beside the split edges must still be as ``topology`` describes them.
+    """
     v, f, mat = tissue.vertices, tissue.faces, tissue.material
     n, k = len(v), len(split)
     a, b = topology.edges[split, 0], topology.edges[split, 1]
@@ -163,5 +166,4 @@ def _bisect(tissue: Tissue, topology: Topology, split: np.ndarray, size: np.ndar
     faces[cells] = np.stack([p, m_idx, r], axis=1)
     faces = np.concatenate([faces, np.stack([m_idx, q, r], axis=1)])
     conc = np.concatenate([tissue.concentration, tissue.concentration[cells]])
-    new_size = np.concatenate([size, size[cells]])
-    return Tissue(new_vertices, faces, new_material, conc), new_size
+    return Tissue(new_vertices, faces, new_material, conc)

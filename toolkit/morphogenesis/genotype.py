@@ -210,6 +210,7 @@ class Mechanics(_Genes):
     iterations: int = gene(3, 0, 20, "relaxation steps per cycle")
     relaxation: float = gene(0.5, 0.0, 1.0, "tangential relaxation toward neighbour centroids")
     bending: float = gene(0.12, 0.0, 0.5, "normal smoothing (surface stiffness)")
+    folds: float = gene(3.0, 1.0, 8.0, "extra stiffness of concave folds (times bending)")
 
 
 STRENGTHS = (0.2, 1.6)

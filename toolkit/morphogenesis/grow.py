@@ -55,6 +55,20 @@ class Embryo:
     def cells(self) -> int:
         return len(self.mesh.faces)
 
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready description: genotype, cycles, size and the mesh checks."""
+        from toolkit.meshcheck import check
+
+        return {
+            "genotype": self.genotype.to_dict(),
+            "cycles": self.cycles,
+            "cells": self.cells,
+            "vertices": len(self.mesh.vertices),
+            "volume": round(self.mesh.volume, 9),
+            "area": round(self.mesh.area, 9),
+            "checks": check(self.mesh).to_dict(),
+        }
+
 
 def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng: Any = None,
          start: Mesh | None = None, material: np.ndarray | None = None,
@@ -97,6 +111,21 @@ def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng:
             on_cycle(cycle, tissue)
     tissue = mechanics.relax(tissue, topology, genotype.mechanics, FINAL_RELAXATION)
     return Embryo(tissue.mesh(), genotype, cycles, tissue.concentration, tissue.material)
+
+
+def seeded(seed: int, member: int | None = None, genotype: Genotype | None = None,
+           cycles: int = DEFAULT_CYCLES, start: Mesh | None = None) -> Embryo:
+    """Grow the embryo that ``seed`` (and batch ``member``) names.
+
+    The seed's stream is split in two: one draws the genotype (unless ``genotype`` is given),
+    the other drives development. Member ``i`` of a batch grown with seed ``S`` uses
+    ``SeedSequence(S, spawn_key=(i,))``, so any member can be regrown alone.
+    """
+    sequence = np.random.SeedSequence(seed, spawn_key=() if member is None else (member,))
+    genes_seq, growth_seq = sequence.spawn(2)
+    if genotype is None:
+        genotype = Genotype.random(np.random.default_rng(genes_seq))
+    return grow(genotype, cycles=cycles, rng=np.random.default_rng(growth_seq), start=start)
 
 
 def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.random.Generator

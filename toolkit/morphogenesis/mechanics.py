@@ -75,12 +75,19 @@ def move(tissue: Tissue, topology: Topology, genes: Movement) -> Tissue:
 
 def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
           iterations: int | None = None) -> Tissue:
-    """Let the tissue settle: even out cell shapes (tangential) and smooth the surface."""
+    """Let the tissue settle: even out cell shapes (tangential) and smooth the surface.
+
+    Concave folds are stiffer than convex bulges (``folds`` times the bending): where two
+    lobes grow side by side, the fold between them fills in instead of pinching shut, while
+    the lobes themselves keep their shape.
+    """
     v = tissue.vertices
     inv_degree = 1.0 / topology.degree[:, None]
     for _ in range(genes.iterations if iterations is None else iterations):
         n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
         lap = topology.adjacency @ v * inv_degree - v
-        normal_part = np.einsum("ij,ij->i", lap, n)[:, None] * n
-        v = v + genes.relaxation * (lap - normal_part) + genes.bending * normal_part
+        depth = np.einsum("ij,ij->i", lap, n)  # > 0 where the neighbours lie outside: a fold
+        normal_part = depth[:, None] * n
+        stiffness = np.where(depth > 0, genes.bending * genes.folds, genes.bending)
+        v = v + genes.relaxation * (lap - normal_part) + stiffness[:, None] * normal_part
     return tissue.with_(vertices=v)

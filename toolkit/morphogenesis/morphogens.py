@@ -64,13 +64,16 @@ def flux_matrix(tissue: Tissue, topology: Topology) -> tuple[sp.csr_matrix, np.n
 
 
 def step(tissue: Tissue, topology: Topology, genotype: Genotype, dt: float = 1.0) -> Tissue:
-    """One cycle of secretion, diffusion and decay for every species."""
+    """One cycle of secretion, diffusion and decay for every species.
+
+    Species ``s`` solves ``(A (1 + dt k_s) + dt D_s K) c' = A (c + dt q_s)``, with ``A`` the
+    cell areas, ``K`` the flux Laplacian and ``q`` the secretion: symmetric positive definite.
+    """
     areas = 0.5 * np.linalg.norm(face_cross(tissue.vertices, tissue.faces), axis=1)
-    sec = secretion(tissue, genotype)
     laplacian, diagonal_at = flux_matrix(tissue, topology)
+    sec = secretion(tissue, genotype)
     out = np.empty_like(tissue.concentration)
     for s, species in enumerate(genotype.species):
-        # (A (1 + dt k) + dt D K) c' = A (c + dt q): symmetric positive definite.
         data = laplacian.data * (dt * species.diffusion)
         data[diagonal_at] += areas * (1.0 + dt * species.decay)
         matrix = sp.csr_matrix((data, laplacian.indices, laplacian.indptr),
@@ -86,18 +89,18 @@ def conjugate_gradient(matrix: sp.csr_matrix, rhs: np.ndarray, x0: np.ndarray,
                        ) -> np.ndarray:
     """Jacobi-preconditioned conjugate gradients (deterministic; no SciPy version quirks).
 
-    Stops when the residual is ``rtol`` times the right-hand side; the previous cycle's field
+    Stops when the residual is ``rtol`` times the right-hand side. The previous cycle's field
     is an excellent first guess, so a few iterations usually suffice.
     """
     x = x0.copy()
     r = rhs - matrix @ x
-    stop = (rtol * max(float(np.sqrt(rhs @ rhs)), 1e-300)) ** 2
+    stop = rtol**2 * float(rhs @ rhs)
     inv_diag = 1.0 / diagonal
     z = r * inv_diag
     p = z.copy()
     rz = float(r @ z)
     for _ in range(max_iter):
-        if float(r @ r) <= stop:
+        if float(r @ r) <= stop or rz == 0.0:
             break
         q = matrix @ p
         alpha = rz / float(p @ q)

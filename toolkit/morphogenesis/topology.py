@@ -46,34 +46,56 @@ class Topology:
 
     @classmethod
     def of(cls, faces: np.ndarray, n_vertices: int) -> Topology:
-        """Connectivity of ``faces``; raises :class:`InputError` unless closed and manifold."""
+        """Connectivity of ``faces``.
+
+        Raises :class:`InputError` unless the mesh is closed, 2-manifold at its edges and
+        consistently wound: then every edge is one half-edge from low to high vertex in one
+        face and one from high to low in the other.
+        """
         m = len(faces)
-        half = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-        lo = np.minimum(half[:, 0], half[:, 1])
-        hi = np.maximum(half[:, 0], half[:, 1])
-        keys, inverse, counts = np.unique(lo * n_vertices + hi, return_inverse=True,
-                                          return_counts=True)
-        if np.any(counts != 2):
-            bad = int(np.flatnonzero(counts != 2)[0])
-            a, b = divmod(int(keys[bad]), n_vertices)
-            raise InputError(f"mesh is not a closed 2-manifold: edge ({a}, {b}) is shared by "
-                             f"{int(counts[bad])} faces; expected exactly 2")
-        order = np.argsort(inverse, kind="stable").reshape(-1, 2)
+        tail = faces.ravel()
+        head = faces[:, [1, 2, 0]].ravel()
+        forward = np.flatnonzero(tail < head)
+        backward = np.flatnonzero(tail > head)
+        keys = tail[forward] * n_vertices + head[forward]
+        back_keys = head[backward] * n_vertices + tail[backward]
+        # In a valid mesh both key lists hold every edge once, so sorting both pairs them up.
+        # Keys are distinct, so the (unstable) quicksort order is still deterministic.
+        order = np.argsort(keys)
+        back_order = np.argsort(back_keys)
+        keys = keys[order]
+        if (len(forward) != len(backward) or np.any(keys[1:] == keys[:-1])
+                or not np.array_equal(keys, back_keys[back_order])):
+            raise InputError(_why_not_manifold(faces, n_vertices))
+        match = np.empty(len(keys), dtype=np.int64)
+        match[back_order] = np.arange(len(keys))
+        edge_of = np.empty(3 * m, dtype=np.int64)
+        edge_of[forward[order]] = np.arange(len(keys))
+        edge_of[backward] = match
+        halves = np.stack([forward[order], np.empty_like(order)], axis=1)
+        halves[match, 1] = backward
         edges = np.stack([keys // n_vertices, keys % n_vertices], axis=1)
         rows = np.concatenate([edges[:, 0], edges[:, 1]])
         cols = np.concatenate([edges[:, 1], edges[:, 0]])
-        ones = np.ones(len(rows))
-        adjacency = sp.csr_matrix((ones, (rows, cols)), shape=(n_vertices, n_vertices))
-        incidence = sp.csr_matrix(
-            (np.ones(3 * m), (faces.ravel(), np.repeat(np.arange(m), 3))),
-            shape=(n_vertices, m),
-        )
-        return cls(
-            edges=edges,
-            face_edges=inverse.reshape(m, 3),
-            edge_faces=order // 3,
-            edge_slots=order % 3,
-            adjacency=adjacency,
-            degree=np.asarray(adjacency.sum(axis=1)).ravel(),
-            incidence=incidence,
-        )
+        adjacency = sp.csr_matrix((np.ones(len(rows)), (rows, cols)),
+                                  shape=(n_vertices, n_vertices))
+        incidence = sp.csr_matrix((np.ones(3 * m), (tail, np.repeat(np.arange(m), 3))),
+                                  shape=(n_vertices, m))
+        degree = np.bincount(rows, minlength=n_vertices).astype(np.float64)
+        return cls(edges=edges, face_edges=edge_of.reshape(m, 3), edge_faces=halves // 3,
+                   edge_slots=halves % 3, adjacency=adjacency, degree=degree,
+                   incidence=incidence)
+
+
+def _why_not_manifold(faces: np.ndarray, n_vertices: int) -> str:
+    half = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    directed, count = np.unique(half[:, 0] * n_vertices + half[:, 1], return_counts=True)
+    if np.any(count > 1):
+        a, b = divmod(int(directed[np.argmax(count > 1)]), n_vertices)
+        return (f"mesh is not consistently wound or not 2-manifold: edge ({a}, {b}) is used "
+                f"in the same direction by {int(count.max())} faces; expected once")
+    reverse = half[:, 1] * n_vertices + half[:, 0]
+    missing = ~np.isin(reverse, directed)
+    a, b = (int(x) for x in half[np.argmax(missing)])
+    return (f"mesh is not closed: edge ({a}, {b}) belongs to one face only; expected every "
+            "edge to be shared by exactly two faces")

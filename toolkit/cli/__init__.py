@@ -1,0 +1,1 @@
+"""The ``embryo`` command: one module per subcommand, each thin over the library."""

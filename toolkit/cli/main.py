@@ -1,0 +1,53 @@
+"""Entry point of the ``embryo`` command.
+
+Each subcommand module has ``add_parser(subparsers)`` and ``run(args) -> int``. Bad input
+(an :class:`~toolkit.errors.InputError`, or a file that cannot be read or written) prints one
+line on stderr and exits with status 2; argparse's own usage errors exit 2 as well.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from toolkit import __version__
+from toolkit.cli import check, grow
+from toolkit.errors import ToolkitError
+
+COMMANDS = (grow, check)
+
+
+def parser() -> argparse.ArgumentParser:
+    """The full argument parser (also used to document the command)."""
+    top = argparse.ArgumentParser(
+        prog="embryo",
+        description="Grow digital embryos and build object categories and stimuli for "
+                    "perception research.",
+    )
+    top.add_argument("--version", action="version", version=f"embryo-toolkit {__version__}")
+    sub = top.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in COMMANDS:
+        module.add_parser(sub)
+    return top
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    args = parser().parse_args(argv)
+    try:
+        return int(args.run(args))
+    except ToolkitError as exc:
+        print(f"embryo {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        target = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"embryo {args.command}: error: {exc.strerror or exc}{target}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"embryo {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

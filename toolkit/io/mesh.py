@@ -1,0 +1,137 @@
+"""Mesh files: OBJ read and written here (exactly, with normals); STL, PLY, OFF and GLB read
+and written through trimesh with ``process=False`` so that no vertex is merged or reordered.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from toolkit.errors import InputError
+from toolkit.io.atomic import atomic_path, write_text
+from toolkit.io.sidecar import write_sidecar
+from toolkit.mesh import Mesh
+
+MESH_FORMATS = (".obj", ".stl", ".ply", ".off", ".glb")
+"""File extensions the toolkit reads and writes."""
+
+
+def read_mesh(path: str | os.PathLike[str]) -> Mesh:
+    """Read a triangle mesh from OBJ, STL, PLY, OFF or GLB.
+
+    Raises
+    ------
+    InputError
+        The file is missing, of an unknown format, malformed, or not made of triangles.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in MESH_FORMATS:
+        raise InputError(f"{path}: unsupported mesh format '{suffix}'; expected one of "
+                         f"{', '.join(MESH_FORMATS)}")
+    if not path.is_file():
+        raise InputError(f"mesh file not found: {path}")
+    mesh = _read_obj(path) if suffix == ".obj" else _read_with_trimesh(path)
+    if len(mesh.faces) == 0:
+        raise InputError(f"{path}: mesh has no faces; expected a triangle mesh")
+    return mesh
+
+
+def _read_obj(path: Path) -> Mesh:
+    vertices: list[list[float]] = []
+    faces: list[list[int]] = []
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text OBJ file (not UTF-8)") from None
+    for number, line in enumerate(text.splitlines(), start=1):
+        parts = line.split()
+        if not parts or parts[0].startswith("#"):
+            continue
+        if parts[0] == "v":
+            try:
+                vertices.append([float(x) for x in parts[1:4]])
+            except ValueError:
+                raise InputError(f"{path}: line {number}: bad vertex {line.strip()!r}; "
+                                 "expected 'v x y z'") from None
+            if len(vertices[-1]) != 3:
+                raise InputError(f"{path}: line {number}: vertex has "
+                                 f"{len(vertices[-1])} coordinates; expected 3")
+        elif parts[0] == "f":
+            if len(parts) != 4:
+                raise InputError(f"{path}: line {number}: face has {len(parts) - 1} vertices; "
+                                 "expected triangles (3)")
+            try:
+                idx = [int(p.split("/")[0]) for p in parts[1:]]
+            except ValueError:
+                raise InputError(f"{path}: line {number}: bad face {line.strip()!r}; expected "
+                                 "'f i j k' with vertex numbers") from None
+            # OBJ numbers vertices from 1; negative numbers count back from the last vertex.
+            faces.append([i - 1 if i > 0 else len(vertices) + i for i in idx])
+    if not vertices:
+        raise InputError(f"{path}: no vertices found; expected an OBJ mesh")
+    f = np.array(faces, dtype=np.int64).reshape(-1, 3)
+    if f.size and (f.min() < 0 or f.max() >= len(vertices)):
+        raise InputError(f"{path}: a face refers to a vertex that does not exist (the file "
+                         f"has {len(vertices)} vertices)")
+    return Mesh(np.array(vertices, dtype=np.float64), f)
+
+
+def _read_with_trimesh(path: Path) -> Mesh:
+    import trimesh
+
+    try:
+        loaded = trimesh.load(path, process=False, force="mesh")
+    except Exception as exc:  # trimesh raises many kinds; all mean "could not parse"
+        raise InputError(f"{path}: could not read mesh ({exc})") from None
+    faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))))
+    vertices = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))))
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise InputError(f"{path}: faces are not triangles; expected a triangle mesh")
+    return Mesh(vertices, faces)
+
+
+def obj_text(mesh: Mesh, normals: bool = True, comment: str | None = None) -> str:
+    """The OBJ text of ``mesh``: shortest round-trip floats, so reading it back is exact."""
+    lines = [f"# {line}" for line in (comment or "").splitlines()]
+    lines.append(f"# {len(mesh.vertices)} vertices, {len(mesh.faces)} faces")
+    lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in mesh.vertices.tolist()]
+    f = mesh.faces + 1
+    if normals:
+        n = np.round(mesh.vertex_normals, 6) + 0.0  # + 0.0 turns -0.0 into 0.0
+        lines += [f"vn {x:.6f} {y:.6f} {z:.6f}" for x, y, z in n.tolist()]
+        lines += [f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in f.tolist()]
+    else:
+        lines += [f"f {a} {b} {c}" for a, b, c in f.tolist()]
+    return "\n".join(lines) + "\n"
+
+
+def write_mesh(mesh: Mesh, path: str | os.PathLike[str],
+               provenance: dict[str, Any] | None = None, normals: bool = True) -> Path:
+    """Write ``mesh`` to ``path`` (format from the extension) and its provenance sidecar.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    path : path-like
+        ``.obj`` (with vertex normals unless ``normals=False``), ``.stl``, ``.ply``, ``.off``
+        or ``.glb``.
+    provenance : dict, optional
+        Fields for the JSON sidecar written beside the file; no sidecar when None.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in MESH_FORMATS:
+        raise InputError(f"{path}: unsupported mesh format '{suffix}'; expected one of "
+                         f"{', '.join(MESH_FORMATS)}")
+    if suffix == ".obj":
+        write_text(path, obj_text(mesh, normals=normals, comment="written by embryo-toolkit"))
+    else:
+        with atomic_path(path) as tmp:
+            mesh.to_trimesh().export(tmp, file_type=suffix[1:])
+    if provenance is not None:
+        write_sidecar(path, provenance)
+    return path
