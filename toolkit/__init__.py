@@ -1,2 +1,32 @@
-"""Embryo toolkit."""
+"""Embryo toolkit: novel, naturalistic 3-D objects and object categories for perception research.
+
+The package tree is the architecture; data flows one way through it::
+
+    Genotype --grow--> Embryo (Mesh + Genotype)                 morphogenesis/
+    Mesh --check--> MeshReport                                  meshcheck.py
+
+Subpackages and modules
+-----------------------
+mesh
+    :class:`~toolkit.mesh.Mesh`, the triangle-mesh value object, and the icosahedron.
+meshcheck
+    Closed, manifold, winding, genus, slivers and self-intersections of a mesh.
+morphogenesis
+    Virtual morphogenesis: the genotype, morphogens, cell division, growth, movement,
+    programmed cell death, mechanics, and the growth cycle that grows an embryo.
+io
+    Mesh files (OBJ, STL, PLY, OFF, GLB), provenance sidecars, atomic writes.
+contactsheet
+    Labelled grids of mesh pictures.
+parallel, progress
+    Worker processes (spawn) with a progress bar.
+cli
+    The ``embryo`` command, one module per subcommand.
+errors
+    :class:`~toolkit.errors.InputError` for everything a user can get wrong.
+
+Heavy optional parts (moderngl, PsychoPy, Dask) are imported only where used, so
+``import toolkit`` stays light.
+"""
+
 __version__ = "0.1.0"

@@ -169,8 +169,9 @@ def self_intersections(mesh: Mesh, tolerance: float = 1e-9) -> np.ndarray:
     Two triangles that share no vertex intersect when an edge of one passes through the other.
     Triangles that share one vertex intersect when an edge of either, opposite the shared
     vertex, passes through the other. Triangles that share an edge intersect when folded flat
-    onto each other (dihedral angle near zero). Exactly coplanar overlaps of triangles that
-    share nothing are not reported (they do not arise from continuous deformation).
+    onto each other (dihedral angle near zero). Contacts of measure zero are not reported:
+    exactly coplanar overlaps, and an edge that meets the other triangle exactly on its
+    boundary (MeshLab counts both; they do not arise from generic deformation).
 
     Parameters
     ----------

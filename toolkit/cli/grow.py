@@ -104,7 +104,7 @@ def grow_batch(out: Path, count: int, seed: int, genotype: Genotype | None, cycl
     out.mkdir(parents=True, exist_ok=True)
     embryos = map_processes(grow_job, jobs_list, jobs, label="growing")
     images, labels = [], []
-    for job, embryo in zip(jobs_list, embryos):
+    for job, embryo in zip(jobs_list, embryos, strict=True):
         name = f"embryo-{job.member:03d}"
         write_mesh(embryo.mesh, out / f"{name}.obj", provenance(job, embryo))
         images.append(preview(embryo.mesh, 256))

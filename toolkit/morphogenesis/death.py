@@ -3,15 +3,14 @@
 Cells whose death-morphogen concentration passes the threshold are doomed. Each cycle the
 tissue around them is drawn inward (so a dent forms where they die), and a fraction of them is
 removed by collapsing the cell's shortest edge into its midpoint, which takes the cell and its
-neighbour across that edge with it. A collapse is made only when it keeps the mesh a closed
-2-manifold (the link condition) and turns no surrounding cell over; otherwise the cell is
-spared this cycle.
+neighbour across that edge with it (see :mod:`toolkit.morphogenesis.collapse`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from toolkit.morphogenesis.collapse import collapse_cells
 from toolkit.morphogenesis.genotype import Death
 from toolkit.morphogenesis.mechanics import _capped, local_scale
 from toolkit.morphogenesis.tissue import Tissue, face_cross, face_to_vertex, vertex_normals
@@ -40,73 +39,7 @@ def die(tissue: Tissue, topology: Topology, genes: Death) -> tuple[Tissue, Topol
     if n_remove == 0:
         return tissue, topology
     order = doomed[np.lexsort((doomed, -fate[doomed]))][:n_remove]
-    tissue = _collapse_cells(tissue, order)
+    tissue = collapse_cells(tissue, order)
     return tissue, Topology.of(tissue.faces, len(tissue.vertices))
 
 
-def _collapse_cells(tissue: Tissue, cells: np.ndarray) -> Tissue:
-    v = tissue.vertices.copy()
-    mat = tissue.material.copy()
-    faces = tissue.faces.copy()
-    alive = np.ones(len(faces), dtype=bool)
-    vertex_faces: list[set[int]] = [set() for _ in range(len(v))]
-    for fi, tri in enumerate(faces):
-        for x in tri:
-            vertex_faces[x].add(fi)
-    for cell in cells:
-        if not alive[cell]:
-            continue
-        tri = faces[cell]
-        lengths = [np.linalg.norm(v[tri[j]] - v[tri[(j + 1) % 3]]) for j in range(3)]
-        j = int(np.argmin(lengths))
-        a, b = int(tri[j]), int(tri[(j + 1) % 3])
-        if _can_collapse(a, b, v, faces, vertex_faces):
-            _collapse(a, b, v, mat, faces, alive, vertex_faces)
-    used = np.unique(faces[alive])
-    remap = np.full(len(v), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    mat_used = mat[used]
-    mat_used /= np.linalg.norm(mat_used, axis=1, keepdims=True)
-    return Tissue(v[used], remap[faces[alive]], mat_used, tissue.concentration[alive])
-
-
-def _neighbours(x: int, faces: np.ndarray, vertex_faces: list[set[int]]) -> set[int]:
-    return {int(y) for fi in vertex_faces[x] for y in faces[fi]} - {x}
-
-
-def _can_collapse(a: int, b: int, v: np.ndarray, faces: np.ndarray,
-                  vertex_faces: list[set[int]]) -> bool:
-    shared = vertex_faces[a] & vertex_faces[b]
-    if len(shared) != 2:
-        return False
-    opposite = {int(y) for fi in shared for y in faces[fi]} - {a, b}
-    na, nb = _neighbours(a, faces, vertex_faces), _neighbours(b, faces, vertex_faces)
-    if na & nb != opposite:  # the link condition: otherwise the collapse pinches the surface
-        return False
-    if any(len(_neighbours(c, faces, vertex_faces)) <= 3 for c in opposite):
-        return False
-    mid = 0.5 * (v[a] + v[b])
-    for fi in (vertex_faces[a] | vertex_faces[b]) - shared:
-        tri = faces[fi]
-        before = np.cross(v[tri[1]] - v[tri[0]], v[tri[2]] - v[tri[0]])
-        moved = np.where((tri == a) | (tri == b), -1, tri)
-        p = [mid if x == -1 else v[x] for x in moved]
-        after = np.cross(p[1] - p[0], p[2] - p[0])
-        if np.dot(before, after) <= 0.5 * np.linalg.norm(before) * np.linalg.norm(after):
-            return False
-    return True
-
-
-def _collapse(a: int, b: int, v: np.ndarray, mat: np.ndarray, faces: np.ndarray,
-              alive: np.ndarray, vertex_faces: list[set[int]]) -> None:
-    shared = vertex_faces[a] & vertex_faces[b]
-    v[a] = 0.5 * (v[a] + v[b])
-    mat[a] = mat[a] + mat[b]
-    for fi in shared:
-        alive[fi] = False
-        for x in faces[fi]:
-            vertex_faces[x].discard(fi)
-    for fi in vertex_faces[b]:
-        faces[fi][faces[fi] == b] = a
-        vertex_faces[a].add(fi)
-    vertex_faces[b] = set()

@@ -8,7 +8,9 @@ cell whose longest edge is not its neighbour's longest asks that neighbour to di
 Bisecting longest edges keeps angles bounded on a flat sheet; on a growing, curving surface
 the cells around a division also rearrange: a pair of neighbours whose shared edge is not
 Delaunay (the angles facing it sum to more than 180 degrees) swaps that edge for the other
-diagonal. Rearrangement happens only where division does, so with division off the
+diagonal. A cell squeezed into a sliver (an angle under ``SQUEEZED`` degrees, as happens where two
+lobes press together) is extruded from the sheet by collapsing its shortest edge.
+Rearrangement and extrusion happen only where division does, so with division off the
 connectivity never changes.
 """
 
@@ -49,6 +51,29 @@ def divide(tissue: Tissue, topology: Topology, genes: Division, rng: np.random.G
     if len(split) == 0 and flipped == 0:
         return tissue, topology
     tissue = _bisect(tissue, topology, split)
+    return tissue, Topology.of(tissue.faces, len(tissue.vertices))
+
+
+SQUEEZED = 12.0
+"""Cells with an angle smaller than this (degrees) are extruded."""
+
+
+def extrude_squeezed(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topology]:
+    """Extrude the cells squeezed into slivers; returns the tissue and its topology."""
+    v, f = tissue.vertices, tissue.faces
+    sides = np.stack([np.linalg.norm(v[f[:, (k + 1) % 3]] - v[f[:, (k + 2) % 3]], axis=1)
+                      for k in range(3)], axis=1)  # side k is opposite corner k
+    shortest = sides.min(axis=1)
+    others = np.sort(sides, axis=1)[:, 1:]
+    cos_min = (others[:, 0] ** 2 + others[:, 1] ** 2 - shortest**2) / (
+        2 * others[:, 0] * others[:, 1]).clip(1e-300)
+    squeezed = np.flatnonzero(cos_min > np.cos(np.radians(SQUEEZED)))
+    if len(squeezed) == 0:
+        return tissue, topology
+    order = squeezed[np.lexsort((squeezed, -cos_min[squeezed]))]
+    from toolkit.morphogenesis.collapse import collapse_cells
+
+    tissue = collapse_cells(tissue, order)
     return tissue, Topology.of(tissue.faces, len(tissue.vertices))
 
 

@@ -103,7 +103,8 @@ def _parse(hint: Any, value: Any, path: str) -> Any:
             return tuple(_parse(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
             raise GenotypeError(f"gene '{path}' has {len(value)} entries; expected {len(args)}")
-        return tuple(_parse(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+        pairs = enumerate(zip(args, value, strict=True))
+        return tuple(_parse(a, v, f"{path}[{i}]") for i, (a, v) in pairs)
     if origin in (Union, types.UnionType):
         raise TypeError(f"unsupported gene type {hint} at {path}")
     if hint is bool:
@@ -211,6 +212,8 @@ class Mechanics(_Genes):
     relaxation: float = gene(0.5, 0.0, 1.0, "tangential relaxation toward neighbour centroids")
     bending: float = gene(0.12, 0.0, 0.5, "normal smoothing (surface stiffness)")
     folds: float = gene(3.0, 1.0, 8.0, "extra stiffness of concave folds (times bending)")
+    contact: float = gene(1.0, 0.0, 3.0, "gap kept between touching surfaces, in cell sizes "
+                                         "(0: no contact forces)")
 
 
 STRENGTHS = (0.2, 1.6)

@@ -110,6 +110,8 @@ def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng:
         if on_cycle is not None:
             on_cycle(cycle, tissue)
     tissue = mechanics.relax(tissue, topology, genotype.mechanics, FINAL_RELAXATION)
+    if genotype.division.enabled:
+        tissue, topology = division.extrude_squeezed(tissue, topology)
     return Embryo(tissue.mesh(), genotype, cycles, tissue.concentration, tissue.material)
 
 
@@ -134,11 +136,12 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
     tissue = morphogens.step(tissue, topology, genotype)
     if genotype.division.enabled:
         tissue, topology = division.divide(tissue, topology, genotype.division, rng)
+        tissue, topology = division.extrude_squeezed(tissue, topology)
     if genotype.death.enabled:
         tissue, topology = death.die(tissue, topology, genotype.death)
     if genotype.movement.enabled:
         tissue = mechanics.move(tissue, topology, genotype.movement)
     if genotype.growth.enabled:
-        tissue = mechanics.grow(tissue, topology, genotype.growth)
+        tissue = mechanics.grow(tissue, topology, genotype.growth, genotype.mechanics.contact)
     tissue = mechanics.relax(tissue, topology, genotype.mechanics)
     return tissue, topology

@@ -10,6 +10,7 @@ is never pushed through its neighbours in one step.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from toolkit.morphogenesis.genotype import Growth, Mechanics, Movement
 from toolkit.morphogenesis.tissue import Tissue, face_cross, face_to_vertex, vertex_normals
@@ -35,16 +36,26 @@ def _capped(step: np.ndarray, scale: np.ndarray) -> np.ndarray:
     return step * factor[:, None]
 
 
-def grow(tissue: Tissue, topology: Topology, genes: Growth) -> Tissue:
-    """Push each vertex outward by the growth of the cells around it."""
+def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0) -> Tissue:
+    """Push each vertex outward by the growth of the cells around it.
+
+    Growth is contact-inhibited: a vertex facing another wall of the embryo closer than
+    ``2 * gap`` cell sizes slows down, and stops at ``gap``, as pressed tissue does.
+    """
     cross = face_cross(tissue.vertices, tissue.faces)
     areas = 0.5 * np.linalg.norm(cross, axis=1)
     excess = tissue.concentration[:, genes.morphogen] - genes.threshold
     per_cell = genes.basal + genes.rate * excess.clip(0.0)
     speed = face_to_vertex(per_cell, areas, topology.incidence)
-    step = vertex_normals(cross, topology.incidence) * speed[:, None]
-    return tissue.with_(vertices=tissue.vertices + _capped(step, local_scale(tissue.vertices,
-                                                                                topology)))
+    normal = vertex_normals(cross, topology.incidence)
+    scale = local_scale(tissue.vertices, topology)
+    if gap > 0 and speed.max() > 0:
+        # Only vertices that really grow can run into a wall.
+        moving = np.flatnonzero(speed > 0.1 * speed.max())
+        i, dist = wall_ahead(tissue.vertices, normal, 2.0 * gap * scale, moving)
+        speed = speed.copy()
+        speed[i] *= (dist / (gap * scale[i]) - 1.0).clip(0.0, 1.0)  # 0 at gap, 1 at 2 gaps
+    return tissue.with_(vertices=tissue.vertices + _capped(normal * speed[:, None], scale))
 
 
 def surface_gradient(tissue: Tissue, topology: Topology, values: np.ndarray) -> np.ndarray:
@@ -90,4 +101,47 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
         normal_part = depth[:, None] * n
         stiffness = np.where(depth > 0, genes.bending * genes.folds, genes.bending)
         v = v + genes.relaxation * (lap - normal_part) + stiffness[:, None] * normal_part
-    return tissue.with_(vertices=v)
+    tissue = tissue.with_(vertices=v)
+    if genes.contact > 0:
+        tissue = keep_apart(tissue, topology, genes.contact)
+    return tissue
+
+
+def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
+               among: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Distance to the wall of the embryo that each vertex faces, if one is within ``reach``.
+
+    For vertex ``i`` the question is: which vertex is nearest the point ``reach[i]`` ahead of
+    ``i`` along its outward normal? Stepping that far off the surface puts every vertex of
+    ``i``'s own sheet at least ``reach[i]`` away, so a wall nearer than that is found first. It
+    counts when it faces back (normals opposed) and lies ahead; its distance along the normal
+    is returned. One nearest-neighbour query per vertex, instead of every pair within reach.
+
+    Returns the vertices ``i`` (of ``among``, default all) that face a wall, and its distance.
+    """
+    idx = np.arange(len(vertices)) if among is None else among
+    ahead = vertices[idx] + normals[idx] * reach[idx, None]
+    tree = cKDTree(vertices, balanced_tree=False, compact_nodes=False)
+    _, j = tree.query(ahead, k=1)
+    d = vertices[j] - vertices[idx]
+    along = np.einsum("ij,ij->i", d, normals[idx])
+    hit = (np.einsum("ij,ij->i", normals[idx], normals[j]) < -0.3) & (along > 0) & (
+        along < reach[idx])
+    return idx[hit], along[hit]
+
+
+def keep_apart(tissue: Tissue, topology: Topology, gap: float) -> Tissue:
+    """Contact forces: push back walls that face another wall closer than ``gap`` cell sizes.
+
+    Each such vertex is pushed back along its own normal by half the missing gap (the other
+    wall gets the other half from its own side).
+    """
+    v = tissue.vertices
+    n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
+    want = gap * local_scale(v, topology)
+    i, dist = wall_ahead(v, n, want)
+    if len(i) == 0:
+        return tissue
+    shift = np.zeros(len(v))
+    shift[i] = 0.5 * (want[i] - dist)
+    return tissue.with_(vertices=v - n * shift[:, None])

@@ -1,0 +1,45 @@
+"""Shared test helpers: running the real ``embryo`` command, and reference mesh checks."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from toolkit.mesh import Mesh
+
+
+def run_embryo(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    """Run ``embryo ARGS`` in a fresh interpreter, as a user would."""
+    return subprocess.run([sys.executable, "-m", "toolkit.cli.main", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+
+
+def pymeshlab_self_intersecting_faces(mesh: Mesh) -> int:
+    """Faces that MeshLab finds intersecting others: the independent reference check."""
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=np.array(mesh.vertices),
+                               face_matrix=np.array(mesh.faces, dtype=np.int32)))
+    ms.compute_selection_by_self_intersections_per_face()
+    return int(ms.current_mesh().selected_face_number())
+
+
+@pytest.fixture
+def cli(capsys: pytest.CaptureFixture[str]):
+    """Run ``embryo`` in this process; returns (status, stdout, stderr)."""
+    from toolkit.cli.main import main
+
+    def call(*args: str) -> tuple[int, str, str]:
+        try:
+            status = main(list(args))
+        except SystemExit as exc:  # argparse usage errors, --help, --version
+            status = int(exc.code or 0)
+        out = capsys.readouterr()
+        return status, out.out, out.err
+
+    return call

@@ -1,0 +1,86 @@
+import numpy as np
+import scipy.sparse.linalg as spla
+import trimesh
+
+from toolkit.mesh import Mesh
+from toolkit.morphogenesis import Genotype, Source, Species, morphogens
+from toolkit.morphogenesis.tissue import Tissue
+from toolkit.morphogenesis.topology import Topology
+
+
+def _sphere_tissue(subdivisions: int, concentration=None) -> tuple[Tissue, Topology]:
+    s = trimesh.creation.icosphere(subdivisions=subdivisions)
+    t = Tissue.from_mesh(Mesh(s.vertices, s.faces), 2)
+    if concentration is not None:
+        t = t.with_(concentration=concentration(t))
+    return t, Topology.of(t.faces, len(t.vertices))
+
+
+def _areas(t: Tissue) -> np.ndarray:
+    return t.mesh().face_areas
+
+
+def test_diffusion_alone_conserves_the_total_amount_and_spreads_it():
+    def spike(t):
+        c = np.zeros((len(t.faces), 2))
+        c[0] = 10.0
+        return c
+    t, topo = _sphere_tissue(3, spike)
+    g = Genotype(species=(Species(0.05, 0.01), Species(0.05, 0.01)), sources=())
+    total = (_areas(t) * t.concentration[:, 0]).sum()
+    after = morphogens.step(t, topo, g)
+    # Decay 0.01 per cycle, backward Euler: the amount shrinks by 1 / (1 + 0.01), up to the
+    # solver's tolerance (residual 1e-3 of the right-hand side).
+    assert np.isclose((_areas(t) * after.concentration[:, 0]).sum(), total / 1.01, rtol=5e-3)
+    assert after.concentration[0, 0] < 10.0 and np.count_nonzero(after.concentration[:, 0] >
+                                                                 1e-6) > 10
+
+
+def test_decay_without_sources_goes_to_zero():
+    t, topo = _sphere_tissue(2, lambda t: np.ones((len(t.faces), 2)))
+    g = Genotype(sources=())
+    for _ in range(60):
+        t = morphogens.step(t, topo, g)
+    assert t.concentration.max() < 0.01
+
+
+def test_steady_field_peaks_at_the_source_and_falls_with_distance():
+    g = Genotype(sources=(Source(0, (1.0, 0.0, 0.0), 1.0), Source(1, (0.0, 0.0, 1.0), 1.0)))
+    t, topo = _sphere_tissue(3)
+    for _ in range(80):
+        t = morphogens.step(t, topo, g)
+    centres = t.mesh().face_centroids
+    directions = centres / np.linalg.norm(centres, axis=1, keepdims=True)
+    c0 = t.concentration[:, 0]
+    assert directions[np.argmax(c0), 0] > np.cos(0.15)  # the peak is at the source
+    angle = np.arccos(np.clip(directions[:, 0], -1, 1))
+    near, mid, far = c0[angle < 0.3].mean(), c0[(angle > 0.8) & (angle < 1.0)].mean(), c0[
+        angle > 2.5].mean()
+    assert near > mid > far >= 0
+    assert directions[np.argmax(t.concentration[:, 1]), 2] > np.cos(0.15)
+
+
+def test_field_does_not_depend_on_how_finely_the_tissue_is_divided():
+    g = Genotype(sources=(Source(0, (0.0, 0.0, 1.0), 1.0), Source(1, (0.0, 0.0, 1.0), 1.0)))
+    peaks = []
+    for subdivisions in (3, 4):
+        t, topo = _sphere_tissue(subdivisions)
+        for _ in range(80):
+            t = morphogens.step(t, topo, g)
+        centres = t.mesh().face_centroids
+        pole = centres[:, 2] > 0.95
+        peaks.append((_areas(t)[pole] * t.concentration[pole, 0]).sum() / _areas(t)[pole].sum())
+    assert np.isclose(peaks[0], peaks[1], rtol=0.05)
+
+
+def test_conjugate_gradient_matches_a_direct_solve():
+    t, topo = _sphere_tissue(3)
+    laplacian, diag_at = morphogens.flux_matrix(t, topo)
+    data = laplacian.data * 0.05
+    data[diag_at] += _areas(t) * 1.1
+    from scipy.sparse import csr_matrix
+    matrix = csr_matrix((data, laplacian.indices, laplacian.indptr), shape=laplacian.shape)
+    rhs = np.random.default_rng(0).random(len(t.faces))
+    x = morphogens.conjugate_gradient(matrix, rhs, np.zeros_like(rhs), data[diag_at],
+                                      rtol=1e-12)
+    assert np.allclose(x, spla.spsolve(matrix.tocsc(), rhs), rtol=1e-8)

@@ -1,0 +1,11 @@
+import subprocess
+import sys
+
+
+def test_import_toolkit_stays_light():
+    code = ("import sys, toolkit, toolkit.morphogenesis, toolkit.io, toolkit.cli.main;"
+            "heavy = [m for m in ('moderngl', 'psychopy', 'pyglet', 'dask', 'matplotlib')"
+            " if m in sys.modules]; print(heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
