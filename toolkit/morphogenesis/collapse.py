@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from toolkit.morphogenesis.tissue import Tissue
+from toolkit.morphogenesis.tissue import Tissue, cross, norms
 
 
 def collapse_cells(tissue: Tissue, cells: np.ndarray) -> Tissue:
@@ -40,7 +40,7 @@ def collapse_cells(tissue: Tissue, cells: np.ndarray) -> Tissue:
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     mat_used = mat[used]
-    mat_used /= np.linalg.norm(mat_used, axis=1, keepdims=True)
+    mat_used /= norms(mat_used)[:, None]
     return Tissue(v[used], remap[faces[alive]], mat_used, tissue.concentration[alive])
 
 
@@ -62,10 +62,10 @@ def _can_collapse(a: int, b: int, v: np.ndarray, faces: np.ndarray,
     mid = 0.5 * (v[a] + v[b])
     for fi in (vertex_faces[a] | vertex_faces[b]) - shared:
         tri = faces[fi]
-        before = np.cross(v[tri[1]] - v[tri[0]], v[tri[2]] - v[tri[0]])
+        before = cross(v[tri[1]] - v[tri[0]], v[tri[2]] - v[tri[0]])
         moved = np.where((tri == a) | (tri == b), -1, tri)
         p = [mid if x == -1 else v[x] for x in moved]
-        after = np.cross(p[1] - p[0], p[2] - p[0])
+        after = cross(p[1] - p[0], p[2] - p[0])
         if np.dot(before, after) <= 0.5 * np.linalg.norm(before) * np.linalg.norm(after):
             return False
     return True

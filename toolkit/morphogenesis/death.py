@@ -13,7 +13,7 @@ import numpy as np
 from toolkit.morphogenesis.collapse import collapse_cells
 from toolkit.morphogenesis.genotype import Death
 from toolkit.morphogenesis.mechanics import _capped, local_scale
-from toolkit.morphogenesis.tissue import Tissue, face_cross, face_to_vertex, vertex_normals
+from toolkit.morphogenesis.tissue import Tissue, face_cross, face_to_vertex, norms, vertex_normals
 from toolkit.morphogenesis.topology import Topology
 
 
@@ -28,10 +28,10 @@ def die(tissue: Tissue, topology: Topology, genes: Death) -> tuple[Tissue, Topol
     fate = doom(tissue.concentration, genes)
     if not fate.any():
         return tissue, topology
-    cross = face_cross(tissue.vertices, tissue.faces)
-    areas = 0.5 * np.linalg.norm(cross, axis=1)
+    twice_area_normal = face_cross(tissue.vertices, tissue.faces)
+    areas = 0.5 * norms(twice_area_normal)
     pull = face_to_vertex(genes.depth * fate, areas, topology.incidence)
-    step = -vertex_normals(cross, topology.incidence) * pull[:, None]
+    step = -vertex_normals(twice_area_normal, topology.incidence) * pull[:, None]
     tissue = tissue.with_(vertices=tissue.vertices
                           + _capped(step, local_scale(tissue.vertices, topology)))
     doomed = np.flatnonzero(fate > 0)

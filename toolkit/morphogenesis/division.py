@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from toolkit.morphogenesis.genotype import Division
-from toolkit.morphogenesis.tissue import Tissue, face_cross
+from toolkit.morphogenesis.tissue import Tissue, cross, norms
 from toolkit.morphogenesis.topology import Topology
 
 
@@ -41,8 +41,8 @@ def divide(tissue: Tissue, topology: Topology, genes: Division, rng: np.random.G
     topology.
     """
     size = division_size(tissue.concentration[:, genes.morphogen], genes, rng)
-    edge_len = np.linalg.norm(tissue.vertices[topology.edges[:, 0]]
-                              - tissue.vertices[topology.edges[:, 1]], axis=1)
+    edge_len = norms(tissue.vertices[topology.edges[:, 0]]
+                              - tissue.vertices[topology.edges[:, 1]])
     wanted = edge_len[topology.face_edges].max(axis=1) > size
     split = _terminal_edges(wanted, edge_len, topology) if wanted.any() else wanted[:0]
     busy = np.zeros(len(tissue.faces), dtype=bool)
@@ -61,7 +61,7 @@ SQUEEZED = 12.0
 def extrude_squeezed(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topology]:
     """Extrude the cells squeezed into slivers; returns the tissue and its topology."""
     v, f = tissue.vertices, tissue.faces
-    sides = np.stack([np.linalg.norm(v[f[:, (k + 1) % 3]] - v[f[:, (k + 2) % 3]], axis=1)
+    sides = np.stack([norms(v[f[:, (k + 1) % 3]] - v[f[:, (k + 2) % 3]])
                       for k in range(3)], axis=1)  # side k is opposite corner k
     shortest = sides.min(axis=1)
     others = np.sort(sides, axis=1)[:, 1:]
@@ -90,33 +90,38 @@ def rearrange(tissue: Tissue, topology: Topology, busy: np.ndarray | None = None
     how many edges were swapped.
     """
     v, f = tissue.vertices, tissue.faces
+    corners = v[f]
+    twice_area_normal = cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    double_area = np.sqrt(np.einsum("ij,ij->i", twice_area_normal, twice_area_normal)).clip(1e-300)
+    # Cotangent of each corner's angle: (x . y) / |x cross y|, with |x cross y| = 2 * area.
+    cot = np.stack([np.einsum("ij,ij->i", corners[:, (k + 1) % 3] - corners[:, k],
+                              corners[:, (k + 2) % 3] - corners[:, k]) for k in range(3)],
+                   axis=1) / double_area[:, None]
     fa, fb = topology.edge_faces[:, 0], topology.edge_faces[:, 1]
     sa, sb = topology.edge_slots[:, 0], topology.edge_slots[:, 1]
-    a, b = f[fa, sa], f[fa, (sa + 1) % 3]
-    c, d = f[fa, (sa + 2) % 3], f[fb, (sb + 2) % 3]
-    cross = face_cross(v, f)
-    double_area = np.sqrt(np.einsum("ij,ij->i", cross, cross)).clip(1e-300)
-    # Delaunay test: the angles at c and d facing edge ab sum past 180 degrees exactly when
-    # their cotangents sum below zero; cot = (x . y) / |x cross y| = (x . y) / (2 area).
-    cot_c = np.einsum("ij,ij->i", v[a] - v[c], v[b] - v[c]) / double_area[fa]
-    cot_d = np.einsum("ij,ij->i", v[a] - v[d], v[b] - v[d]) / double_area[fb]
-    excess = -(cot_c + cot_d)
-    cos_dihedral = np.einsum("ij,ij->i", cross[fa], cross[fb]) / (double_area[fa]
-                                                                  * double_area[fb])
-    free = ~busy[fa] & ~busy[fb] if busy is not None else True
-    e = np.flatnonzero((excess > 1e-9) & (cos_dihedral > FLAT) & (topology.degree[a] > 3)
-                       & (topology.degree[b] > 3) & (c != d) & free)
-    a, b, c, d = a[e], b[e], c[e], d[e]
+    # Delaunay test: the two angles facing an edge sum past 180 degrees exactly when their
+    # cotangents sum below zero.
+    excess = -(cot[fa, (sa + 2) % 3] + cot[fb, (sb + 2) % 3])
+    unit_normal = twice_area_normal / double_area[:, None]
+    cos_dihedral = np.einsum("ij,ij->i", unit_normal[fa], unit_normal[fb])
+    ok = (excess > 1e-9) & (cos_dihedral > FLAT)
+    if busy is not None:
+        ok &= ~busy[fa] & ~busy[fb]
+    e = np.flatnonzero(ok)
+    a, b = f[fa[e], sa[e]], f[fa[e], (sa[e] + 1) % 3]
+    c, d = f[fa[e], (sa[e] + 2) % 3], f[fb[e], (sb[e] + 2) % 3]
     n = len(v)
     new_key = np.minimum(c, d) * n + np.maximum(c, d)
-    keep = ~np.isin(new_key, topology.edges[:, 0] * n + topology.edges[:, 1])
+    old_keys = topology.edges[:, 0] * n + topology.edges[:, 1]  # sorted, by construction
+    at = np.searchsorted(old_keys, new_key).clip(max=len(old_keys) - 1)
+    keep = (old_keys[at] != new_key) & (c != d)
+    keep &= (topology.degree[a] > 3) & (topology.degree[b] > 3)
     # The new cells (a, d, c) and (d, b, c) must face the same way as the old pair.
-    facing = cross[fa[e]] / double_area[fa[e], None] + cross[fb[e]] / double_area[fb[e], None]
+    facing = unit_normal[fa[e]] + unit_normal[fb[e]]
     for p, q, r in ((a, d, c), (d, b, c)):
-        keep &= np.einsum("ij,ij->i", np.cross(v[q] - v[p], v[r] - v[p]), facing) > 0
-    chosen = _independent(e[keep], excess, topology)
+        keep &= np.einsum("ij,ij->i", cross(v[q] - v[p], v[r] - v[p]), facing) > 0
+    pick = _independent(e, keep, excess, topology)
     # Two swaps must not create the same edge (possible around a vertex of degree 4).
-    pick = np.isin(e, chosen)
     _, first = np.unique(new_key[pick], return_index=True)
     k = np.flatnonzero(pick)[np.sort(first)]
     if len(k) == 0:
@@ -131,16 +136,17 @@ def rearrange(tissue: Tissue, topology: Topology, busy: np.ndarray | None = None
     return tissue.with_(faces=faces, concentration=conc), len(k)
 
 
-def _independent(edges: np.ndarray, priority: np.ndarray, topology: Topology) -> np.ndarray:
-    """The candidate edges that beat every other candidate edge of both their cells."""
-    if len(edges) == 0:
-        return edges
+def _independent(edges: np.ndarray, wanted: np.ndarray, priority: np.ndarray,
+                 topology: Topology) -> np.ndarray:
+    """Mask over ``edges``: wanted edges that beat every other wanted edge of both cells."""
+    chosen = edges[wanted]
+    if len(chosen) == 0:
+        return wanted
     rank = np.full(len(priority), -1, dtype=np.int64)
-    order = edges[np.lexsort((edges, priority[edges]))]
-    rank[order] = np.arange(len(order))
+    rank[chosen[np.lexsort((chosen, priority[chosen]))]] = np.arange(len(chosen))
     best = rank[topology.face_edges].max(axis=1)
     fa, fb = topology.edge_faces[edges, 0], topology.edge_faces[edges, 1]
-    return edges[(best[fa] == rank[edges]) & (best[fb] == rank[edges])]
+    return wanted & (best[fa] == rank[edges]) & (best[fb] == rank[edges])
 
 
 def _terminal_edges(wanted: np.ndarray, edge_len: np.ndarray, topology: Topology
@@ -178,7 +184,7 @@ def _bisect(tissue: Tissue, topology: Topology, split: np.ndarray) -> Tissue:
     a, b = topology.edges[split, 0], topology.edges[split, 1]
     new_vertices = np.concatenate([v, 0.5 * (v[a] + v[b])])
     mid = mat[a] + mat[b]
-    new_material = np.concatenate([mat, mid / np.linalg.norm(mid, axis=1, keepdims=True)])
+    new_material = np.concatenate([mat, mid / norms(mid)[:, None]])
     # Each split edge appears as one half-edge in each of its two cells. A cell (p, q, r) with
     # the split half-edge p->q at slot j becomes (p, m, r) and gains (m, q, r).
     cells = topology.edge_faces[split].ravel()

@@ -110,6 +110,8 @@ def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng:
         if on_cycle is not None:
             on_cycle(cycle, tissue)
     tissue = mechanics.relax(tissue, topology, genotype.mechanics, FINAL_RELAXATION)
+    if genotype.mechanics.contact > 0:
+        tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact)
     if genotype.division.enabled:
         tissue, topology = division.extrude_squeezed(tissue, topology)
     return Embryo(tissue.mesh(), genotype, cycles, tissue.concentration, tissue.material)

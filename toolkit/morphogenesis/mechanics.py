@@ -13,7 +13,14 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from toolkit.morphogenesis.genotype import Growth, Mechanics, Movement
-from toolkit.morphogenesis.tissue import Tissue, face_cross, face_to_vertex, vertex_normals
+from toolkit.morphogenesis.tissue import (
+    Tissue,
+    cross,
+    face_cross,
+    face_to_vertex,
+    norms,
+    vertex_normals,
+)
 from toolkit.morphogenesis.topology import Topology
 
 MAX_STEP = 0.3
@@ -23,14 +30,14 @@ MAX_STEP = 0.3
 def local_scale(vertices: np.ndarray, topology: Topology) -> np.ndarray:
     """(n,) mean length of the edges at each vertex."""
     e = topology.edges
-    length = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
+    length = norms(vertices[e[:, 0]] - vertices[e[:, 1]])
     total = np.bincount(e[:, 0], length, len(vertices)) + np.bincount(e[:, 1], length,
                                                                        len(vertices))
     return total / topology.degree
 
 
 def _capped(step: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    norm = np.linalg.norm(step, axis=1)
+    norm = norms(step)
     limit = MAX_STEP * scale
     factor = np.where(norm > limit, limit / np.maximum(norm, 1e-300), 1.0)
     return step * factor[:, None]
@@ -42,12 +49,12 @@ def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0) ->
     Growth is contact-inhibited: a vertex facing another wall of the embryo closer than
     ``2 * gap`` cell sizes slows down, and stops at ``gap``, as pressed tissue does.
     """
-    cross = face_cross(tissue.vertices, tissue.faces)
-    areas = 0.5 * np.linalg.norm(cross, axis=1)
+    twice_area_normal = face_cross(tissue.vertices, tissue.faces)
+    areas = 0.5 * norms(twice_area_normal)
     excess = tissue.concentration[:, genes.morphogen] - genes.threshold
     per_cell = genes.basal + genes.rate * excess.clip(0.0)
     speed = face_to_vertex(per_cell, areas, topology.incidence)
-    normal = vertex_normals(cross, topology.incidence)
+    normal = vertex_normals(twice_area_normal, topology.incidence)
     scale = local_scale(tissue.vertices, topology)
     if gap > 0 and speed.max() > 0:
         # Only vertices that really grow can run into a wall.
@@ -61,19 +68,19 @@ def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0) ->
 def surface_gradient(tissue: Tissue, topology: Topology, values: np.ndarray) -> np.ndarray:
     """(n, 3) tangential gradient at each vertex of a per-cell field ``values``."""
     v, f = tissue.vertices, tissue.faces
-    cross = face_cross(v, f)
-    double_area = np.linalg.norm(cross, axis=1)
-    normal = cross / double_area[:, None].clip(1e-300)
+    twice_area_normal = face_cross(v, f)
+    double_area = norms(twice_area_normal)
+    normal = twice_area_normal / double_area[:, None].clip(1e-300)
     at_vertex = face_to_vertex(values, 0.5 * double_area, topology.incidence)
     # Linear interpolation over each triangle: grad = sum_i u_i (n x e_i) / (2A), where e_i is
     # the edge opposite corner i, oriented counter-clockwise.
-    grad = np.zeros_like(cross)
+    grad = np.zeros_like(twice_area_normal)
     for i in range(3):
         e = v[f[:, (i + 2) % 3]] - v[f[:, (i + 1) % 3]]
-        grad += at_vertex[f[:, i], None] * np.cross(normal, e)
+        grad += at_vertex[f[:, i], None] * cross(normal, e)
     grad /= double_area[:, None].clip(1e-300)
     g = face_to_vertex(grad, 0.5 * double_area, topology.incidence)
-    n = vertex_normals(cross, topology.incidence)
+    n = vertex_normals(twice_area_normal, topology.incidence)
     return g - np.einsum("ij,ij->i", g, n)[:, None] * n
 
 
@@ -94,17 +101,15 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
     """
     v = tissue.vertices
     inv_degree = 1.0 / topology.degree[:, None]
+    # Normals change little while the tissue settles; one set serves every step.
+    n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
     for _ in range(genes.iterations if iterations is None else iterations):
-        n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
         lap = topology.adjacency @ v * inv_degree - v
         depth = np.einsum("ij,ij->i", lap, n)  # > 0 where the neighbours lie outside: a fold
         normal_part = depth[:, None] * n
         stiffness = np.where(depth > 0, genes.bending * genes.folds, genes.bending)
         v = v + genes.relaxation * (lap - normal_part) + stiffness[:, None] * normal_part
-    tissue = tissue.with_(vertices=v)
-    if genes.contact > 0:
-        tissue = keep_apart(tissue, topology, genes.contact)
-    return tissue
+    return tissue.with_(vertices=v)
 
 
 def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,

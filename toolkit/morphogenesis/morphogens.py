@@ -13,7 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from toolkit.morphogenesis.genotype import Genotype
-from toolkit.morphogenesis.tissue import Tissue, face_cross
+from toolkit.morphogenesis.tissue import Tissue, face_cross, norms
 from toolkit.morphogenesis.topology import Topology
 
 
@@ -29,7 +29,7 @@ def secretion(tissue: Tissue, genotype: Genotype) -> np.ndarray:
     if not genotype.sources:
         return rate
     cell_dirs = tissue.material[tissue.faces].sum(axis=1)
-    cell_dirs /= np.linalg.norm(cell_dirs, axis=1, keepdims=True).clip(1e-12)
+    cell_dirs /= norms(cell_dirs)[:, None].clip(1e-12)
     directions = np.array([s.direction for s in genotype.sources])
     cosines = cell_dirs @ directions.T
     for k, source in enumerate(genotype.sources):
@@ -39,28 +39,32 @@ def secretion(tissue: Tissue, genotype: Genotype) -> np.ndarray:
     return rate
 
 
-def flux_matrix(tissue: Tissue, topology: Topology) -> tuple[sp.csr_matrix, np.ndarray]:
-    """(m, m) symmetric graph Laplacian with weights ``L / d`` over shared edges.
-
-    Also returns the position of each diagonal entry in the matrix's data array, so that a
-    multiple of the mass can be added to the diagonal without building a new sparse matrix.
-    """
+def flux_weights(tissue: Tissue, topology: Topology) -> np.ndarray:
+    """(e,) flux weight ``L / d`` of each shared edge: its length over the centres' distance."""
     v, f = tissue.vertices, tissue.faces
     edge_vec = v[topology.edges[:, 0]] - v[topology.edges[:, 1]]
     length = np.sqrt(np.einsum("ij,ij->i", edge_vec, edge_vec))
     centroids = v[f].mean(axis=1)
-    fa, fb = topology.edge_faces[:, 0], topology.edge_faces[:, 1]
-    gap = centroids[fa] - centroids[fb]
-    w = length / np.sqrt(np.einsum("ij,ij->i", gap, gap)).clip(1e-9)
-    m = len(f)
-    diag = np.bincount(fa, w, m) + np.bincount(fb, w, m)
-    rows = np.concatenate([fa, fb, np.arange(m)])
-    cols = np.concatenate([fb, fa, np.arange(m)])
-    vals = np.concatenate([-w, -w, diag])
-    laplacian = sp.csr_matrix((vals, (rows, cols)), shape=(m, m))
-    laplacian.sort_indices()
-    row_of = np.repeat(np.arange(m), np.diff(laplacian.indptr))
-    return laplacian, np.flatnonzero(laplacian.indices == row_of)
+    gap = centroids[topology.edge_faces[:, 0]] - centroids[topology.edge_faces[:, 1]]
+    return length / np.sqrt(np.einsum("ij,ij->i", gap, gap)).clip(1e-9)
+
+
+def flux_laplacian(tissue: Tissue, topology: Topology) -> tuple[sp.csr_matrix, np.ndarray]:
+    """(m, m) symmetric graph Laplacian with weights ``L / d``, and its diagonal.
+
+    Each cell of a closed surface has exactly three neighbours, so every row holds four
+    entries, the cell itself first, then the cells across its three edges: the matrix is
+    written directly in CSR form, with no sorting.
+    """
+    m = len(tissue.faces)
+    w = flux_weights(tissue, topology)[topology.face_edges]  # (m, 3)
+    ef = topology.edge_faces[topology.face_edges]  # (m, 3, 2)
+    own = np.arange(m)[:, None]
+    across = np.where(ef[:, :, 0] == own, ef[:, :, 1], ef[:, :, 0])
+    indices = np.concatenate([own, across], axis=1).ravel()
+    diagonal = w.sum(axis=1)
+    data = np.concatenate([diagonal[:, None], -w], axis=1).ravel()
+    return sp.csr_matrix((data, indices, np.arange(0, 4 * m + 1, 4)), shape=(m, m)), diagonal
 
 
 def step(tissue: Tissue, topology: Topology, genotype: Genotype, dt: float = 1.0) -> Tissue:
@@ -69,18 +73,18 @@ def step(tissue: Tissue, topology: Topology, genotype: Genotype, dt: float = 1.0
     Species ``s`` solves ``(A (1 + dt k_s) + dt D_s K) c' = A (c + dt q_s)``, with ``A`` the
     cell areas, ``K`` the flux Laplacian and ``q`` the secretion: symmetric positive definite.
     """
-    areas = 0.5 * np.linalg.norm(face_cross(tissue.vertices, tissue.faces), axis=1)
-    laplacian, diagonal_at = flux_matrix(tissue, topology)
+    areas = 0.5 * norms(face_cross(tissue.vertices, tissue.faces))
+    laplacian, laplacian_diagonal = flux_laplacian(tissue, topology)
     sec = secretion(tissue, genotype)
     out = np.empty_like(tissue.concentration)
     for s, species in enumerate(genotype.species):
+        diagonal = dt * species.diffusion * laplacian_diagonal + areas * (1.0 + dt * species.decay)
         data = laplacian.data * (dt * species.diffusion)
-        data[diagonal_at] += areas * (1.0 + dt * species.decay)
+        data[::4] = diagonal
         matrix = sp.csr_matrix((data, laplacian.indices, laplacian.indptr),
                                shape=laplacian.shape)
         rhs = areas * (tissue.concentration[:, s] + dt * sec[:, s])
-        out[:, s] = conjugate_gradient(matrix, rhs, tissue.concentration[:, s],
-                                       data[diagonal_at])
+        out[:, s] = conjugate_gradient(matrix, rhs, tissue.concentration[:, s], diagonal)
     return tissue.with_(concentration=out)
 
 

@@ -53,16 +53,30 @@ class Tissue:
         return Mesh(self.vertices, self.faces)
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of two (k, 3) arrays (several times faster than ``np.cross``)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def norms(a: np.ndarray) -> np.ndarray:
+    """(k,) Euclidean length of each row of a (k, 3) array."""
+    return np.sqrt(np.einsum("ij,ij->i", a, a))
+
+
 def face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(m, 3): cross product of each face's two edges (twice the area times the normal)."""
     a = vertices[faces[:, 0]]
-    return np.cross(vertices[faces[:, 1]] - a, vertices[faces[:, 2]] - a)
+    return cross(vertices[faces[:, 1]] - a, vertices[faces[:, 2]] - a)
 
 
-def vertex_normals(cross: np.ndarray, incidence: sp.csr_matrix) -> np.ndarray:
+def vertex_normals(face_crosses: np.ndarray, incidence: sp.csr_matrix) -> np.ndarray:
     """(n, 3): area-weighted unit vertex normals from face cross products."""
-    acc = incidence @ cross
-    return acc / np.linalg.norm(acc, axis=1, keepdims=True).clip(1e-300)
+    acc = incidence @ face_crosses
+    return acc / norms(acc)[:, None].clip(1e-300)
 
 
 def face_to_vertex(values: np.ndarray, areas: np.ndarray, incidence: sp.csr_matrix) -> np.ndarray:
