@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from toolkit.morphogenesis.tissue import Tissue, cross, norms
+from toolkit.morphogenesis.tissue import Tissue, norms
 
 
 def collapse_cells(tissue: Tissue, cells: np.ndarray) -> Tissue:
@@ -62,10 +62,10 @@ def _can_collapse(a: int, b: int, v: np.ndarray, faces: np.ndarray,
     mid = 0.5 * (v[a] + v[b])
     for fi in (vertex_faces[a] | vertex_faces[b]) - shared:
         tri = faces[fi]
-        before = cross(v[tri[1]] - v[tri[0]], v[tri[2]] - v[tri[0]])
+        before = np.cross(v[tri[1]] - v[tri[0]], v[tri[2]] - v[tri[0]])
         moved = np.where((tri == a) | (tri == b), -1, tri)
         p = [mid if x == -1 else v[x] for x in moved]
-        after = cross(p[1] - p[0], p[2] - p[0])
+        after = np.cross(p[1] - p[0], p[2] - p[0])
         if np.dot(before, after) <= 0.5 * np.linalg.norm(before) * np.linalg.norm(after):
             return False
     return True
