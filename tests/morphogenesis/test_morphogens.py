@@ -1,4 +1,5 @@
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 import trimesh
 
@@ -75,12 +76,12 @@ def test_field_does_not_depend_on_how_finely_the_tissue_is_divided():
 
 def test_conjugate_gradient_matches_a_direct_solve():
     t, topo = _sphere_tissue(3)
-    laplacian, diag_at = morphogens.flux_matrix(t, topo)
-    data = laplacian.data * 0.05
-    data[diag_at] += _areas(t) * 1.1
-    from scipy.sparse import csr_matrix
-    matrix = csr_matrix((data, laplacian.indices, laplacian.indptr), shape=laplacian.shape)
+    laplacian, diagonal = morphogens.flux_laplacian(t, topo)
+    assert np.allclose(laplacian.diagonal(), diagonal)
+    assert np.allclose(laplacian @ np.ones(len(t.faces)), 0.0)  # rows sum to zero
+    assert abs(laplacian - laplacian.T).max() < 1e-12  # symmetric
+    matrix = laplacian * 0.05 + sp.diags(_areas(t) * 1.1)
     rhs = np.random.default_rng(0).random(len(t.faces))
-    x = morphogens.conjugate_gradient(matrix, rhs, np.zeros_like(rhs), data[diag_at],
-                                      rtol=1e-12)
+    x = morphogens.conjugate_gradient(matrix.tocsr(), rhs, np.zeros_like(rhs),
+                                      matrix.diagonal(), rtol=1e-12)
     assert np.allclose(x, spla.spsolve(matrix.tocsc(), rhs), rtol=1e-8)

@@ -23,6 +23,12 @@ def doom(concentration: np.ndarray, genes: Death) -> np.ndarray:
     return np.clip(c / max(genes.threshold, 1e-12) - 1.0, 0.0, 1.0) * (c > genes.threshold)
 
 
+def dying_vertices(tissue: Tissue, topology: Topology, genes: Death) -> np.ndarray:
+    """(n,) bool: vertices of doomed cells, whose indentation relaxation should not undo."""
+    doomed = doom(tissue.concentration, genes) > 0
+    return np.asarray(topology.incidence @ doomed.astype(np.float64) > 0)
+
+
 def die(tissue: Tissue, topology: Topology, genes: Death) -> tuple[Tissue, Topology]:
     """Indent the doomed region and remove some doomed cells; returns tissue and topology."""
     fate = doom(tissue.concentration, genes)

@@ -199,8 +199,8 @@ class Death(_Genes):
 
     enabled: bool = False
     morphogen: int = gene(1, 0, 7, "species that triggers death")
-    threshold: float = gene(0.5, 0.0, 10.0, "concentration above which cells die")
-    depth: float = gene(0.03, 0.0, 0.1, "inward pull per cycle at full concentration")
+    threshold: float = gene(0.1, 0.0, 10.0, "concentration above which cells die")
+    depth: float = gene(0.05, 0.0, 0.1, "inward pull per cycle at full concentration")
     rate: float = gene(0.05, 0.0, 1.0, "fraction of doomed cells removed per cycle")
 
 

@@ -145,5 +145,7 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
         tissue = mechanics.move(tissue, topology, genotype.movement)
     if genotype.growth.enabled:
         tissue = mechanics.grow(tissue, topology, genotype.growth, genotype.mechanics.contact)
-    tissue = mechanics.relax(tissue, topology, genotype.mechanics)
+    dents = death.dying_vertices(tissue, topology, genotype.death) if genotype.death.enabled \
+        else None
+    tissue = mechanics.relax(tissue, topology, genotype.mechanics, dents=dents)
     return tissue, topology

@@ -92,12 +92,13 @@ def move(tissue: Tissue, topology: Topology, genes: Movement) -> Tissue:
 
 
 def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
-          iterations: int | None = None) -> Tissue:
+          iterations: int | None = None, dents: np.ndarray | None = None) -> Tissue:
     """Let the tissue settle: even out cell shapes (tangential) and smooth the surface.
 
     Concave folds are stiffer than convex bulges (``folds`` times the bending): where two
     lobes grow side by side, the fold between them fills in instead of pinching shut, while
-    the lobes themselves keep their shape.
+    the lobes themselves keep their shape. Vertices marked in ``dents`` (where cells are dying)
+    keep plain bending: those indentations are meant.
     """
     v = tissue.vertices
     inv_degree = 1.0 / topology.degree[:, None]
@@ -107,7 +108,8 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
         lap = topology.adjacency @ v * inv_degree - v
         depth = np.einsum("ij,ij->i", lap, n)  # > 0 where the neighbours lie outside: a fold
         normal_part = depth[:, None] * n
-        stiffness = np.where(depth > 0, genes.bending * genes.folds, genes.bending)
+        fold = depth > 0 if dents is None else (depth > 0) & ~dents
+        stiffness = np.where(fold, genes.bending * genes.folds, genes.bending)
         v = v + genes.relaxation * (lap - normal_part) + stiffness[:, None] * normal_part
     return tissue.with_(vertices=v)
 
