@@ -96,9 +96,15 @@ def run(args: argparse.Namespace) -> int:
 
 def grow_batch(out: Path, count: int, seed: int, genotype: Genotype | None, cycles: int,
                start: Path | None, jobs: int | None) -> int:
-    from toolkit.contactsheet import contact_sheet, preview
+    from PIL import Image
+
+    from toolkit.contactsheet import contact_sheet
     from toolkit.io import atomic_path, write_mesh
     from toolkit.parallel import map_processes
+    from toolkit.rendering.renderer import render
+    from toolkit.rendering.scene import Background, Scene
+
+    thumbnail = Scene(width=256, height=256, background=Background(color=(255, 255, 255)))
 
     jobs_list = [Job(seed, i, genotype, cycles, start) for i in range(count)]
     out.mkdir(parents=True, exist_ok=True)
@@ -107,7 +113,7 @@ def grow_batch(out: Path, count: int, seed: int, genotype: Genotype | None, cycl
     for job, embryo in zip(jobs_list, embryos, strict=True):
         name = f"embryo-{job.member:03d}"
         write_mesh(embryo.mesh, out / f"{name}.obj", provenance(job, embryo))
-        images.append(preview(embryo.mesh, 256))
+        images.append(Image.fromarray(render(embryo.mesh, thumbnail).image[..., :3]))
         labels.append(f"{name}: {embryo.cells} cells")
     sheet = contact_sheet(images, labels, title=f"embryo grow --seed {seed} --count {count}")
     with atomic_path(out / "contact-sheet.png") as tmp:

@@ -12,10 +12,10 @@ import sys
 from collections.abc import Sequence
 
 from toolkit import __version__
-from toolkit.cli import check, grow
+from toolkit.cli import check, grow, render
 from toolkit.errors import ToolkitError
 
-COMMANDS = (grow, check)
+COMMANDS = (grow, render, check)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -1,9 +1,8 @@
 """The genotype: every parameter of virtual morphogenesis, frozen and validated.
 
-A :class:`Genotype` is a tree of small frozen dataclasses ("genes"). Each numeric field declares
-its allowed range in its metadata; one validator and one dict parser serve them all, so a bad
-value or an unknown key is reported the same way everywhere: by its dotted name
-(``growth.rate``), the value given and what is allowed.
+A :class:`Genotype` is a tree of small frozen parameter objects (:mod:`toolkit.params`), one per
+process. Each numeric gene declares its allowed range, so a bad value or an unknown key is
+reported by its dotted name (``growth.rate``), the value given and what is allowed.
 
 The defaults are this toolkit's reconstruction of the Digital Embryo Workshop (no public code of
 it survives). In the paper only the location and strength of the morphogen sources varied
@@ -14,21 +13,16 @@ default.
 from __future__ import annotations
 
 import json
-import math
-import types
-from dataclasses import MISSING, dataclass, field, fields, is_dataclass, replace
-from typing import Any, TypeVar, Union, get_args, get_origin, get_type_hints
+from dataclasses import dataclass, field, replace
+from typing import Any, ClassVar
 
 import numpy as np
 
 from toolkit.errors import InputError
+from toolkit.params import Params, number
 
-G = TypeVar("G", bound="_Genes")
-
-
-def gene(default: Any, lo: float, hi: float, doc: str) -> Any:
-    """A numeric gene with its default, inclusive range ``[lo, hi]`` and one-line meaning."""
-    return field(default=default, metadata={"range": (lo, hi), "doc": doc})
+gene = number
+"""A numeric gene: default, inclusive range and one-line meaning."""
 
 
 class GenotypeError(InputError):
@@ -36,90 +30,11 @@ class GenotypeError(InputError):
 
 
 @dataclass(frozen=True)
-class _Genes:
-    """Shared validation and dict conversion for every gene group."""
+class _Genes(Params):
+    """A group of genes: validated on construction, round-trips through dicts."""
 
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if "range" in f.metadata:
-                lo, hi = f.metadata["range"]
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise GenotypeError(f"gene '{f.name}' = {value!r}; expected a number in "
-                                        f"[{lo}, {hi}]")
-                if not (math.isfinite(value) and lo <= value <= hi):
-                    raise GenotypeError(f"gene '{f.name}' = {value!r} is out of range; expected "
-                                        f"a value in [{lo}, {hi}] ({f.metadata['doc']})")
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain, JSON-ready nested dict of every gene."""
-        out: dict[str, Any] = {}
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, _Genes):
-                out[f.name] = value.to_dict()
-            elif isinstance(value, tuple):
-                out[f.name] = [v.to_dict() if isinstance(v, _Genes) else v for v in value]
-            else:
-                out[f.name] = value
-        return out
-
-    @classmethod
-    def from_dict(cls: type[G], data: Any, where: str = "") -> G:
-        """Build from a nested dict; unknown keys and bad values raise :class:`GenotypeError`."""
-        if not isinstance(data, dict):
-            raise GenotypeError(f"genotype section '{where or cls.__name__}' is "
-                                f"{type(data).__name__}; expected a table of genes")
-        hints = get_type_hints(cls)
-        known = {f.name: f for f in fields(cls)}
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            name = f"{where}.{unknown[0]}" if where else unknown[0]
-            raise GenotypeError(f"unknown gene '{name}'; expected one of: {', '.join(known)}")
-        kwargs: dict[str, Any] = {}
-        for name, value in data.items():
-            path = f"{where}.{name}" if where else name
-            kwargs[name] = _parse(hints[name], value, path)
-        for name, f in known.items():
-            if name not in kwargs and f.default is MISSING and f.default_factory is MISSING:
-                raise GenotypeError(f"gene '{where + '.' if where else ''}{name}' is missing")
-        try:
-            return cls(**kwargs)
-        except GenotypeError as exc:
-            if where:
-                raise GenotypeError(str(exc).replace("gene '", f"gene '{where}.", 1)) from None
-            raise
-
-
-def _parse(hint: Any, value: Any, path: str) -> Any:
-    origin = get_origin(hint)
-    if isinstance(hint, type) and is_dataclass(hint) and issubclass(hint, _Genes):
-        return hint.from_dict(value, path)
-    if origin is tuple:
-        args = get_args(hint)
-        if not isinstance(value, (list, tuple)):
-            raise GenotypeError(f"gene '{path}' = {value!r}; expected a list")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_parse(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise GenotypeError(f"gene '{path}' has {len(value)} entries; expected {len(args)}")
-        pairs = enumerate(zip(args, value, strict=True))
-        return tuple(_parse(a, v, f"{path}[{i}]") for i, (a, v) in pairs)
-    if origin in (Union, types.UnionType):
-        raise TypeError(f"unsupported gene type {hint} at {path}")
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise GenotypeError(f"gene '{path}' = {value!r}; expected true or false")
-        return value
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise GenotypeError(f"gene '{path}' = {value!r}; expected an integer")
-        return value
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise GenotypeError(f"gene '{path}' = {value!r}; expected a number")
-        return float(value)
-    raise TypeError(f"unsupported gene type {hint} at {path}")
+    NOUN: ClassVar[str] = "gene"
+    ERROR: ClassVar[type[InputError]] = GenotypeError
 
 
 # -- the gene groups ------------------------------------------------------------------------

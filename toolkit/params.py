@@ -1,0 +1,136 @@
+"""Frozen, validated parameter objects that round-trip through plain dicts (JSON, TOML).
+
+A parameter object is a frozen dataclass deriving from :class:`Params`. Numeric fields declare
+their inclusive range with :func:`number`, string fields their allowed values with
+:func:`choice`; one validator and one dict parser serve every such class, so a bad value or an
+unknown key is reported the same way everywhere: by its dotted name (``view.azimuth``), the
+value given, and what is allowed. Genotypes, scenes and recipes are all built this way.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass
+from typing import Any, ClassVar, TypeVar, Union, get_args, get_origin, get_type_hints
+
+from toolkit.errors import InputError
+
+P = TypeVar("P", bound="Params")
+
+
+class ParamError(InputError):
+    """A parameter that is unknown, missing, of the wrong type, or out of range."""
+
+
+def number(default: Any, lo: float, hi: float, doc: str) -> Any:
+    """A numeric field with its default, inclusive range ``[lo, hi]`` and one-line meaning."""
+    return field(default=default, metadata={"range": (lo, hi), "doc": doc})
+
+
+def choice(default: str, options: tuple[str, ...], doc: str) -> Any:
+    """A string field that must be one of ``options``."""
+    return field(default=default, metadata={"choices": options, "doc": doc})
+
+
+@dataclass(frozen=True)
+class Params:
+    """Base of parameter objects: validation on construction, and dict conversion.
+
+    Subclasses may set ``NOUN`` (how messages name a field: "gene", "setting") and ``ERROR``
+    (the exception raised, a subclass of :class:`~toolkit.errors.InputError`).
+    """
+
+    NOUN: ClassVar[str] = "parameter"
+    ERROR: ClassVar[type[InputError]] = ParamError
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if "range" in f.metadata:
+                lo, hi = f.metadata["range"]
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise self.ERROR(f"{self.NOUN} '{f.name}' = {value!r}; expected a number "
+                                     f"in [{lo}, {hi}]")
+                if not (math.isfinite(value) and lo <= value <= hi):
+                    raise self.ERROR(f"{self.NOUN} '{f.name}' = {value!r} is out of range; "
+                                     f"expected a value in [{lo}, {hi}] ({f.metadata['doc']})")
+            if "choices" in f.metadata and value not in f.metadata["choices"]:
+                raise self.ERROR(f"{self.NOUN} '{f.name}' = {value!r}; expected one of "
+                                 f"{', '.join(f.metadata['choices'])}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain, JSON-ready nested dict of every field."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, Params):
+                out[f.name] = value.to_dict()
+            elif isinstance(value, tuple):
+                out[f.name] = [v.to_dict() if isinstance(v, Params) else v for v in value]
+            else:
+                out[f.name] = value
+        return out
+
+    @classmethod
+    def from_dict(cls: type[P], data: Any, where: str = "") -> P:
+        """Build from a nested dict; unknown keys and bad values raise ``cls.ERROR``."""
+        if not isinstance(data, dict):
+            raise cls.ERROR(f"section '{where or cls.__name__}' is {type(data).__name__}; "
+                            f"expected a table of {cls.NOUN}s")
+        hints = get_type_hints(cls)
+        known = {f.name: f for f in fields(cls)}
+        unknown = sorted(set(data) - set(known))
+        if unknown:
+            name = f"{where}.{unknown[0]}" if where else unknown[0]
+            raise cls.ERROR(f"unknown {cls.NOUN} '{name}'; expected one of: {', '.join(known)}")
+        kwargs: dict[str, Any] = {}
+        for name, value in data.items():
+            path = f"{where}.{name}" if where else name
+            kwargs[name] = _parse(cls, hints[name], value, path)
+        for name, f in known.items():
+            if name not in kwargs and f.default is MISSING and f.default_factory is MISSING:
+                raise cls.ERROR(f"{cls.NOUN} '{where + '.' if where else ''}{name}' is missing")
+        try:
+            return cls(**kwargs)
+        except cls.ERROR as exc:
+            if where:
+                prefix = f"{cls.NOUN} '"
+                raise cls.ERROR(str(exc).replace(prefix, f"{prefix}{where}.", 1)) from None
+            raise
+
+
+def _parse(owner: type[Params], hint: Any, value: Any, path: str) -> Any:
+    error, noun = owner.ERROR, owner.NOUN
+    origin = get_origin(hint)
+    if isinstance(hint, type) and is_dataclass(hint) and issubclass(hint, Params):
+        return hint.from_dict(value, path)
+    if origin is tuple:
+        args = get_args(hint)
+        if not isinstance(value, (list, tuple)):
+            raise error(f"{noun} '{path}' = {value!r}; expected a list")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_parse(owner, args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise error(f"{noun} '{path}' has {len(value)} entries; expected {len(args)}")
+        pairs = enumerate(zip(args, value, strict=True))
+        return tuple(_parse(owner, a, v, f"{path}[{i}]") for i, (a, v) in pairs)
+    if origin in (Union, types.UnionType):
+        raise TypeError(f"unsupported {noun} type {hint} at {path}")
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise error(f"{noun} '{path}' = {value!r}; expected true or false")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise error(f"{noun} '{path}' = {value!r}; expected an integer")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise error(f"{noun} '{path}' = {value!r}; expected a number")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise error(f"{noun} '{path}' = {value!r}; expected a string")
+        return value
+    raise TypeError(f"unsupported {noun} type {hint} at {path}")
