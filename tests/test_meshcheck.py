@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 import trimesh
-from conftest import pymeshlab_self_intersecting_faces
 
+from conftest import pymeshlab_self_intersecting_faces
 from toolkit.mesh import Mesh, icosahedron
 from toolkit.meshcheck import check, face_angles, self_intersections
 

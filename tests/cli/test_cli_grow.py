@@ -2,8 +2,8 @@ import json
 
 import numpy as np
 import pytest
-from conftest import run_embryo
 
+from conftest import run_embryo
 from toolkit.io import read_mesh
 from toolkit.meshcheck import check
 from toolkit.morphogenesis import Genotype

@@ -4,8 +4,8 @@ import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
-from conftest import pymeshlab_self_intersecting_faces
 
+from conftest import pymeshlab_self_intersecting_faces
 from toolkit.meshcheck import check
 from toolkit.morphogenesis import DEFAULT_CYCLES, Genotype, grow, seeded
 

@@ -148,6 +148,10 @@ def run(args: argparse.Namespace) -> int:
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"--out {args.out} is a file; expected a folder")
     scene = scene_from_args(args)
+    from toolkit.io import read_mesh
+
+    for mesh in args.meshes:  # refuse a bad batch before any image is written
+        read_mesh(mesh)
     args.out.mkdir(parents=True, exist_ok=True)
     jobs = [Job(mesh, args.out, scene) for mesh in args.meshes]
     done = map_processes(render_job, jobs, args.jobs, label="rendering")

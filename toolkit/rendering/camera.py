@@ -98,17 +98,7 @@ def place(unit_vertices: np.ndarray, view: View, size_px: float, position: tuple
     """
     turned = unit_vertices @ rotation(view).T
     focal = (height / 2.0) / math.tan(math.radians(view.fov) / 2.0)  # pixels at unit depth
-    scale = size_px * view.distance / (2.0 * focal)  # first guess: a sphere's projection
-    for _ in range(6):
-        if scale >= 0.95 * view.distance:
-            raise InputError(f"object of {size_px:.0f} px does not fit in front of a camera at "
-                             f"distance {view.distance} with field of view {view.fov} deg; "
-                             "increase view.distance or view.fov, or ask for a smaller size")
-        px = _pixels(turned * scale, view.distance, focal, width, height)
-        extent = float(max(np.ptp(px[:, 0]), np.ptp(px[:, 1])))
-        if abs(extent - size_px) < 1e-3:
-            break
-        scale *= size_px / extent
+    scale = _fit(turned, view, focal, size_px, width, height)
     px = _pixels(turned * scale, view.distance, focal, width, height)
     centre = (px.min(axis=0) + px.max(axis=0)) / 2.0
     target = np.array([(position[0] + 1.0) * width / 2.0, (position[1] + 1.0) * height / 2.0])
@@ -123,6 +113,43 @@ def place(unit_vertices: np.ndarray, view: View, size_px: float, position: tuple
     shift[0, 3], shift[1, 3] = shift_ndc
     projection = shift @ perspective(view.fov, width / height, near, far)
     return Placement(model_view, projection, scale * focal / view.distance)
+
+
+def _extent(turned: np.ndarray, scale: float, view: View, focal: float, width: int,
+            height: int) -> float:
+    px = _pixels(turned * scale, view.distance, focal, width, height)
+    return float(max(np.ptp(px[:, 0]), np.ptp(px[:, 1])))
+
+
+def _fit(turned: np.ndarray, view: View, focal: float, size_px: float, width: int,
+         height: int) -> float:
+    """The scale at which the projected extent is ``size_px`` (to a thousandth of a pixel).
+
+    The extent grows monotonically with the scale; proportional correction converges in a
+    few steps at ordinary distances, and bisection finishes the job in close-ups, where
+    perspective makes the growth strongly non-linear.
+    """
+    limit = 0.95 * view.distance  # nearer than this, the camera would be inside the object
+    if _extent(turned, limit, view, focal, width, height) < size_px:
+        raise InputError(f"object of {size_px:.0f} px does not fit in front of a camera at "
+                         f"distance {view.distance} with field of view {view.fov} deg; "
+                         "increase view.distance or view.fov, or ask for a smaller size")
+    scale = min(size_px * view.distance / (2.0 * focal), 0.5 * limit)
+    for _ in range(8):
+        extent = _extent(turned, scale, view, focal, width, height)
+        if abs(extent - size_px) < 1e-3:
+            return scale
+        scale = min(scale * size_px / extent, 0.5 * (scale + limit))
+    lo, hi = 0.0, limit
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if _extent(turned, mid, view, focal, width, height) < size_px:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-12 * limit:
+            break
+    return 0.5 * (lo + hi)
 
 
 def _pixels(view_points: np.ndarray, distance: float, focal: float, width: int, height: int

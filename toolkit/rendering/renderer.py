@@ -55,11 +55,11 @@ class Rendering:
 
     def png(self, compress_level: int = 1) -> bytes:
         """The image as PNG bytes (deterministic: no time stamps)."""
-        return _png(self.image, "RGBA", compress_level)
+        return _png(self.image, compress_level)
 
     def mask_png(self, compress_level: int = 1) -> bytes:
         """The coverage as a greyscale PNG."""
-        return _png(self.coverage, "L", compress_level)
+        return _png(self.coverage, compress_level)
 
     def save(self, path: str | Path, mask_path: str | Path | None = None,
              compress_level: int = 1) -> str:
@@ -73,13 +73,14 @@ class Rendering:
         return hashlib.sha256(data).hexdigest()
 
 
-def _png(array: np.ndarray, mode: str, compress_level: int) -> bytes:
+def _png(array: np.ndarray, compress_level: int) -> bytes:
+    """PNG bytes of an (h, w, 4) RGBA or (h, w) greyscale uint8 array."""
     import io
 
     from PIL import Image
 
     buffer = io.BytesIO()
-    Image.fromarray(array, mode).save(buffer, format="PNG", compress_level=compress_level)
+    Image.fromarray(array).save(buffer, format="PNG", compress_level=compress_level)
     return buffer.getvalue()
 
 
@@ -113,12 +114,8 @@ class Renderer:
 
     def release(self) -> None:
         """Free every GL object this renderer made."""
-        for drawn, resolved in self._targets.values():
-            for fbo in (drawn, resolved):
-                for attachment in (*fbo.color_attachments, fbo.depth_attachment):
-                    if attachment is not None:
-                        attachment.release()
-                fbo.release()
+        for pair in self._targets.values():
+            _release_framebuffers(pair)
         self._targets.clear()
         for tex in self._textures.values():
             tex.release()
@@ -127,6 +124,9 @@ class Renderer:
         self._empty_vao.release()
         self._object.release()
         self._backdrop.release()
+        # Deleting the bound framebuffer flags GL_INVALID_OPERATION; nothing else is bound
+        # now, so clear the flag rather than let the next renderer in this thread see it.
+        _ = self.ctx.error
 
     def __enter__(self) -> Renderer:
         return self
@@ -135,18 +135,12 @@ class Renderer:
         self.release()
 
     def _framebuffers(self, width: int, height: int, samples: int) -> tuple[Any, Any]:
+        """The (drawn, resolved) framebuffers for this size, made if needed, and bound."""
         key = (width, height, samples)
         if key not in self._targets:
             if samples > self.ctx.max_samples:
                 raise InputError(f"setting 'samples' = {samples}; this OpenGL supports at most "
                                  f"{self.ctx.max_samples}")
-            for other in list(self._targets):  # keep one size: trial images rarely vary
-                drawn, resolved = self._targets.pop(other)
-                for fbo in (drawn, resolved):
-                    for attachment in (*fbo.color_attachments, fbo.depth_attachment):
-                        if attachment is not None:
-                            attachment.release()
-                    fbo.release()
             size = (width, height)
             resolved = self.ctx.framebuffer(
                 color_attachments=[self.ctx.renderbuffer(size, 4),
@@ -156,8 +150,15 @@ class Renderer:
                 color_attachments=[self.ctx.renderbuffer(size, 4, samples=samples),
                                    self.ctx.renderbuffer(size, 1, samples=samples)],
                 depth_attachment=self.ctx.depth_renderbuffer(size, samples=samples))
+            # Bind the new ones before freeing the old: deleting a bound framebuffer is an
+            # error. Trial images rarely change size, so one size is kept.
+            drawn.use()
+            for old in list(self._targets):
+                _release_framebuffers(self._targets.pop(old))
             self._targets[key] = (drawn, resolved)
-        return self._targets[key]
+        drawn, resolved = self._targets[key]
+        drawn.use()
+        return drawn, resolved
 
     def _texture(self, kind: str, seed: int, image: str) -> Any:
         if kind == "image":
@@ -239,7 +240,6 @@ class Renderer:
         placement = place(unit, scene.view, size_px, scene.position, w, h)
         drawn, resolved = self._framebuffers(w, h, scene.samples)
         ctx = self.ctx
-        drawn.use()
         transparent = scene.background.kind == "transparent"
         drawn.clear(0.0, 0.0, 0.0, 0.0 if transparent else 1.0, depth=1.0)
         import moderngl
@@ -337,6 +337,19 @@ class Renderer:
             out.append((shape, place(normalised(shape), view, px, position, scene.width,
                                      scene.height)))
         return out
+
+
+def _release_framebuffers(pair: tuple[Any, Any]) -> None:
+    """Release a (drawn, resolved) pair and their attachments (each object once)."""
+    seen: set[int] = set()
+    for fbo in pair:
+        if id(fbo) in seen:
+            continue
+        seen.add(id(fbo))
+        for attachment in (*fbo.color_attachments, fbo.depth_attachment):
+            if attachment is not None:
+                attachment.release()
+        fbo.release()
 
 
 def _unpremultiply(image: np.ndarray) -> np.ndarray:
