@@ -4,6 +4,7 @@ The package tree is the architecture; data flows one way through it::
 
     Genotype --grow--> Embryo (Mesh + Genotype)                 morphogenesis/
     Mesh --check--> MeshReport                                  meshcheck.py
+    Mesh + Scene --render--> Rendering (RGBA image + mask)      rendering/
 
 Subpackages and modules
 -----------------------
@@ -14,6 +15,11 @@ meshcheck
 morphogenesis
     Virtual morphogenesis: the genotype, morphogens, cell division, growth, movement,
     programmed cell death, mechanics, and the growth cycle that grows an embryo.
+rendering
+    Trial images on moderngl: view, size in pixels or degrees, lights, textures, backgrounds,
+    camouflage scenes, object masks.
+params
+    Frozen, validated parameter objects that round-trip through dicts (genotypes, scenes).
 io
     Mesh files (OBJ, STL, PLY, OFF, GLB), provenance sidecars, atomic writes.
 contactsheet

@@ -182,7 +182,6 @@ class Renderer:
         # GL's first texture row is the bottom one.
         tex = self.ctx.texture((width, height), 3, np.ascontiguousarray(linear[::-1]).tobytes(),
                                dtype="f4")
-        tex.repeat_x = tex.repeat_y = kind != "image"
         tex.build_mipmaps()
         import moderngl
 
@@ -273,6 +272,8 @@ class Renderer:
             prog["mode"].value = 0
         else:
             tex = self._texture(bg.kind, bg.seed, bg.image)
+            # A covering image stops at its edges; a texture tiles the picture.
+            tex.repeat_x = tex.repeat_y = bg.kind != "image"
             tex.use(0)
             prog["backdrop"].value = 0
             if bg.kind == "image":
@@ -313,6 +314,7 @@ class Renderer:
         prog["textured"].value = textured
         if textured:
             tex = self._texture(material.kind, material.seed, material.image)
+            tex.repeat_x = tex.repeat_y = True  # on an object every texture tiles
             tex.use(1)
             prog["albedo_map"].value = 1
             prog["repeats"].value = where.pixels_per_unit / material.tile
