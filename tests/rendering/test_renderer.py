@@ -232,3 +232,12 @@ def test_bad_input_is_refused_clearly(renderer, tmp_path):
                                          view=View(distance=1.1, fov=120)))
     with pytest.raises(InputError, match="at most"):
         renderer.render(_sphere(), Scene(samples=16))
+
+
+def test_renderers_can_follow_each_other_in_one_thread():
+    # A released renderer must leave the context usable (no deleted framebuffer bound).
+    for kind in ("noise", "solid", "marble"):
+        with Renderer() as r:
+            out = r.render(_sphere(3), Scene(width=200, height=150,
+                                             material=Material(kind=kind)))
+            assert out.mask.any()

@@ -41,12 +41,27 @@ def gl_context() -> Any:
     return ctx
 
 
+def park() -> None:
+    """Bind this thread's 1x1 parking framebuffer.
+
+    moderngl restores the previous binding after making a framebuffer; if that one has been
+    deleted, the restore is a GL error. So before a renderer deletes its framebuffers it parks
+    the context on this one, which lives as long as the context.
+    """
+    parking = getattr(_local, "parking", None)
+    if parking is None:
+        ctx = gl_context()
+        parking = _local.parking = ctx.framebuffer(color_attachments=[ctx.renderbuffer((1, 1))])
+    parking.use()
+
+
 def release_context() -> None:
     """Release this thread's context and everything made in it."""
     ctx = getattr(_local, "ctx", None)
     if ctx is not None:
         ctx.release()
         _local.ctx = None
+        _local.parking = None
 
 
 def describe() -> dict[str, str]:

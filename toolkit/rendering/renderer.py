@@ -26,7 +26,7 @@ from toolkit.errors import InputError
 from toolkit.mesh import Mesh, icosahedron
 from toolkit.rendering import textures
 from toolkit.rendering.camera import Placement, normalised, place
-from toolkit.rendering.context import RenderError, gl_context
+from toolkit.rendering.context import RenderError, gl_context, park
 from toolkit.rendering.scene import Background, Material, Scene, View
 
 TEXTURE_SIZE = 512
@@ -114,6 +114,7 @@ class Renderer:
 
     def release(self) -> None:
         """Free every GL object this renderer made."""
+        park()
         for pair in self._targets.values():
             _release_framebuffers(pair)
         self._targets.clear()
@@ -124,9 +125,6 @@ class Renderer:
         self._empty_vao.release()
         self._object.release()
         self._backdrop.release()
-        # Deleting the bound framebuffer flags GL_INVALID_OPERATION; nothing else is bound
-        # now, so clear the flag rather than let the next renderer in this thread see it.
-        _ = self.ctx.error
 
     def __enter__(self) -> Renderer:
         return self
@@ -232,6 +230,7 @@ class Renderer:
         """
         scene = scene or Scene()
         w, h = scene.width, scene.height
+        _drain_errors(self.ctx)  # report only what this image causes
         unit = normalised(mesh)
         size_px = scene.size.in_pixels(w, h)
         if size_px < 1.0:
@@ -339,6 +338,13 @@ class Renderer:
             out.append((shape, place(normalised(shape), view, px, position, scene.width,
                                      scene.height)))
         return out
+
+
+def _drain_errors(ctx: Any) -> None:
+    """Clear OpenGL's error flags (there may be several queued)."""
+    for _ in range(16):
+        if ctx.error == "GL_NO_ERROR":
+            return
 
 
 def _release_framebuffers(pair: tuple[Any, Any]) -> None:

@@ -21,9 +21,10 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 from toolkit.params import Params, choice, number
+from toolkit.rendering.textures import KINDS, Color
 
-TEXTURES = ("noise", "marble", "leafy")
-Color = tuple[int, int, int]
+TEXTURES = KINDS
+"""The procedural textures a material or background can use."""
 
 
 class SceneError(InputError):
@@ -130,37 +131,11 @@ class Lighting(_Settings):
 
 
 @dataclass(frozen=True)
-class Material(_Settings):
-    """The object's surface: a solid colour, a procedural texture, or an image texture.
+class _Surface(_Settings):
+    """What materials and backgrounds share: a colour, or a procedural or image texture
+    repeating every ``tile`` image pixels."""
 
-    Textures are mapped without texture coordinates (triplanar projection in the object's
-    own frame), ``tile`` pixels per repeat at the object's size in the image, so that an
-    object and a background with the same texture and tile have the same texture scale.
-    """
-
-    kind: str = choice("solid", ("solid", *TEXTURES, "image"), "surface kind")
-    color: Color = (205, 170, 125)
-    image: str = ""
-    tile: float = number(160.0, 4.0, 16384.0, "texture repeat, image pixels")
-    seed: int = number(0, 0, 2**32 - 1, "seed of a procedural texture")
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_color("color", self.color)
-        if self.kind == "image" and not self.image:
-            raise SceneError("setting 'image' is empty; a material of kind 'image' needs the "
-                             "path of an image file")
-
-
-@dataclass(frozen=True)
-class Background(_Settings):
-    """What lies behind the object: a colour, a procedural or image texture, or nothing.
-
-    Textures tile the image at ``tile`` pixels per repeat; an ``image`` is scaled to cover
-    the picture; ``transparent`` leaves alpha 0 around the object.
-    """
-
-    kind: str = choice("solid", ("solid", *TEXTURES, "image", "transparent"), "backdrop kind")
+    kind: str = "solid"
     color: Color = (128, 128, 128)
     image: str = ""
     tile: float = number(160.0, 4.0, 16384.0, "texture repeat, image pixels")
@@ -170,8 +145,32 @@ class Background(_Settings):
         super().__post_init__()
         _check_color("color", self.color)
         if self.kind == "image" and not self.image:
-            raise SceneError("setting 'image' is empty; a background of kind 'image' needs "
-                             "the path of an image file")
+            raise SceneError("setting 'image' is empty; kind 'image' needs the path of an "
+                             "image file")
+
+
+@dataclass(frozen=True)
+class Material(_Surface):
+    """The object's surface: a solid colour, a procedural texture, or an image texture.
+
+    Textures are mapped without texture coordinates (triplanar projection in the object's
+    own frame), ``tile`` pixels per repeat at the object's size in the image, so that an
+    object and a background with the same texture and tile have the same texture scale.
+    """
+
+    kind: str = choice("solid", ("solid", *TEXTURES, "image"), "surface kind")
+    color: Color = (205, 170, 125)
+
+
+@dataclass(frozen=True)
+class Background(_Surface):
+    """What lies behind the object: a colour, a procedural or image texture, or nothing.
+
+    Textures tile the image at ``tile`` pixels per repeat; an ``image`` is scaled to cover
+    the picture; ``transparent`` leaves alpha 0 around the object.
+    """
+
+    kind: str = choice("solid", ("solid", *TEXTURES, "image", "transparent"), "backdrop kind")
 
 
 @dataclass(frozen=True)
