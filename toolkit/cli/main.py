@@ -12,10 +12,10 @@ import sys
 from collections.abc import Sequence
 
 from toolkit import __version__
-from toolkit.cli import check, grow, render
+from toolkit.cli import check, evolve, grow, render, similarity
 from toolkit.errors import ToolkitError
 
-COMMANDS = (grow, render, check)
+COMMANDS = (grow, evolve, similarity, render, check)
 
 
 def parser() -> argparse.ArgumentParser:

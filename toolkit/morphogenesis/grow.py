@@ -26,6 +26,10 @@ DEFAULT_CYCLES = 40
 FINAL_RELAXATION = 10
 """Relaxation steps after the last cycle, so the embryo leaves the simulation at rest."""
 
+RELAXATION_WITHOUT_DIVISION = 10
+"""Relaxation steps per cycle (at least) when cells cannot divide: tissue that cannot add or
+rearrange cells must even them out by moving them, or growth squeezes them into slivers."""
+
 
 @dataclass(frozen=True)
 class Embryo:
@@ -147,5 +151,11 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
         tissue = mechanics.grow(tissue, topology, genotype.growth, genotype.mechanics.contact)
     dents = death.dying_vertices(tissue, topology, genotype.death) if genotype.death.enabled \
         else None
-    tissue = mechanics.relax(tissue, topology, genotype.mechanics, dents=dents)
+    steps = genotype.mechanics.iterations if genotype.division.enabled else max(
+        genotype.mechanics.iterations, RELAXATION_WITHOUT_DIVISION)
+    tissue = mechanics.relax(tissue, topology, genotype.mechanics, steps, dents=dents)
+    if not genotype.division.enabled and genotype.mechanics.contact > 0:
+        # Tissue that cannot divide cannot extrude squeezed cells either: keep its walls
+        # apart every cycle, not only at the end.
+        tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact)
     return tissue, topology

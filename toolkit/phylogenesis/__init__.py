@@ -1,0 +1,1 @@
+"""Virtual phylogenesis: lineages, categories, feature distributions and similarity."""

@@ -1,0 +1,440 @@
+"""Lineages: family trees of specimens grown by virtual phylogenesis, and their categories.
+
+An ancestor (the icosahedron, a grown embryo, or any closed triangle mesh) founds generation
+G1 by procreating; in each later generation, selected specimens procreate again. A child
+inherits its parent's mesh (and the tissue's material directions) and a mutated copy of its
+parent's genotype, and grows further.
+
+Cell division (and cell death, which also changes the cells) happens only in generations up to
+``division_until``, and there it is shared by siblings: the parent first develops with
+division under its own genotype (the trunk), then each child mutates and grows on from the
+trunk without dividing. So siblings always correspond, and with one ancestor every specimen
+after ``division_until`` corresponds to every other vertex for vertex (the paper's Figure 3:
+icosahedron -> G1 with division, G2 and G3 without; its Figure 6 takes principal components
+over members of two categories at once). By default the descendants of each G1 founder form a
+category (K and L in Figure 3).
+
+Every specimen's randomness comes from ``SeedSequence(seed, spawn_key=(generation, index))``,
+so a lineage is the same whatever the number of worker processes.
+"""
+
+from __future__ import annotations
+
+import json
+import string
+import sys
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from toolkit.errors import InputError
+from toolkit.mesh import Mesh, icosahedron
+from toolkit.morphogenesis import DEFAULT_CYCLES, Genotype, grow
+from toolkit.params import Params, choice, number
+from toolkit.phylogenesis.mutation import Mutation, mutate
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+
+class RecipeError(InputError):
+    """A recipe that is malformed, names an unknown setting, or holds a value out of range."""
+
+
+@dataclass(frozen=True)
+class _Settings(Params):
+    NOUN: ClassVar[str] = "setting"
+    ERROR: ClassVar[type[InputError]] = RecipeError
+
+
+@dataclass(frozen=True)
+class Ancestor(_Settings):
+    """Where the lineage starts.
+
+    ``icosahedron``; ``embryo`` (grown from ``seed`` for ``cycles``); or ``mesh``: the closed
+    triangle mesh in ``path`` (relative to the recipe), with ``repair`` to fix what can be fixed
+    safely (duplicate vertices, inconsistent winding, small holes).
+    """
+
+    kind: str = choice("icosahedron", ("icosahedron", "embryo", "mesh"), "ancestor kind")
+    path: str = ""
+    repair: bool = False
+    seed: int = number(0, 0, 2**32 - 1, "seed of an embryo ancestor")
+    cycles: int = number(DEFAULT_CYCLES, 0, 400, "growth cycles of an embryo ancestor")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.kind == "mesh" and not self.path:
+            raise RecipeError("setting 'ancestor.path' is empty; an ancestor of kind 'mesh' "
+                              "needs the path of a closed triangle mesh")
+
+
+@dataclass(frozen=True)
+class Generation(_Settings):
+    """One generation: who procreates, how many children each has, how long they grow.
+
+    ``parents`` of each founder's lineage procreate (0: all of them), chosen at ``random`` or
+    by ``feature`` (``prefer`` its ``high`` or ``low`` values).
+    """
+
+    children: int = number(2, 1, 1000, "children per parent")
+    mutation: float = number(1.0, 0.0, 20.0, "mutation strength, times the recipe's")
+    parents: int = number(0, 0, 100000, "parents per lineage (0: every specimen)")
+    choose: str = choice("random", ("random", "feature"), "how parents are chosen")
+    feature: str = "size"
+    prefer: str = choice("high", ("high", "low"), "which feature values are chosen")
+    cycles: int = number(10, 0, 400, "growth cycles (in a division generation: of the trunk)")
+    differentiate: int = number(10, 0, 400, "cycles each child grows alone after a shared "
+                                            "trunk (division generations)")
+
+
+@dataclass(frozen=True)
+class Category(_Settings):
+    """A named set of specimens: the descendants of ``founder`` (and ``members`` named)."""
+
+    name: str = "K"
+    founder: str = ""
+    members: tuple[str, ...] = ()
+    include_founder: bool = False
+
+
+@dataclass(frozen=True)
+class Recipe(_Settings):
+    """Everything that decides a lineage."""
+
+    seed: int = number(0, 0, 2**32 - 1, "root seed")
+    ancestor: Ancestor = Ancestor()
+    genotype: Genotype = field(default_factory=Genotype)
+    generations: tuple[Generation, ...] = (
+        Generation(children=2, cycles=DEFAULT_CYCLES, mutation=6.0),
+        Generation(children=6), Generation(children=5))
+    division_until: int = number(1, 0, 1000, "last generation in which cells divide")
+    mutation: Mutation = Mutation()
+    categories: tuple[Category, ...] = ()
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Recipe:
+        """Read a recipe; errors name the file and the setting."""
+        path = Path(path)
+        if not path.is_file():
+            raise RecipeError(f"recipe file not found: {path}")
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise RecipeError(f"{path}: not valid TOML ({exc})") from None
+        try:
+            recipe = cls.from_dict(data)
+        except InputError as exc:
+            raise RecipeError(f"{path}: {exc}") from None
+        if recipe.ancestor.kind == "mesh" and not Path(recipe.ancestor.path).is_absolute():
+            absolute = str((path.parent / recipe.ancestor.path).resolve())
+            recipe = replace(recipe, ancestor=replace(recipe.ancestor, path=absolute))
+        return recipe
+
+
+@dataclass(frozen=True)
+class Specimen:
+    """One member of a lineage.
+
+    ``genotype`` is None for a mesh-file ancestor, which has none.
+    """
+
+    id: str
+    generation: int
+    parent: str | None
+    founder: str | None
+    mesh: Mesh
+    material: np.ndarray = field(repr=False)
+    genotype: Genotype | None
+
+    def record(self) -> dict[str, Any]:
+        return {"id": self.id, "generation": self.generation, "parent": self.parent,
+                "founder": self.founder, "cells": len(self.mesh.faces),
+                "vertices": len(self.mesh.vertices),
+                "genotype": self.genotype.to_dict() if self.genotype else None}
+
+
+@dataclass(frozen=True)
+class Lineage:
+    """A family tree of specimens and the categories drawn from it."""
+
+    recipe: Recipe
+    specimens: tuple[Specimen, ...]
+    categories: dict[str, tuple[str, ...]]
+
+    def __getitem__(self, specimen_id: str) -> Specimen:
+        for s in self.specimens:
+            if s.id == specimen_id:
+                return s
+        raise KeyError(specimen_id)
+
+    def generation(self, g: int) -> list[Specimen]:
+        return [s for s in self.specimens if s.generation == g]
+
+    def children(self, specimen_id: str) -> list[Specimen]:
+        return [s for s in self.specimens if s.parent == specimen_id]
+
+
+def _name(index: int) -> str:
+    """Category names as in the paper's Figure 3: K, L, M, ... then C26, C27, ..."""
+    letters = string.ascii_uppercase[10:]
+    return letters[index] if index < len(letters) else f"C{index}"
+
+
+def load_ancestor(ancestor: Ancestor, genotype: Genotype) -> tuple[Mesh, np.ndarray | None,
+                                                                  Genotype | None]:
+    """The ancestor's mesh, its material directions (None: from its centroid) and genotype."""
+    if ancestor.kind == "icosahedron":
+        return icosahedron(), None, genotype
+    if ancestor.kind == "embryo":
+        from toolkit.morphogenesis import seeded
+
+        embryo = seeded(ancestor.seed, cycles=ancestor.cycles, genotype=genotype)
+        return embryo.mesh, embryo.material, embryo.genotype
+    from toolkit.io import read_mesh
+    from toolkit.phylogenesis.repair import repair, require_closed
+
+    mesh = read_mesh(ancestor.path)
+    if ancestor.repair:
+        mesh, _ = repair(mesh, ancestor.path)
+    require_closed(mesh, ancestor.path)
+    return mesh, None, genotype
+
+
+@dataclass(frozen=True)
+class Trunk:
+    """A parent's shared development, with division, before its children diverge."""
+
+    parent: Specimen
+    cycles: int
+    seed: int
+    generation: int
+    index: int
+    switches: Genotype  # whose division and death switches the trunk follows
+
+
+def develop_trunk(trunk: Trunk) -> tuple[Mesh, np.ndarray]:
+    """Grow a parent further with division (module level, for worker processes)."""
+    sequence = np.random.SeedSequence(trunk.seed, spawn_key=(trunk.generation, 2**30,
+                                                             trunk.index))
+    parent = trunk.parent
+    genotype = parent.genotype or trunk.switches
+    # A parent grown without division (a later generation) divides again if the recipe says so.
+    genotype = replace(genotype, division=replace(genotype.division,
+                                                  enabled=trunk.switches.division.enabled),
+                       death=replace(genotype.death, enabled=trunk.switches.death.enabled))
+    embryo = grow(genotype, cycles=trunk.cycles, rng=np.random.default_rng(sequence),
+                  start=parent.mesh, material=parent.material)
+    return embryo.mesh, embryo.material
+
+
+@dataclass(frozen=True)
+class Birth:
+    """What a worker needs to grow one child."""
+
+    id: str
+    generation: int
+    parent: str
+    founder: str | None
+    mesh: Mesh
+    material: np.ndarray
+    genotype: Genotype
+    cycles: int
+    seed: int
+    index: int
+    mutation: Mutation
+
+
+def give_birth(birth: Birth) -> Specimen:
+    """Mutate and grow one child without division (module level, for worker processes)."""
+    sequence = np.random.SeedSequence(birth.seed, spawn_key=(birth.generation, birth.index))
+    mutation_seq, growth_seq = sequence.spawn(2)
+    genotype = mutate(birth.genotype, birth.mutation, np.random.default_rng(mutation_seq))
+    # Death changes the cells too: neither happens here, so siblings keep corresponding.
+    still = replace(genotype, division=replace(genotype.division, enabled=False),
+                    death=replace(genotype.death, enabled=False))
+    embryo = grow(still, cycles=birth.cycles, rng=np.random.default_rng(growth_seq),
+                  start=birth.mesh, material=birth.material)
+    return Specimen(birth.id, birth.generation, birth.parent, birth.founder, embryo.mesh,
+                    embryo.material, still)
+
+
+def evolve(recipe: Recipe, jobs: int | None = 1) -> Lineage:
+    """Grow the lineage that ``recipe`` describes.
+
+    Parameters
+    ----------
+    recipe : Recipe
+    jobs : int, optional
+        Worker processes for each generation's children (1: this process).
+    """
+    from toolkit.parallel import map_processes
+
+    mesh, material, genotype = load_ancestor(recipe.ancestor, recipe.genotype)
+    ancestor = Specimen("G0-0", 0, None, None, mesh,
+                        material if material is not None else _material(mesh), genotype)
+    specimens = [ancestor]
+    current = [ancestor]
+    for g, plan in enumerate(recipe.generations, start=1):
+        parents = _choose_parents(current, plan, recipe.seed, g)
+        divide = g <= recipe.division_until
+        if divide:
+            trunks = map_processes(develop_trunk, [Trunk(p, plan.cycles, recipe.seed, g, i,
+                                                         recipe.genotype)
+                                                   for i, p in enumerate(parents)],
+                                   jobs, label=f"G{g} trunks")
+        else:
+            trunks = [(p.mesh, p.material) for p in parents]
+        mutation = _scaled(recipe.mutation, plan.mutation)
+        births = []
+        for parent, (start, start_material) in zip(parents, trunks, strict=True):
+            for _ in range(plan.children):
+                index = len(births)
+                births.append(Birth(
+                    id=f"G{g}-{index}", generation=g, parent=parent.id,
+                    founder=parent.founder if g > 1 else f"G1-{index}", mesh=start,
+                    material=start_material, genotype=parent.genotype or recipe.genotype,
+                    cycles=plan.differentiate if divide else plan.cycles, seed=recipe.seed,
+                    index=index, mutation=mutation))
+        current = map_processes(give_birth, births, jobs, label=f"G{g}")
+        specimens.extend(current)
+    categories = _categories(recipe, specimens)
+    return Lineage(recipe, tuple(specimens), categories)
+
+
+def _scaled(mutation: Mutation, factor: float) -> Mutation:
+    """``mutation`` with every strength (and the turn of sources) times ``factor``."""
+    if factor == 1.0:
+        return mutation
+    from toolkit.phylogenesis.mutation import GeneRate
+
+    def clip(x: float, hi: float) -> float:
+        return min(x * factor, hi)
+
+    return replace(mutation, strength=clip(mutation.strength, 2.0),
+                   turn=clip(mutation.turn, 3.2),
+                   rates=tuple(GeneRate(r.gene, clip(r.strength, 2.0)) for r in mutation.rates))
+
+
+def _material(mesh: Mesh) -> np.ndarray:
+    centred = mesh.vertices - mesh.vertices.mean(axis=0)
+    return centred / np.linalg.norm(centred, axis=1, keepdims=True).clip(1e-12)
+
+
+def _choose_parents(current: list[Specimen], plan: Generation, seed: int, g: int
+                    ) -> list[Specimen]:
+    """The specimens of the last generation that procreate, lineage by lineage."""
+    if plan.parents == 0:
+        return current
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(g, 2**31)))
+    by_lineage: dict[str | None, list[Specimen]] = {}
+    for s in current:
+        by_lineage.setdefault(s.founder, []).append(s)
+    chosen: list[Specimen] = []
+    for members in by_lineage.values():
+        k = min(plan.parents, len(members))
+        if plan.choose == "random":
+            picks = sorted(rng.choice(len(members), size=k, replace=False).tolist())
+        else:
+            from toolkit.phylogenesis.features import measure
+
+            values = np.array([measure(s.mesh)[plan.feature] for s in members])
+            order = np.argsort(-values if plan.prefer == "high" else values, kind="stable")
+            picks = sorted(order[:k].tolist())
+        chosen.extend(members[i] for i in picks)
+    return chosen
+
+
+def _categories(recipe: Recipe, specimens: list[Specimen]) -> dict[str, tuple[str, ...]]:
+    ids = {s.id for s in specimens}
+    if not recipe.categories:
+        founders = [s for s in specimens if s.generation == 1]
+        return {_name(i): tuple(s.id for s in specimens if s.founder == f.id
+                                and s.generation > 1) for i, f in enumerate(founders)}
+    out = {}
+    for cat in recipe.categories:
+        members = list(cat.members)
+        if cat.founder:
+            if cat.founder not in ids:
+                raise RecipeError(f"category '{cat.name}': founder '{cat.founder}' is not in "
+                                  "the lineage")
+            members += [s.id for s in specimens if _descends(s, cat.founder, specimens)]
+            if cat.include_founder:
+                members.insert(0, cat.founder)
+        unknown = [m for m in members if m not in ids]
+        if unknown:
+            raise RecipeError(f"category '{cat.name}': specimen '{unknown[0]}' is not in the "
+                              "lineage")
+        out[cat.name] = tuple(dict.fromkeys(members))
+    return out
+
+
+def _descends(s: Specimen, ancestor_id: str, specimens: list[Specimen]) -> bool:
+    parents = {x.id: x.parent for x in specimens}
+    p = s.parent
+    while p is not None:
+        if p == ancestor_id:
+            return True
+        p = parents[p]
+    return False
+
+
+# -- files ----------------------------------------------------------------------------------
+
+
+def save(lineage: Lineage, folder: str | Path) -> Path:
+    """Write ``folder/lineage.json`` and ``folder/meshes/<id>.obj``; returns the JSON path.
+
+    The JSON holds the recipe, the tree (parents, generations, founders), every genotype,
+    the categories and, for each mesh file, its sha256. Meshes are written first and the JSON
+    last, so a complete ``lineage.json`` means a complete lineage.
+    """
+    from toolkit import __version__
+    from toolkit.io import sha256_of, write_mesh, write_text
+
+    folder = Path(folder)
+    (folder / "meshes").mkdir(parents=True, exist_ok=True)
+    records = []
+    for s in lineage.specimens:
+        path = write_mesh(s.mesh, folder / "meshes" / f"{s.id}.obj")
+        records.append({**s.record(), "mesh": f"meshes/{s.id}.obj",
+                        "sha256": sha256_of(path)})
+    data = {"toolkit": "embryo-toolkit", "version": __version__,
+            "recipe": lineage.recipe.to_dict(), "specimens": records,
+            "categories": {k: list(v) for k, v in lineage.categories.items()}}
+    return write_text(folder / "lineage.json", json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
+def load(path: str | Path) -> tuple[dict[str, Any], dict[str, Mesh]]:
+    """Read a lineage file and its meshes (checking each mesh's sha256).
+
+    Returns the parsed JSON and the meshes by specimen id.
+    """
+    from toolkit.io import read_mesh, sha256_of
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / "lineage.json"
+    if not path.is_file():
+        raise InputError(f"lineage file not found: {path}")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        records = data["specimens"]
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise InputError(f"{path}: not a lineage file ({exc})") from None
+    meshes = {}
+    for r in records:
+        mesh_path = path.parent / r["mesh"]
+        if not mesh_path.is_file():
+            raise InputError(f"{path}: mesh file {r['mesh']} of specimen {r['id']} is missing")
+        digest = sha256_of(mesh_path)
+        if digest != r["sha256"]:
+            raise InputError(f"{mesh_path}: sha256 {digest[:12]}... does not match the lineage "
+                             f"file ({r['sha256'][:12]}...); the mesh was changed")
+        meshes[r["id"]] = read_mesh(mesh_path)
+    return data, meshes
+
