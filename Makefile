@@ -17,3 +17,5 @@ lint: setup
 
 bench: setup
 	.venv/bin/python benchmarks/bench_grow.py
+	.venv/bin/python benchmarks/bench_render.py
+	.venv/bin/python benchmarks/bench_evolve.py

@@ -4,6 +4,8 @@ The package tree is the architecture; data flows one way through it::
 
     Genotype --grow--> Embryo (Mesh + Genotype)                 morphogenesis/
     Mesh --check--> MeshReport                                  meshcheck.py
+    Embryo/Mesh --evolve--> Lineage --> categories              phylogenesis/
+    Categories --select--> members with a target distribution   phylogenesis/
     Mesh + Scene --render--> Rendering (RGBA image + mask)      rendering/
 
 Subpackages and modules
@@ -15,6 +17,9 @@ meshcheck
 morphogenesis
     Virtual morphogenesis: the genotype, morphogens, cell division, growth, movement,
     programmed cell death, mechanics, and the growth cycle that grows an embryo.
+phylogenesis
+    Virtual phylogenesis: lineages from any closed mesh, categories, feature distributions,
+    category similarity against the true genealogy.
 rendering
     Trial images on moderngl: view, size in pixels or degrees, lights, textures, backgrounds,
     camouflage scenes, object masks.

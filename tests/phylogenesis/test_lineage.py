@@ -45,14 +45,13 @@ def test_every_specimen_after_the_last_division_generation_corresponds(figure3):
     assert all(np.array_equal(s.mesh.faces, reference) for s in later)
     assert len(figure3.generation(1)[0].mesh.faces) > 20 * len(figure3.generation(0)[0]
                                                                .mesh.faces)
-    assert all(s.genotype is not None and not s.genotype.division.enabled or s.generation <= 1
-               for s in later)
+    assert all(s.genotype is not None and not s.genotype.division.enabled for s in later)
 
 
 def test_children_inherit_and_differ(figure3):
     child = figure3.generation(3)[0]
     parent = figure3[child.parent]
-    sibling = [s for s in figure3.children(parent.id) if s.id != child.id][0]
+    sibling = next(s for s in figure3.children(parent.id) if s.id != child.id)
     assert child.genotype != parent.genotype and child.genotype != sibling.genotype
     d_parent = np.sqrt(((child.mesh.vertices - parent.mesh.vertices) ** 2).sum(1).mean())
     other = figure3.generation(3)[-1]
@@ -106,7 +105,7 @@ def test_lineage_file_holds_tree_genotypes_categories_and_hashes(tmp_path):
     # A changed mesh is caught by its hash.
     path = tmp_path / "meshes" / "G2-0.obj"
     path.write_text(path.read_text().replace("v ", "v  ", 1))
-    with pytest.raises(InputError, match="sha256 .* does not match the lineage file"):
+    with pytest.raises(InputError, match=r"sha256 .* does not match the lineage file"):
         load(tmp_path)
 
 
@@ -147,7 +146,7 @@ def test_an_open_mesh_is_refused_clearly_and_a_split_stl_is_repaired(tmp_path):
     stl = write_mesh(rock, tmp_path / "rock.stl")  # STL keeps each corner apart
     split = Recipe(ancestor=Ancestor(kind="mesh", path=str(stl)),
                    generations=(Generation(children=1, cycles=2),))
-    with pytest.raises(InputError, match="rock.stl: not closed"):
+    with pytest.raises(InputError, match=r"rock\.stl: not closed"):
         evolve(split)
     repaired = evolve(Recipe(ancestor=Ancestor(kind="mesh", path=str(stl), repair=True),
                              division_until=0, generations=split.generations))

@@ -44,6 +44,6 @@ def test_same_rng_same_child():
 
 
 def test_unknown_gene_is_named():
-    with pytest.raises(MutationError, match="unknown gene 'growth.speed'"):
+    with pytest.raises(MutationError, match=r"unknown gene 'growth\.speed'"):
         Mutation(genes=("growth.speed",))
     assert {f.name for f in fields(Mutation)} >= {"strength", "turn", "genes", "rates"}

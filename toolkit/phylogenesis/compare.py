@@ -69,7 +69,10 @@ def compare(ids: Sequence[str], meshes: Mapping[str, Mesh], parents: Mapping[str
             "merge_height": _round(similarity.category_distance(linkage, index[a], index[b])),
         }
     position = {s: i for i, s in enumerate(ids)}
-    parent_index = [None if parents[s] is None else position[parents[s]] for s in ids]
+    parent_index: list[int | None] = []
+    for s in ids:
+        parent = parents[s]
+        parent_index.append(None if parent is None else position[parent])
     tree = similarity.tree_distances(parent_index)
     sub = np.array([position[m] for m in members])
     report["genealogy_correlation"] = _round(similarity.genealogy_correlation(

@@ -113,7 +113,7 @@ class Recipe(_Settings):
         Generation(children=2, cycles=DEFAULT_CYCLES, mutation=6.0),
         Generation(children=6), Generation(children=5))
     division_until: int = number(1, 0, 1000, "last generation in which cells divide")
-    mutation: Mutation = Mutation()
+    mutation: Mutation = field(default_factory=Mutation)
     categories: tuple[Category, ...] = ()
 
     @classmethod
@@ -289,8 +289,8 @@ def evolve(recipe: Recipe, jobs: int | None = 1) -> Lineage:
                                    jobs, label=f"G{g} trunks")
         else:
             trunks = [(p.mesh, p.material) for p in parents]
-        mutation = _scaled(recipe.mutation, plan.mutation)
-        births = []
+        mutation = scaled(recipe.mutation, plan.mutation)
+        births: list[Birth] = []
         for parent, (start, start_material) in zip(parents, trunks, strict=True):
             for _ in range(plan.children):
                 index = len(births)
@@ -306,7 +306,7 @@ def evolve(recipe: Recipe, jobs: int | None = 1) -> Lineage:
     return Lineage(recipe, tuple(specimens), categories)
 
 
-def _scaled(mutation: Mutation, factor: float) -> Mutation:
+def scaled(mutation: Mutation, factor: float) -> Mutation:
     """``mutation`` with every strength (and the turn of sources) times ``factor``."""
     if factor == 1.0:
         return mutation

@@ -1,0 +1,48 @@
+import numpy as np
+import pytest
+
+from toolkit.errors import InputError
+from toolkit.phylogenesis.distribution import select_members
+from toolkit.phylogenesis.lineage import Generation, Recipe, evolve
+from toolkit.phylogenesis.selection import Target, bimodality_coefficient, mid_dip
+
+
+@pytest.fixture(scope="module")
+def lineage():
+    recipe = Recipe(seed=6, generations=(
+        Generation(children=2, cycles=20, differentiate=4, mutation=6.0),
+        Generation(children=4, cycles=3, mutation=2.0),
+        Generation(children=5, cycles=4, mutation=2.0)))
+    return evolve(recipe, jobs=2)
+
+
+def test_bimodal_size_leaves_out_the_mid_sized(lineage):
+    chosen = select_members(lineage, "K", "size", Target(kind="bimodal"), 12, tolerance=0.2)
+    assert len(chosen.members) == 12 and len(set(chosen.members)) == 12
+    assert set(chosen.members) <= set(chosen.lineage.categories["K"])
+    after = chosen.values[chosen.selection.indices]
+    # A lineage's pool is clumpy already (siblings resemble each other); the selection must
+    # have the dip whatever the pool looks like.
+    assert mid_dip(after) < 0.5
+    # (Sarle's bimodality coefficient is too noisy to test on 12 values; it is reported.)
+    assert np.isfinite(bimodality_coefficient(after))
+    assert chosen.selection.distance <= 0.2
+
+
+def test_a_short_pool_grows_more_candidates_reproducibly(lineage):
+    a = select_members(lineage, "L", "size", Target(kind="bimodal"), 30, tolerance=0.15)
+    b = select_members(lineage, "L", "size", Target(kind="bimodal"), 30, tolerance=0.15)
+    assert a.grown > 0 and len(a.pool) >= 30
+    assert a.members == b.members
+    new = [s for s in a.lineage.specimens if s.id not in {x.id for x in lineage.specimens}]
+    assert len(new) == a.grown
+    assert all(s.generation == 3 and s.mesh.corresponds(new[0].mesh) for s in new)
+    assert all(np.array_equal(x.mesh.vertices, y.mesh.vertices)
+               for x, y in zip(a.lineage.specimens, b.lineage.specimens, strict=True))
+
+
+def test_bad_requests(lineage):
+    with pytest.raises(InputError, match="category 'Z' is not in the lineage"):
+        select_members(lineage, "Z", "size", Target(), 3)
+    with pytest.raises(InputError, match="unknown feature 'colour'"):
+        select_members(lineage, "K", "colour", Target(), 3)

@@ -1,0 +1,113 @@
+"""``embryo select``: choose category members so that a feature follows a target distribution."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "select", help="choose category members to reach a feature distribution",
+        description="Choose COUNT members of a lineage's CATEGORY whose FEATURE follows a "
+                    "target distribution (e.g. bimodal size: mid-sized objects left out), "
+                    "growing more candidates when the category has too few. The lineage is "
+                    "regrown from its recipe (and checked against its files); OUT receives "
+                    "the lineage with any new candidates, selection.json and "
+                    "distribution.png.")
+    p.add_argument("lineage", type=Path, metavar="LINEAGE",
+                   help="lineage.json or the folder that holds it")
+    p.add_argument("--category", required=True)
+    p.add_argument("--feature", default="size", help="feature to shape (default: size)")
+    p.add_argument("--target", default="bimodal",
+                   choices=("uniform", "normal", "bimodal", "histogram"),
+                   help="target distribution (default bimodal)")
+    p.add_argument("--target-file", type=Path, help="TOML with the target's settings")
+    p.add_argument("--count", type=int, required=True, help="members to choose")
+    p.add_argument("--tolerance", type=float, default=0.1,
+                   help="largest Kolmogorov-Smirnov distance accepted (default 0.1)")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.set_defaults(run=run)
+
+
+def _target(args: argparse.Namespace) -> Any:
+    import sys
+
+    from toolkit.errors import InputError
+    from toolkit.phylogenesis.selection import Target
+
+    if args.target_file is None:
+        return Target(kind=args.target)
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+    if not args.target_file.is_file():
+        raise InputError(f"target file not found: {args.target_file}")
+    try:
+        data = tomllib.loads(args.target_file.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{args.target_file}: not valid TOML ({exc})") from None
+    try:
+        return Target.from_dict({"kind": args.target, **data})
+    except InputError as exc:
+        raise InputError(f"{args.target_file}: {exc}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    from toolkit.errors import InputError
+    from toolkit.io import write_text
+    from toolkit.phylogenesis.distribution import select_members
+    from toolkit.phylogenesis.lineage import Recipe, evolve, load, save
+    from toolkit.phylogenesis.selection import bimodality_coefficient, mid_dip, plot_distribution
+
+    if not 0.0 < args.tolerance <= 1.0:
+        raise InputError(f"--tolerance {args.tolerance}; expected a value in (0, 1]")
+    target = _target(args)
+    data, _ = load(args.lineage)
+    recipe = Recipe.from_dict(data["recipe"])
+    lineage = evolve(recipe, jobs=args.jobs)
+    stored = {r["id"]: r["sha256"] for r in data["specimens"]}
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out {args.out} is a file; expected a folder")
+    chosen = select_members(lineage, args.category, args.feature, target, args.count,
+                            tolerance=args.tolerance, jobs=args.jobs)
+    path = save(chosen.lineage, args.out)
+    regrown = {r["id"]: r["sha256"] for r in json.loads(path.read_text())["specimens"]}
+    differs = [i for i, h in stored.items() if regrown.get(i) != h]
+    if differs:
+        raise InputError(f"{args.lineage}: regrowing its recipe gave a different specimen "
+                         f"{differs[0]} (was it made by another toolkit version?); expected "
+                         "the same meshes")
+    before, after = chosen.values, chosen.values[chosen.selection.indices]
+    plot_distribution(before, after, args.feature, args.out / "distribution.png", target)
+    report = {
+        "category": args.category, "feature": args.feature, "target": target.to_dict(),
+        "count": args.count, "pool": len(chosen.pool), "grown": chosen.grown,
+        "ks_distance": round(float(chosen.selection.distance), 6),
+        "members": chosen.members,
+        "values": {m: round(float(v), 9) for m, v in zip(chosen.pool, chosen.values,
+                                                           strict=True)},
+        "pool_statistics": _stats(before, bimodality_coefficient, mid_dip),
+        "selected_statistics": _stats(after, bimodality_coefficient, mid_dip),
+    }
+    write_text(args.out / "selection.json", json.dumps(report, indent=2, sort_keys=True) + "\n")
+    s = report["selected_statistics"]
+    print(f"{args.out}/selection.json: {args.count} of {len(chosen.pool)} ({chosen.grown} "
+          f"grown); KS {report['ks_distance']:.3f}; mid-dip {s['mid_dip']:.2f}, bimodality "
+          f"coefficient {s['bimodality_coefficient']:.2f}")
+    return 0
+
+
+def _stats(values: np.ndarray, bc: Callable[[np.ndarray], float],
+           dip: Callable[[np.ndarray], float]) -> dict[str, Any]:
+    return {"n": len(values), "mean": round(float(values.mean()), 9),
+            "sd": round(float(values.std()), 9),
+            "bimodality_coefficient": round(float(bc(values)), 6) if len(values) > 3 else None,
+            "mid_dip": round(float(dip(values)), 6)}

@@ -1,0 +1,130 @@
+"""Choosing category members to reach a feature distribution (the paper's Protocol 2.2).
+
+The members of a category are measured (:mod:`toolkit.phylogenesis.features`), and n of them
+are chosen so that a feature follows a target distribution
+(:mod:`toolkit.phylogenesis.selection`), e.g. bimodal size by leaving out mid-sized objects.
+When the category has too few suitable candidates, more are grown: further children of the
+parents of its last generation, with the next seeds in line, so the result is reproducible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from toolkit.errors import InputError
+from toolkit.phylogenesis.lineage import Birth, Lineage, Specimen, give_birth, scaled
+from toolkit.phylogenesis.selection import Selection, Target, select, shortfall
+
+
+@dataclass(frozen=True)
+class Chosen:
+    """The result of :func:`select_members`.
+
+    Attributes
+    ----------
+    lineage : Lineage
+        The lineage, with any candidates grown to fill the pool.
+    pool : tuple of str
+        Every candidate considered (the category's members).
+    values : (k,) float64
+        Their feature values, in pool order.
+    selection : Selection
+        Which of them were chosen.
+    grown : int
+        Candidates grown because the pool was short.
+    """
+
+    lineage: Lineage
+    pool: tuple[str, ...]
+    values: np.ndarray
+    selection: Selection
+    grown: int
+
+    @property
+    def members(self) -> list[str]:
+        return [self.pool[i] for i in self.selection.indices]
+
+
+def select_members(lineage: Lineage, category: str, feature: str, target: Target, count: int,
+                   tolerance: float = 0.1, max_rounds: int = 6, jobs: int | None = 1
+                   ) -> Chosen:
+    """Choose ``count`` members of ``category`` whose ``feature`` follows ``target``.
+
+    Parameters
+    ----------
+    lineage : Lineage
+    category : str
+    feature : str
+        A name in :data:`toolkit.phylogenesis.features.FEATURES`.
+    target : Target
+    count : int
+        How many members to choose.
+    tolerance : float
+        Largest acceptable Kolmogorov-Smirnov distance between the chosen values and the
+        target; while the pool cannot reach it, more candidates are grown.
+    max_rounds : int
+        At most this many rounds of growing more candidates.
+    jobs : int, optional
+        Worker processes for growing candidates.
+    """
+    from toolkit.parallel import map_processes
+    from toolkit.phylogenesis.features import FEATURES, measure
+
+    if category not in lineage.categories:
+        raise InputError(f"category '{category}' is not in the lineage; expected one of "
+                         f"{', '.join(lineage.categories)}")
+    if feature not in FEATURES:
+        raise InputError(f"unknown feature '{feature}'; expected one of {', '.join(FEATURES)}")
+    if count < 1:
+        raise InputError(f"count {count}; expected at least 1 member")
+    pool = list(lineage.categories[category])
+    values = [measure(lineage[m].mesh)[feature] for m in pool]
+    grown = 0
+    for _ in range(max_rounds):
+        if len(pool) >= count and not shortfall(np.asarray(values), count, target, tolerance):
+            break
+        births = _more_candidates(lineage, pool, max(count // 2, 8))
+        new = map_processes(give_birth, births, jobs, label="more candidates")
+        lineage = _with(lineage, new, category)
+        pool += [s.id for s in new]
+        values += [measure(s.mesh)[feature] for s in new]
+        grown += len(new)
+    array = np.asarray(values, dtype=np.float64)
+    if len(pool) < count:
+        raise InputError(f"category '{category}' has {len(pool)} members after growing more; "
+                         f"expected at least {count}")
+    return Chosen(lineage, tuple(pool), array, select(array, count, target), grown)
+
+
+def _more_candidates(lineage: Lineage, pool: list[str], k: int) -> list[Birth]:
+    """More children of the parents of the pool's last generation, continuing their seeds."""
+    last = max(lineage[m].generation for m in pool)
+    if last == 0:
+        raise InputError("the category holds only the ancestor; nothing to grow more of")
+    parents = list(dict.fromkeys(lineage[m].parent for m in pool
+                                 if lineage[m].generation == last))
+    plan = lineage.recipe.generations[last - 1]
+    if last <= lineage.recipe.division_until:
+        raise InputError("more candidates can only be grown in a generation without "
+                         f"division (generation {last} divides); choose from a later one")
+    taken = [int(s.id.split("-")[1]) for s in lineage.generation(last)]
+    start = max(taken) + 1
+    births = []
+    for j in range(k):
+        parent: Specimen = lineage[parents[j % len(parents)]]  # type: ignore[index]
+        index = start + j
+        births.append(Birth(id=f"G{last}-{index}", generation=last, parent=parent.id,
+                            founder=parent.founder if last > 1 else f"G1-{index}",
+                            mesh=parent.mesh, material=parent.material,
+                            genotype=parent.genotype or lineage.recipe.genotype,
+                            cycles=plan.cycles, seed=lineage.recipe.seed, index=index,
+                            mutation=scaled(lineage.recipe.mutation, plan.mutation)))
+    return births
+
+
+def _with(lineage: Lineage, new: list[Specimen], category: str) -> Lineage:
+    categories = dict(lineage.categories)
+    categories[category] = (*categories[category], *(s.id for s in new))
+    return replace(lineage, specimens=(*lineage.specimens, *new), categories=categories)
