@@ -10,17 +10,36 @@ value given, and what is allowed. Genotypes, scenes and recipes are all built th
 from __future__ import annotations
 
 import math
+import sys
 import types
 from dataclasses import MISSING, dataclass, field, fields, is_dataclass
+from pathlib import Path
 from typing import Any, ClassVar, TypeVar, Union, get_args, get_origin, get_type_hints
 
 from toolkit.errors import InputError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 
 P = TypeVar("P", bound="Params")
 
 
 class ParamError(InputError):
     """A parameter that is unknown, missing, of the wrong type, or out of range."""
+
+
+def read_toml(path: str | Path, what: str, error: type[InputError] = InputError
+              ) -> dict[str, Any]:
+    """The table in a TOML file; a missing or malformed file raises ``error`` naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{what} file not found: {path}")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: not valid TOML ({exc})") from None
 
 
 def number(default: Any, lo: float, hi: float, doc: str) -> Any:
@@ -43,6 +62,7 @@ class Params:
 
     NOUN: ClassVar[str] = "parameter"
     ERROR: ClassVar[type[InputError]] = ParamError
+    FILE: ClassVar[str] = "parameter"  # what a TOML file of these is called in messages
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -71,6 +91,15 @@ class Params:
             else:
                 out[f.name] = value
         return out
+
+    @classmethod
+    def from_toml(cls: type[P], path: str | Path) -> P:
+        """Read from a TOML file; errors name the file and the setting."""
+        data = read_toml(path, cls.FILE, cls.ERROR)
+        try:
+            return cls.from_dict(data)
+        except InputError as exc:
+            raise cls.ERROR(f"{path}: {exc}") from None
 
     @classmethod
     def from_dict(cls: type[P], data: Any, where: str = "") -> P:

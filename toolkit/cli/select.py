@@ -37,23 +37,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _target(args: argparse.Namespace) -> Any:
-    import sys
-
     from toolkit.errors import InputError
+    from toolkit.params import read_toml
     from toolkit.phylogenesis.selection import Target
 
     if args.target_file is None:
         return Target(kind=args.target)
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover
-        import tomli as tomllib
-    if not args.target_file.is_file():
-        raise InputError(f"target file not found: {args.target_file}")
-    try:
-        data = tomllib.loads(args.target_file.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{args.target_file}: not valid TOML ({exc})") from None
+    data = read_toml(args.target_file, "target")
     try:
         return Target.from_dict({"kind": args.target, **data})
     except InputError as exc:

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import string
-import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, ClassVar
@@ -34,11 +33,6 @@ from toolkit.mesh import Mesh, icosahedron
 from toolkit.morphogenesis import DEFAULT_CYCLES, Genotype, grow
 from toolkit.params import Params, choice, number
 from toolkit.phylogenesis.mutation import Mutation, mutate
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 
 class RecipeError(InputError):
@@ -116,20 +110,14 @@ class Recipe(_Settings):
     mutation: Mutation = field(default_factory=Mutation)
     categories: tuple[Category, ...] = ()
 
+    FILE: ClassVar[str] = "recipe"
+
     @classmethod
     def from_toml(cls, path: str | Path) -> Recipe:
-        """Read a recipe; errors name the file and the setting."""
+        """Read a recipe; errors name the file and the setting. A relative ancestor path is
+        taken relative to the recipe file."""
+        recipe = super().from_toml(path)
         path = Path(path)
-        if not path.is_file():
-            raise RecipeError(f"recipe file not found: {path}")
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise RecipeError(f"{path}: not valid TOML ({exc})") from None
-        try:
-            recipe = cls.from_dict(data)
-        except InputError as exc:
-            raise RecipeError(f"{path}: {exc}") from None
         if recipe.ancestor.kind == "mesh" and not Path(recipe.ancestor.path).is_absolute():
             absolute = str((path.parent / recipe.ancestor.path).resolve())
             recipe = replace(recipe, ancestor=replace(recipe.ancestor, path=absolute))

@@ -9,17 +9,10 @@ from the top left of the picture whatever the viewpoint, as in the paper's Figur
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any, ClassVar
 
 from toolkit.errors import InputError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 from toolkit.params import Params, choice, number
 from toolkit.rendering.textures import KINDS, Color
 
@@ -187,6 +180,8 @@ class Distractors(_Settings):
 class Scene(_Settings):
     """Everything that decides a trial image besides the mesh itself."""
 
+    FILE: ClassVar[str] = "scene"
+
     width: int = number(512, 1, 16384, "image width, pixels")
     height: int = number(512, 1, 16384, "image height, pixels")
     samples: int = number(4, 0, 16, "multisample anti-aliasing samples (0: off)")
@@ -208,22 +203,6 @@ class Scene(_Settings):
         """A copy with some settings replaced."""
         return replace(self, **changes)
 
-    @classmethod
-    def from_toml(cls, path: str | Path) -> Scene:
-        """Read a scene from a TOML file; errors name the file and the setting."""
-        path = Path(path)
-        if not path.is_file():
-            raise SceneError(f"scene file not found: {path}")
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise SceneError(f"{path}: not valid TOML ({exc})") from None
-        try:
-            return cls.from_dict(data)
-        except SceneError as exc:
-            raise SceneError(f"{path}: {exc}") from None
-
-
 def camouflage(scene: Scene, texture: str = "leafy", seed: int = 0, tile: float = 160.0,
                distractors: int = 0) -> Scene:
     """The camouflage version of ``scene`` (the paper's Figure 2B).
@@ -244,4 +223,3 @@ def camouflage(scene: Scene, texture: str = "leafy", seed: int = 0, tile: float 
         lighting=lighting,
         distractors=replace(scene.distractors, count=distractors, seed=seed),
     )
-
