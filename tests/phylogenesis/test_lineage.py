@@ -184,3 +184,31 @@ def test_named_categories_and_bad_recipes(tmp_path):
     with pytest.raises(RecipeError, match="needs the path of a closed triangle mesh"):
         Recipe.from_toml(tmp_path / "m.toml")
     json.dumps(recipe.to_dict())
+
+
+def test_committed_recipes_parse_and_their_ancestors_are_sound(request):
+    from toolkit.io import read_mesh
+
+    folder = request.config.rootpath / "stimuli" / "recipes"
+    recipes = sorted(folder.glob("*.toml"))
+    assert len(recipes) >= 2
+    for path in recipes:
+        recipe = Recipe.from_toml(path)
+        if recipe.ancestor.kind == "mesh":
+            assert check(read_mesh(recipe.ancestor.path)).ok, path
+
+
+def test_polygon_meshes_are_refused_unless_repaired(tmp_path):
+    box = trimesh.creation.box()
+    quads = [f"v {x!r} {y!r} {z!r}" for x, y, z in box.vertices.tolist()]
+    # The box's triangles pair up into its six square faces.
+    order = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    quads += ["f " + " ".join(str(i + 1) for i in q) for q in order]
+    path = tmp_path / "cube.obj"
+    path.write_text("\n".join(quads) + "\n")
+    steps = (Generation(children=1, cycles=2),)
+    with pytest.raises(InputError, match="face has 4 vertices; expected triangles"):
+        evolve(Recipe(ancestor=Ancestor(kind="mesh", path=str(path)), generations=steps))
+    lineage = evolve(Recipe(ancestor=Ancestor(kind="mesh", path=str(path), repair=True),
+                            division_until=0, generations=steps))
+    assert len(lineage.specimens[0].mesh.faces) == 12

@@ -19,8 +19,11 @@ MESH_FORMATS = (".obj", ".stl", ".ply", ".off", ".glb")
 """File extensions the toolkit reads and writes."""
 
 
-def read_mesh(path: str | os.PathLike[str]) -> Mesh:
+def read_mesh(path: str | os.PathLike[str], triangulate: bool = False) -> Mesh:
     """Read a triangle mesh from OBJ, STL, PLY, OFF or GLB.
+
+    With ``triangulate``, an OBJ's polygons are split into triangle fans (safe for the convex
+    faces modellers write); otherwise a face that is not a triangle is an error.
 
     Raises
     ------
@@ -34,13 +37,13 @@ def read_mesh(path: str | os.PathLike[str]) -> Mesh:
                          f"{', '.join(MESH_FORMATS)}")
     if not path.is_file():
         raise InputError(f"mesh file not found: {path}")
-    mesh = _read_obj(path) if suffix == ".obj" else _read_with_trimesh(path)
+    mesh = _read_obj(path, triangulate) if suffix == ".obj" else _read_with_trimesh(path)
     if len(mesh.faces) == 0:
         raise InputError(f"{path}: mesh has no faces; expected a triangle mesh")
     return mesh
 
 
-def _read_obj(path: Path) -> Mesh:
+def _read_obj(path: Path, triangulate: bool = False) -> Mesh:
     vertices: list[list[float]] = []
     faces: list[list[int]] = []
     try:
@@ -61,7 +64,7 @@ def _read_obj(path: Path) -> Mesh:
                 raise InputError(f"{path}: line {number}: vertex has "
                                  f"{len(vertices[-1])} coordinates; expected 3")
         elif parts[0] == "f":
-            if len(parts) != 4:
+            if len(parts) < 4 or (len(parts) > 4 and not triangulate):
                 raise InputError(f"{path}: line {number}: face has {len(parts) - 1} vertices; "
                                  "expected triangles (3)")
             try:
@@ -70,7 +73,8 @@ def _read_obj(path: Path) -> Mesh:
                 raise InputError(f"{path}: line {number}: bad face {line.strip()!r}; expected "
                                  "'f i j k' with vertex numbers") from None
             # OBJ numbers vertices from 1; negative numbers count back from the last vertex.
-            faces.append([i - 1 if i > 0 else len(vertices) + i for i in idx])
+            corners = [i - 1 if i > 0 else len(vertices) + i for i in idx]
+            faces += [[corners[0], corners[k], corners[k + 1]] for k in range(1, len(idx) - 1)]
     if not vertices:
         raise InputError(f"{path}: no vertices found; expected an OBJ mesh")
     f = np.array(faces, dtype=np.int64).reshape(-1, 3)

@@ -51,7 +51,8 @@ class Ancestor(_Settings):
 
     ``icosahedron``; ``embryo`` (grown from ``seed`` for ``cycles``); or ``mesh``: the closed
     triangle mesh in ``path`` (relative to the recipe), with ``repair`` to fix what can be fixed
-    safely (duplicate vertices, inconsistent winding, small holes).
+    safely (polygons split into triangles, duplicate vertices, inconsistent winding, small
+    holes).
     """
 
     kind: str = choice("icosahedron", ("icosahedron", "embryo", "mesh"), "ancestor kind")
@@ -186,7 +187,7 @@ def load_ancestor(ancestor: Ancestor, genotype: Genotype) -> tuple[Mesh, np.ndar
     from toolkit.io import read_mesh
     from toolkit.phylogenesis.repair import repair, require_closed
 
-    mesh = read_mesh(ancestor.path)
+    mesh = read_mesh(ancestor.path, triangulate=ancestor.repair)
     if ancestor.repair:
         mesh, _ = repair(mesh, ancestor.path)
     require_closed(mesh, ancestor.path)
