@@ -1,10 +1,12 @@
 """Trial images per second: this renderer against pyrender, and end to end.
 
-Both renderers draw the same ~20k-face mesh (the default embryo, subdivided once) at 512x512
-with 4x multisampling and one directional light, each in its own process so that their EGL
-contexts never meet. Then end-to-end throughput: render + PNG (compression level 1) +
-sha256 per image, with 1 and 2 worker processes. Prints images/s and the ratios; goals on a
-2-core machine without GPU: >= 1.5x pyrender, >= 25 images/s end to end on 2 cores.
+Both renderers draw the same ~20k-face mesh (the default embryo, subdivided once) at
+512x512 with 4x multisampling and one directional light, each in its own process so that
+their EGL contexts never meet. Then end-to-end throughput: render + PNG (compression level 1)
++ sha256 per image, with 1 and 2 worker processes, set up as ``embryo render`` sets them up
+(their share of llvmpipe threads, see :func:`toolkit.parallel.worker_setup`). Prints images/s
+and the ratios; goals on a 2-core machine without GPU: >= 1.5x pyrender, >= 25 images/s end
+to end on 2 cores.
 
 Run: ``.venv/bin/python benchmarks/bench_render.py [--images N]``
 """
@@ -87,7 +89,9 @@ def end_to_end(vertices: np.ndarray, faces: np.ndarray, count: int, jobs: int) -
     """Images per second over ``jobs`` spawned processes, each rendering its share."""
     context = multiprocessing.get_context("spawn")
     share = count // jobs
-    with context.Pool(jobs) as pool:
+    from toolkit.parallel import worker_setup
+
+    with context.Pool(jobs, initializer=worker_setup, initargs=(jobs,)) as pool:
         pool.map(_warm, range(jobs))
         start = time.perf_counter()
         pool.map(ours, [(vertices, faces, share, True)] * jobs)

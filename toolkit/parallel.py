@@ -19,6 +19,17 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 
+def worker_setup(jobs: int) -> None:
+    """Run first in each of ``jobs`` worker processes.
+
+    llvmpipe (software OpenGL) starts one rasterizer thread per CPU in every process; with a
+    process per core those threads only contend. So each worker gets its share of the CPUs
+    (measured on 2 cores, 2 workers: 22 -> 28 images/s). A user's own setting wins; a GPU
+    driver ignores it.
+    """
+    os.environ.setdefault("LP_NUM_THREADS", str(max(1, default_jobs() // max(jobs, 1))))
+
+
 def default_jobs() -> int:
     """Worker processes to use by default: the CPUs this process may run on."""
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
@@ -42,7 +53,8 @@ def map_processes(fn: Callable[[T], R], items: Iterable[T], jobs: int | None = N
                 bar.advance()
             return results
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(jobs, mp_context=context) as pool:
+        with ProcessPoolExecutor(jobs, mp_context=context, initializer=worker_setup,
+                                 initargs=(jobs,)) as pool:
             for result in pool.map(fn, todo):
                 results.append(result)
                 bar.advance()
