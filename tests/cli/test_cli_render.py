@@ -101,7 +101,7 @@ def test_bad_input_gives_one_line_exit_2_and_writes_no_image(cli, tmp_path, mesh
                          "--jobs", "1")
     assert status == 2
     assert err.count("\n") == 1 and re.search(message, err), err
-    assert not list((tmp_path / "bad").glob("*.png")) if (tmp_path / "bad").exists() else True
+    assert not list((tmp_path / "bad").glob("*.png"))  # (a missing folder globs nothing)
 
 
 def test_duplicate_names_are_refused(cli, tmp_path):

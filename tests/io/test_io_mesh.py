@@ -1,4 +1,5 @@
 import json
+import re
 
 import numpy as np
 import pytest
@@ -23,7 +24,9 @@ def test_obj_round_trip_is_exact_and_has_normals(tmp_path):
     assert np.array_equal(back.faces, mesh.faces)
     text = path.read_text()
     assert text.count("\nvn ") == len(mesh.vertices)
-    assert "f 1//1" in text or "//" in text
+    faces = [line for line in text.splitlines() if line.startswith("f ")]
+    assert len(faces) == len(mesh.faces)
+    assert all(re.fullmatch(r"f (\d+)//\1 (\d+)//\2 (\d+)//\3", line) for line in faces)
 
 
 @pytest.mark.parametrize("suffix", [".ply", ".off", ".glb"])

@@ -169,11 +169,12 @@ def test_camouflage_object_and_background_have_matching_texture_statistics(rende
     h_in = np.histogram(inside, bins)[0] / len(inside)
     h_out = np.histogram(outside, bins)[0] / len(outside)
     assert np.minimum(h_in, h_out).sum() > 0.75  # histogram intersection
-    # The same object on a plain grey background stands out.
+    # The same statistic tells the textured object from a plain grey background.
     plain = renderer.render(_sphere(), scene.with_(background=Background()))
     lum = _luminance(plain.image)
-    assert abs(lum[plain.coverage == 255].mean() - lum[plain.coverage == 0].mean()) > 0 or \
-        lum[plain.coverage == 0].std() == 0
+    h_grey = np.histogram(lum[plain.coverage == 0], bins)[0] / (plain.coverage == 0).sum()
+    h_obj = np.histogram(lum[plain.coverage == 255], bins)[0] / (plain.coverage == 255).sum()
+    assert np.minimum(h_grey, h_obj).sum() < 0.5
 
 
 def test_distractors_are_drawn_but_not_in_the_mask(renderer):
