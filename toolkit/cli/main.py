@@ -12,10 +12,10 @@ import sys
 from collections.abc import Sequence
 
 from toolkit import __version__
-from toolkit.cli import check, evolve, grow, render, select, similarity
+from toolkit.cli import check, evolve, grow, morph, render, select, similarity
 from toolkit.errors import ToolkitError
 
-COMMANDS = (grow, evolve, select, similarity, render, check)
+COMMANDS = (grow, evolve, select, similarity, morph, render, check)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -98,14 +98,20 @@ def _read_with_trimesh(path: Path) -> Mesh:
     return Mesh(vertices, faces)
 
 
-def obj_text(mesh: Mesh, normals: bool = True, comment: str | None = None) -> str:
-    """The OBJ text of ``mesh``: shortest round-trip floats, so reading it back is exact."""
+def obj_text(mesh: Mesh, normals: bool = True, comment: str | None = None,
+             vertex_normals: np.ndarray | None = None) -> str:
+    """The OBJ text of ``mesh``: shortest round-trip floats, so reading it back is exact.
+
+    ``vertex_normals`` replaces the mesh's own (area-weighted) normals, e.g. a morph's
+    interpolated ones.
+    """
     lines = [f"# {line}" for line in (comment or "").splitlines()]
     lines.append(f"# {len(mesh.vertices)} vertices, {len(mesh.faces)} faces")
     lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in mesh.vertices.tolist()]
     f = mesh.faces + 1
     if normals:
-        n = np.round(mesh.vertex_normals, 6) + 0.0  # + 0.0 turns -0.0 into 0.0
+        source = mesh.vertex_normals if vertex_normals is None else vertex_normals
+        n = np.round(source, 6) + 0.0  # + 0.0 turns -0.0 into 0.0
         lines += [f"vn {x:.6f} {y:.6f} {z:.6f}" for x, y, z in n.tolist()]
         lines += [f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in f.tolist()]
     else:
@@ -114,7 +120,8 @@ def obj_text(mesh: Mesh, normals: bool = True, comment: str | None = None) -> st
 
 
 def write_mesh(mesh: Mesh, path: str | os.PathLike[str],
-               provenance: dict[str, Any] | None = None, normals: bool = True) -> Path:
+               provenance: dict[str, Any] | None = None, normals: bool = True,
+               vertex_normals: np.ndarray | None = None) -> Path:
     """Write ``mesh`` to ``path`` (format from the extension) and its provenance sidecar.
 
     Parameters
@@ -132,7 +139,8 @@ def write_mesh(mesh: Mesh, path: str | os.PathLike[str],
         raise InputError(f"{path}: unsupported mesh format '{suffix}'; expected one of "
                          f"{', '.join(MESH_FORMATS)}")
     if suffix == ".obj":
-        write_text(path, obj_text(mesh, normals=normals, comment="written by embryo-toolkit"))
+        write_text(path, obj_text(mesh, normals=normals, comment="written by embryo-toolkit",
+                                  vertex_normals=vertex_normals))
     else:
         with atomic_path(path) as tmp:
             mesh.to_trimesh().export(tmp, file_type=suffix[1:])

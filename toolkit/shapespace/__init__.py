@@ -1,0 +1,1 @@
+"""Shape variation: morphing and principal-component shape spaces."""
