@@ -6,6 +6,8 @@ The package tree is the architecture; data flows one way through it::
     Mesh --check--> MeshReport                                  meshcheck.py
     Embryo/Mesh --evolve--> Lineage --> categories              phylogenesis/
     Categories --select--> members with a target distribution   phylogenesis/
+    corresponding Meshes --morph / pca--> new Meshes            shapespace/
+    Mesh --print--> STL at a size + printability report         fabrication/
     Mesh + Scene --render--> Rendering (RGBA image + mask)      rendering/
 
 Subpackages and modules
@@ -20,6 +22,12 @@ morphogenesis
 phylogenesis
     Virtual phylogenesis: lineages from any closed mesh, categories, feature distributions,
     category similarity against the true genealogy.
+shapespace
+    Morphing (schedules, regions, target distributions) and principal-component shape
+    spaces between corresponding meshes; strips like the paper's Figures 5 and 6.
+fabrication
+    Haptic objects: binary STL at a physical size, volume-preserving smoothing, and a
+    printability report after the float32 round trip.
 rendering
     Trial images on moderngl: view, size in pixels or degrees, lights, textures, backgrounds,
     camouflage scenes, object masks.

@@ -12,10 +12,11 @@ import sys
 from collections.abc import Sequence
 
 from toolkit import __version__
-from toolkit.cli import check, evolve, grow, morph, render, select, similarity
+from toolkit.cli import check, evolve, grow, morph, pca, render, select, similarity
+from toolkit.cli import print as print_
 from toolkit.errors import ToolkitError
 
-COMMANDS = (grow, evolve, select, similarity, morph, render, check)
+COMMANDS = (grow, evolve, select, similarity, morph, pca, print_, render, check)
 
 
 def parser() -> argparse.ArgumentParser:

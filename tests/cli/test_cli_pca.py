@@ -1,0 +1,75 @@
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from toolkit.io import read_mesh, write_mesh
+from toolkit.mesh import Mesh
+
+
+@pytest.fixture
+def meshes(tmp_path):
+    s = trimesh.creation.icosphere(subdivisions=2)
+    rng = np.random.default_rng(1)
+    paths = []
+    for i in range(8):
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        v = s.vertices * (1 + 0.4 * np.exp(3 * (s.vertices @ d - 1)))[:, None]
+        paths.append(write_mesh(Mesh(v, s.faces), tmp_path / f"m{i}.obj"))
+    return paths
+
+
+def test_fit_then_strip_grid_and_sample(cli, tmp_path, meshes):
+    space = tmp_path / "space.npz"
+    status, _, err = cli("pca", "fit", *map(str, meshes), "--scale", "sd", "--out",
+                         str(space))
+    assert status == 0, err
+    summary = json.loads(space.with_suffix(".json").read_text())
+    assert summary["components"] == 7 and summary["scale"] == "sd"
+    assert sum(summary["explained_variance_ratio"]) == pytest.approx(1.0)
+    mean = read_mesh(tmp_path / "space-mean.obj")
+    expected = np.mean([read_mesh(p).vertices for p in meshes], axis=0)
+    assert np.allclose(mean.vertices, expected)
+    status, _, err = cli("pca", "sample", str(space), "--strip", "1", "--out",
+                         str(tmp_path / "s"))
+    assert status == 0, err
+    objs = sorted((tmp_path / "s").glob("pc1-*.obj"))
+    assert len(objs) == 21 and (tmp_path / "s" / "strip.png").is_file()
+    assert np.allclose(read_mesh(objs[10]).vertices, mean.vertices)  # weight 0 is the mean
+    record = json.loads((tmp_path / "s" / "pc1-00.json").read_text())
+    assert record["weight"] == 2.0 and record["scale"] == "sd"
+    status, _, err = cli("pca", "sample", str(space), "--grid", "1", "2", "--weights", "1",
+                         "0", "-1", "--out", str(tmp_path / "g"))
+    assert status == 0 and len(list((tmp_path / "g").glob("grid-*.obj"))) == 9, err
+    status, _, err = cli("pca", "sample", str(space), "--count", "4", "--seed", "3", "--out",
+                         str(tmp_path / "r"))
+    assert status == 0 and len(list((tmp_path / "r").glob("sample-*.obj"))) == 4, err
+
+
+def test_bad_pca_requests(cli, tmp_path, meshes):
+    other = trimesh.creation.icosphere(subdivisions=1)
+    odd = write_mesh(Mesh(other.vertices, other.faces), tmp_path / "odd.obj")
+    status, _, err = cli("pca", "fit", str(meshes[0]), str(odd), "--out",
+                         str(tmp_path / "x.npz"))
+    assert status == 2 and "does not correspond" in err
+    status, _, err = cli("pca", "sample", str(tmp_path / "none.npz"), "--strip", "1",
+                         "--out", str(tmp_path / "y"))
+    assert status == 2 and "none.npz" in err
+    space = tmp_path / "space.npz"
+    assert cli("pca", "fit", *map(str, meshes), "--out", str(space))[0] == 0
+    status, _, err = cli("pca", "sample", str(space), "--strip", "9", "--out",
+                         str(tmp_path / "z"))
+    assert status == 2 and "components 1..7" in err
+
+
+def test_print_through_the_command_line(cli, tmp_path):
+    from toolkit.morphogenesis import seeded
+
+    path = write_mesh(seeded(1, cycles=25).mesh, tmp_path / "e.obj")
+    status, out, err = cli("print", str(path), "--size-mm", "60", "--out", str(tmp_path / "p"))
+    assert status == 0, err
+    assert (tmp_path / "p" / "e.stl").is_file() and "printable" in out
+    status, _, err = cli("print", str(tmp_path / "missing.obj"), "--out", str(tmp_path / "q"))
+    assert status == 2 and "missing.obj" in err

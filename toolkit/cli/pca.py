@@ -1,0 +1,139 @@
+"""``embryo pca``: principal-component shape spaces (the paper's Protocol 4, Figure 6)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("pca", help="principal-component shape spaces: fit, then sample",
+                       description="Fit a shape space to corresponding meshes, then make "
+                                   "new objects from it.")
+    verbs = p.add_subparsers(dest="verb", metavar="VERB", required=True)
+    fit = verbs.add_parser("fit", help="fit a shape space to corresponding meshes",
+                           description="Fit a shape space and write SPACE (.npz) with a "
+                                       "summary SPACE.json and the average object.")
+    fit.add_argument("meshes", nargs="*", type=Path, metavar="MESH")
+    fit.add_argument("--lineage", type=Path, help="take the meshes from this lineage")
+    fit.add_argument("--category", action="append",
+                     help="with --lineage: only these categories (repeatable; default all)")
+    fit.add_argument("--scale", choices=("eigenvalue", "sd"), default="eigenvalue",
+                     help="new objects are mean + w * lambda * P (eigenvalue, as the paper "
+                          "writes) or mean + w * sqrt(lambda) * P (sd: weights in standard "
+                          "deviations)")
+    fit.add_argument("--out", type=Path, required=True, help="SPACE.npz to write")
+    fit.set_defaults(run=run_fit)
+    sample = verbs.add_parser("sample", help="new objects from a shape space",
+                              description="Write new objects from SPACE into OUT: a strip "
+                                          "along one component (Figure 6), a grid over two, "
+                                          "or a random sample.")
+    sample.add_argument("space", type=Path, metavar="SPACE")
+    how = sample.add_mutually_exclusive_group(required=True)
+    how.add_argument("--strip", type=int, metavar="C", help="component (1 = first)")
+    how.add_argument("--grid", type=int, nargs=2, metavar=("C1", "C2"))
+    how.add_argument("--count", type=int, help="draw this many objects at random")
+    sample.add_argument("--weights", type=float, nargs="+",
+                        help="weights for --strip/--grid (default +2 to -2 in steps of -0.2)")
+    sample.add_argument("--distribution", choices=("normal", "uniform"), default="normal")
+    sample.add_argument("--spread", type=float, default=1.0,
+                        help="spread of random weights, in standard deviations")
+    sample.add_argument("--seed", type=int, default=0)
+    sample.add_argument("--out", type=Path, required=True, help="output folder")
+    sample.set_defaults(run=run_sample)
+
+
+def _meshes(args: argparse.Namespace) -> tuple[list[str], list[Any]]:
+    from toolkit.errors import InputError
+    from toolkit.io import read_mesh
+
+    if args.lineage is not None:
+        from toolkit.phylogenesis.lineage import load
+
+        data, meshes = load(args.lineage)
+        categories = data.get("categories") or {}
+        names = args.category or list(categories)
+        unknown = [n for n in names if n not in categories]
+        if unknown:
+            raise InputError(f"category '{unknown[0]}' is not in {args.lineage}; expected one "
+                             f"of {', '.join(categories)}")
+        ids = list(dict.fromkeys(m for n in names for m in categories[n]))
+        return ids, [meshes[i] for i in ids]
+    if len(args.meshes) < 2:
+        raise InputError("a shape space needs at least 2 corresponding meshes (give MESH "
+                         "files or --lineage)")
+    return [str(p) for p in args.meshes], [read_mesh(p) for p in args.meshes]
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    from toolkit.io import write_mesh, write_text
+    from toolkit.shapespace.pca import fit
+
+    ids, meshes = _meshes(args)
+    space = fit(meshes, scale=args.scale)
+    path = space.save(args.out)
+    ratio = space.explained_variance_ratio
+    summary = {"space": path.name, "objects": ids, "scale": space.scale,
+               "components": len(space.eigenvalues),
+               "eigenvalues": [float(x) for x in space.eigenvalues],
+               "explained_variance_ratio": [round(float(x), 9) for x in ratio]}
+    write_text(path.with_suffix(".json"), json.dumps(summary, indent=2) + "\n")
+    write_mesh(space.mean_mesh(), path.with_name(path.stem + "-mean.obj"),
+               {"space": path.name, "what": "average object"},
+               vertex_normals=space.mean_normals)
+    top = ", ".join(f"PC{i + 1} {100 * r:.0f}%" for i, r in enumerate(ratio[:3]))
+    print(f"{path}: {len(meshes)} objects, {len(ratio)} components ({top})")
+    return 0
+
+
+def run_sample(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from toolkit.errors import InputError
+    from toolkit.io import write_mesh
+    from toolkit.shapespace.figures import strip
+    from toolkit.shapespace.pca import ShapeSpace
+
+    space = ShapeSpace.load(args.space)
+    weights = np.asarray(args.weights if args.weights else np.round(
+        np.arange(2.0, -2.0 - 1e-9, -0.2), 10))
+    args.out.mkdir(parents=True, exist_ok=True)
+    k = len(space.eigenvalues)
+    for c in ([args.strip] if args.strip else list(args.grid or [])):
+        if not 1 <= c <= k:
+            raise InputError(f"component {c}; this space has components 1..{k}")
+    source = {"space": str(args.space), "scale": space.scale}
+    if args.strip:
+        meshes = space.strip(args.strip - 1, weights)
+        for i, (w, m) in enumerate(zip(weights, meshes, strict=True)):
+            write_mesh(m, args.out / f"pc{args.strip}-{i:02d}.obj",
+                       {**source, "component": args.strip, "weight": float(w)})
+        strip(meshes, [f"{w:+.1f}" for w in weights], args.out / "strip.png",
+              title=f"PC{args.strip}, weights {weights[0]:+.1f} to {weights[-1]:+.1f} "
+                    f"({space.scale} scale)", size=96)
+        count = len(meshes)
+    elif args.grid:
+        c1, c2 = args.grid
+        rows = space.grid([c1 - 1, c2 - 1], [weights.tolist(), weights.tolist()])
+        flat = [m for row in rows for m in row]
+        labels = [f"{a:+.1f},{b:+.1f}" for a in weights for b in weights]
+        for i, (m, label) in enumerate(zip(flat, labels, strict=True)):
+            write_mesh(m, args.out / f"grid-{i:03d}.obj", {**source, "components": [c1, c2],
+                                                           "weights": label})
+        strip(flat, labels, args.out / "grid.png", title=f"PC{c1} x PC{c2}", size=72,
+              columns=len(weights))
+        count = len(flat)
+    else:
+        if args.count < 1:
+            raise InputError(f"--count {args.count}; expected at least 1")
+        meshes = space.sample(args.count, args.seed, distribution=args.distribution,
+                              spread=args.spread)
+        for i, m in enumerate(meshes):
+            write_mesh(m, args.out / f"sample-{i:03d}.obj",
+                       {**source, "seed": args.seed, "index": i,
+                        "distribution": args.distribution, "spread": args.spread})
+        count = len(meshes)
+    print(f"{args.out}: {count} objects")
+    return 0

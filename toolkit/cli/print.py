@@ -1,0 +1,80 @@
+"""``embryo print``: scale (and optionally smooth) meshes for a 3-D printer, as binary STL.
+
+Hauffen et al. (2012), Protocol 5: "'Print-out' 3-D objects using a 3-D prototyper. If
+necessary, adjust the object's size and smooth the object's surface prior to printing."
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from toolkit.errors import InputError
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "print", help="prepare meshes for 3-D printing: smooth, scale to mm, binary STL",
+        description="For each mesh: optionally Taubin-smooth it (keeping its volume), scale "
+                    "its largest extent to --size-mm, and write OUT/<name>.stl (binary), "
+                    "OUT/<name>.obj and OUT/<name>.json (printability report and settings). "
+                    "Exit status 0 when all are printable, 1 when any is not, 2 on bad input.")
+    p.add_argument("meshes", nargs="+", type=Path, metavar="MESH")
+    p.add_argument("--size-mm", type=float, default=60.0,
+                   help="largest extent in millimetres (default 60, as in the paper)")
+    p.add_argument("--smooth", type=int, default=0, metavar="N",
+                   help="Taubin smoothing iterations before scaling (default 0: none)")
+    p.add_argument("--min-wall-mm", type=float, default=1.0,
+                   help="thinnest wall the printer makes (default 1.0 mm)")
+    p.add_argument("--out", type=Path, required=True, help="output folder (created if needed)")
+    p.set_defaults(run=run)
+
+
+def _validate(args: argparse.Namespace) -> None:
+    if not (math.isfinite(args.size_mm) and args.size_mm > 0):
+        raise InputError(f"--size-mm {args.size_mm}; expected a positive number of mm")
+    if args.smooth < 0:
+        raise InputError(f"--smooth {args.smooth}; expected an iteration count >= 0")
+    if not (math.isfinite(args.min_wall_mm) and args.min_wall_mm >= 0):
+        raise InputError(f"--min-wall-mm {args.min_wall_mm}; expected a number >= 0")
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out {args.out} is a file; expected a folder")
+    stems: dict[str, Path] = {}
+    for path in args.meshes:
+        if path.stem in stems:
+            raise InputError(f"{path} and {stems[path.stem]} would both be written as "
+                             f"{path.stem}.stl; expected distinct file names")
+        stems[path.stem] = path
+
+
+def run(args: argparse.Namespace) -> int:
+    from toolkit.fabrication.printability import report
+    from toolkit.fabrication.smoothing import smooth
+    from toolkit.fabrication.stl import scale_to, write_stl
+    from toolkit.io import read_mesh, sha256_of, write_mesh, write_sidecar
+
+    _validate(args)
+    # Read everything first, so that a bad file stops the run before anything is written.
+    meshes = [(path, read_mesh(path)) for path in args.meshes]
+    args.out.mkdir(parents=True, exist_ok=True)
+    printable = True
+    for path, mesh in meshes:
+        if args.smooth:
+            mesh = smooth(mesh, args.smooth, preserve_volume=True)
+        mesh = scale_to(mesh, args.size_mm)
+        stl = write_stl(mesh, args.out / f"{path.stem}.stl", name=f"embryo-toolkit {path.stem}")
+        obj = write_mesh(mesh, args.out / f"{path.stem}.obj")
+        result = report(mesh, min_wall_mm=args.min_wall_mm)
+        write_sidecar(stl, {
+            "source": str(path), "obj": obj.name, "obj_sha256": sha256_of(obj),
+            "settings": {"size_mm": args.size_mm, "smooth_iterations": args.smooth,
+                         "preserve_volume": True, "min_wall_mm": args.min_wall_mm},
+            "faces": len(mesh.faces), "report": result.to_dict(),
+        })
+        ext = " x ".join(f"{x:.1f}" for x in result.extent_mm)
+        verdict = "printable" if result.printable else "NOT printable: " + "; ".join(
+            result.problems())
+        print(f"{stl}: {ext} mm, thinnest wall {result.thinnest_mm:.2f} mm: {verdict}")
+        printable &= result.printable
+    return 0 if printable else 1
