@@ -7,8 +7,8 @@ import trimesh
 
 import toolkit.cli.print as cli_print
 from toolkit.errors import InputError
-from toolkit.fabrication.stl import read_stl
 from toolkit.io import read_mesh, sha256_of, write_mesh
+from toolkit.io.stl import read_stl
 from toolkit.mesh import Mesh
 from toolkit.morphogenesis import seeded
 

@@ -6,7 +6,7 @@ import trimesh
 
 from toolkit.errors import InputError
 from toolkit.fabrication.printability import PrintReport, report
-from toolkit.fabrication.stl import scale_to
+from toolkit.fabrication.size import scale_to
 from toolkit.mesh import Mesh
 from toolkit.meshcheck import check
 from toolkit.morphogenesis import seeded

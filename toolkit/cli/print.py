@@ -50,9 +50,10 @@ def _validate(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from toolkit.fabrication.printability import report
+    from toolkit.fabrication.size import scale_to
     from toolkit.fabrication.smoothing import smooth
-    from toolkit.fabrication.stl import scale_to, write_stl
     from toolkit.io import read_mesh, sha256_of, write_mesh, write_sidecar
+    from toolkit.io.stl import write_stl
 
     _validate(args)
     # Read everything first, so that a bad file stops the run before anything is written.

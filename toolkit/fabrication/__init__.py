@@ -5,9 +5,9 @@ smooth the object's surface prior to printing." The paper's objects were about 6
 
 Modules
 -------
-stl
-    :func:`~toolkit.fabrication.stl.scale_to` (size in millimetres) and a binary STL writer
-    and reader of our own (deterministic bytes, atomic writes, exact vertex merging).
+size
+    :func:`~toolkit.fabrication.size.scale_to`: the object's size in millimetres. Binary STL
+    itself is read and written by :mod:`toolkit.io.stl`.
 smoothing
     :func:`~toolkit.fabrication.smoothing.taubin` lambda|mu smoothing and
     :func:`~toolkit.fabrication.smoothing.smooth`, which also keeps the enclosed volume.

@@ -1,7 +1,7 @@
 """Can this mesh be 3-D printed as it is? :func:`report` gives a :class:`PrintReport`.
 
 Everything is judged on the mesh as binary STL will store it: vertices rounded to float32 and
-identical ones merged (what :func:`toolkit.fabrication.stl.read_stl` reads back), so that a
+identical ones merged (what :func:`toolkit.io.stl.read_stl` reads back), so that a
 crack or crossing created by rounding is found before the file goes to the printer. Topology
 and self-intersections come from :mod:`toolkit.meshcheck`; coordinates are taken as mm.
 
@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from toolkit.errors import InputError
-from toolkit.fabrication.stl import float32_round_trip
+from toolkit.io.stl import float32_round_trip
 from toolkit.mesh import Mesh
 from toolkit.meshcheck import check
 
@@ -106,7 +106,7 @@ def report(mesh: Mesh, min_wall_mm: float = 1.0) -> PrintReport:
     Parameters
     ----------
     mesh : Mesh
-        Coordinates in millimetres (see :func:`toolkit.fabrication.stl.scale_to`).
+        Coordinates in millimetres (see :func:`toolkit.fabrication.size.scale_to`).
     min_wall_mm : float
         Thinnest wall the printer makes reliably (>= 0).
     """

@@ -1,5 +1,6 @@
-"""Mesh files: OBJ read and written here (exactly, with normals); STL, PLY, OFF and GLB read
-and written through trimesh with ``process=False`` so that no vertex is merged or reordered.
+"""Mesh files: OBJ read and written here (exactly, with normals); binary STL written by
+:mod:`toolkit.io.stl`; STL, PLY, OFF and GLB read (and PLY, OFF, GLB written) through trimesh
+with ``process=False`` so that no vertex is merged or reordered.
 """
 
 from __future__ import annotations
@@ -141,6 +142,10 @@ def write_mesh(mesh: Mesh, path: str | os.PathLike[str],
     if suffix == ".obj":
         write_text(path, obj_text(mesh, normals=normals, comment="written by embryo-toolkit",
                                   vertex_normals=vertex_normals))
+    elif suffix == ".stl":
+        from toolkit.io.stl import write_stl
+
+        write_stl(mesh, path)
     else:
         with atomic_path(path) as tmp:
             mesh.to_trimesh().export(tmp, file_type=suffix[1:])

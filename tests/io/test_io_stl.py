@@ -3,7 +3,8 @@ import pytest
 import trimesh
 
 from toolkit.errors import InputError
-from toolkit.fabrication.stl import float32_round_trip, read_stl, scale_to, stl_bytes, write_stl
+from toolkit.fabrication.size import scale_to
+from toolkit.io.stl import float32_round_trip, read_stl, stl_bytes, write_stl
 from toolkit.mesh import Mesh
 from toolkit.morphogenesis import seeded
 
