@@ -11,12 +11,15 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from toolkit.progress import Progress
 
 T = TypeVar("T")
 R = TypeVar("R")
+
+Mapper = Callable[[Callable[[Any], Any], Sequence[Any], str], list[Any]]
+"""``mapper(fn, items, label) -> [fn(x) for x in items]``, however it runs them."""
 
 
 def worker_setup(jobs: int) -> None:
@@ -59,3 +62,10 @@ def map_processes(fn: Callable[[T], R], items: Iterable[T], jobs: int | None = N
                 results.append(result)
                 bar.advance()
     return results
+
+
+def mapper_for(jobs: int | None) -> Mapper:
+    """A :data:`Mapper` over ``jobs`` local processes."""
+    def run(fn: Callable[[Any], Any], items: Sequence[Any], label: str) -> list[Any]:
+        return map_processes(fn, items, jobs, label)
+    return run

@@ -12,11 +12,24 @@ import sys
 from collections.abc import Sequence
 
 from toolkit import __version__
-from toolkit.cli import check, evolve, grow, morph, pca, render, select, similarity
+from toolkit.cli import (
+    assign,
+    build,
+    check,
+    evolve,
+    grow,
+    morph,
+    pca,
+    render,
+    select,
+    similarity,
+    verify,
+)
 from toolkit.cli import print as print_
 from toolkit.errors import ToolkitError
 
-COMMANDS = (grow, evolve, select, similarity, morph, pca, print_, render, check)
+COMMANDS = (grow, evolve, select, similarity, morph, pca, print_, render, check, build, verify,
+            assign)
 
 
 def parser() -> argparse.ArgumentParser:

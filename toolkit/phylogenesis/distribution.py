@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from toolkit.errors import InputError
+from toolkit.parallel import Mapper
 from toolkit.phylogenesis.lineage import Birth, Lineage, Specimen, give_birth, scaled
 from toolkit.phylogenesis.selection import Selection, Target, select, shortfall
 
@@ -48,8 +49,8 @@ class Chosen:
 
 
 def select_members(lineage: Lineage, category: str, feature: str, target: Target, count: int,
-                   tolerance: float = 0.1, max_rounds: int = 6, jobs: int | None = 1
-                   ) -> Chosen:
+                   tolerance: float = 0.1, max_rounds: int = 6, jobs: int | None = 1,
+                   mapper: Mapper | None = None) -> Chosen:
     """Choose ``count`` members of ``category`` whose ``feature`` follows ``target``.
 
     Parameters
@@ -68,8 +69,10 @@ def select_members(lineage: Lineage, category: str, feature: str, target: Target
         At most this many rounds of growing more candidates.
     jobs : int, optional
         Worker processes for growing candidates.
+    mapper : callable, optional
+        ``mapper(fn, items, label) -> list`` replacing ``jobs`` local processes.
     """
-    from toolkit.parallel import map_processes
+    from toolkit.parallel import mapper_for
     from toolkit.phylogenesis.features import FEATURES, measure
 
     if category not in lineage.categories:
@@ -86,7 +89,7 @@ def select_members(lineage: Lineage, category: str, feature: str, target: Target
         if len(pool) >= count and not shortfall(np.asarray(values), count, target, tolerance):
             break
         births = _more_candidates(lineage, pool, max(count // 2, 8))
-        new = map_processes(give_birth, births, jobs, label="more candidates")
+        new = (mapper or mapper_for(jobs))(give_birth, births, "more candidates")
         lineage = _with(lineage, new, category)
         pool += [s.id for s in new]
         values += [measure(s.mesh)[feature] for s in new]

@@ -31,6 +31,7 @@ import numpy as np
 from toolkit.errors import InputError
 from toolkit.mesh import Mesh, icosahedron
 from toolkit.morphogenesis import DEFAULT_CYCLES, Genotype, grow
+from toolkit.parallel import Mapper
 from toolkit.params import Params, choice, number
 from toolkit.phylogenesis.mutation import Mutation, mutate
 
@@ -252,7 +253,7 @@ def give_birth(birth: Birth) -> Specimen:
                     embryo.material, still)
 
 
-def evolve(recipe: Recipe, jobs: int | None = 1) -> Lineage:
+def evolve(recipe: Recipe, jobs: int | None = 1, mapper: Mapper | None = None) -> Lineage:
     """Grow the lineage that ``recipe`` describes.
 
     Parameters
@@ -260,8 +261,13 @@ def evolve(recipe: Recipe, jobs: int | None = 1) -> Lineage:
     recipe : Recipe
     jobs : int, optional
         Worker processes for each generation's children (1: this process).
+    mapper : callable, optional
+        ``mapper(fn, items, label) -> list``, e.g. a build executor's ``map``; replaces
+        ``jobs`` local processes.
     """
-    from toolkit.parallel import map_processes
+    from toolkit.parallel import mapper_for
+
+    run = mapper or mapper_for(jobs)
 
     mesh, material, genotype = load_ancestor(recipe.ancestor, recipe.genotype)
     ancestor = Specimen("G0-0", 0, None, None, mesh,
@@ -272,10 +278,9 @@ def evolve(recipe: Recipe, jobs: int | None = 1) -> Lineage:
         parents = _choose_parents(current, plan, recipe.seed, g)
         divide = g <= recipe.division_until
         if divide:
-            trunks = map_processes(develop_trunk, [Trunk(p, plan.cycles, recipe.seed, g, i,
-                                                         recipe.genotype)
-                                                   for i, p in enumerate(parents)],
-                                   jobs, label=f"G{g} trunks")
+            trunks = run(develop_trunk, [Trunk(p, plan.cycles, recipe.seed, g, i,
+                                               recipe.genotype)
+                                         for i, p in enumerate(parents)], f"G{g} trunks")
         else:
             trunks = [(p.mesh, p.material) for p in parents]
         mutation = scaled(recipe.mutation, plan.mutation)
@@ -289,7 +294,7 @@ def evolve(recipe: Recipe, jobs: int | None = 1) -> Lineage:
                     material=start_material, genotype=parent.genotype or recipe.genotype,
                     cycles=plan.differentiate if divide else plan.cycles, seed=recipe.seed,
                     index=index, mutation=mutation))
-        current = map_processes(give_birth, births, jobs, label=f"G{g}")
+        current = run(give_birth, births, f"G{g}")
         specimens.extend(current)
     categories = _categories(recipe, specimens)
     return Lineage(recipe, tuple(specimens), categories)

@@ -1,0 +1,254 @@
+"""Building stimulus sets: determinism across executors, resuming, verifying, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from stimset_recipes import write_tiny
+
+from conftest import run_embryo
+from toolkit.io import read_mesh
+from toolkit.stimset.build import BuildError, build
+from toolkit.stimset.executors import Dask, Local
+from toolkit.stimset.manifest import load_set, verify
+from toolkit.stimset.recipe import RecipeError, read_recipe
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file of a folder by relative path (the whole set, byte for byte)."""
+    return {p.relative_to(folder).as_posix(): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, bytes]]:
+    """The tiny set built once in this process (1 worker)."""
+    base = tmp_path_factory.mktemp("reference")
+    recipe = write_tiny(base)
+    with Local(1) as executor:
+        build(read_recipe(recipe), base / "set", executor)
+    return recipe, snapshot(base / "set")
+
+
+def test_set_holds_every_file_with_its_hash(reference):
+    _, files = reference
+    manifest = json.loads(files["manifest.json"])
+    assert manifest["categories"] == ["K", "L"]
+    assert len(manifest["exemplars"]) == 8
+    roles = [e["role"] for e in manifest["exemplars"]]
+    assert roles.count("train") == 6 and roles.count("test") == 2
+    assert len(manifest["stimuli"]) == 6 * 2 + 2 * 1
+    for relative in manifest["files"]:
+        assert relative in files
+    assert {"sheets/K.png", "sheets/L.png", "lineage/lineage.json",
+            "lineage/family-tree.png"} <= set(manifest["files"])
+    # the recipe and its lineage recipe travel with the set, and every image has its seed
+    assert manifest["recipe"]["set"]["name"] == "tiny"
+    assert manifest["recipe"]["lineage"]["seed"] == 3
+    assert all(s["seed"][:2] == [7, 3] for s in manifest["stimuli"])
+    assert not any(name.startswith(".build") for name in files)
+
+
+def test_views_differ_and_follow_the_ranges(reference):
+    _, files = reference
+    stimuli = json.loads(files["manifest.json"])["stimuli"]
+    azimuths = [s["scene"]["view"]["azimuth"] for s in stimuli]
+    fills = [s["scene"]["size"]["fill"] for s in stimuli]
+    assert len(set(azimuths)) == len(stimuli)
+    assert all(0.0 <= a <= 360.0 for a in azimuths) and all(0.6 <= f <= 0.75 for f in fills)
+    images = [files[s["image"]] for s in stimuli]
+    assert len(set(images)) == len(images)
+
+
+@pytest.mark.slow
+def test_same_set_with_two_workers_and_on_dask(reference, tmp_path):
+    recipe, files = reference
+    with Local(2) as executor:
+        build(read_recipe(recipe), tmp_path / "two", executor)
+    assert snapshot(tmp_path / "two") == files
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client, \
+            Dask(client) as executor:
+        assert executor.workers == 2
+        build(read_recipe(recipe), tmp_path / "dask", executor)
+    assert snapshot(tmp_path / "dask") == files
+
+
+def test_rebuild_of_a_finished_set_changes_nothing(reference, tmp_path):
+    recipe, files = reference
+    out = tmp_path / "set"
+    out.mkdir()
+    for name, data in files.items():
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_bytes(data)
+    (out / "images" / "K-00-v0.png").unlink()
+    with Local(1) as executor:
+        build(read_recipe(recipe), out, executor)
+    assert snapshot(out) == files
+
+
+def test_verify_names_a_changed_and_a_missing_file(reference, tmp_path):
+    _, files = reference
+    out = tmp_path / "set"
+    for name, data in files.items():
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_bytes(data)
+    status, _, _ = run_embryo("verify", str(out)).returncode, None, None
+    assert status == 0
+    stimuli = json.loads(files["manifest.json"])["stimuli"]
+    changed = out / stimuli[3]["image"]
+    data = bytearray(changed.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    changed.write_bytes(bytes(data))
+    (out / stimuli[5]["mask"]).unlink()
+    result = run_embryo("verify", str(out))
+    assert result.returncode == 1
+    assert f"changed: {stimuli[3]['image']}" in result.stderr
+    assert f"missing: {stimuli[5]['mask']}" in result.stderr
+    assert len(verify(load_set(out))) == 2
+
+
+@pytest.mark.slow
+def test_build_killed_halfway_ends_identical(reference, tmp_path):
+    recipe, files = reference
+    out = tmp_path / "set"
+    command = [sys.executable, "-m", "toolkit.cli.main", "build", str(recipe), "--out",
+               str(out), "--workers", "1"]
+    process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    done = out / ".build" / "done"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        if done.is_dir() and len(list(done.glob("*.json"))) >= 2:
+            break
+        time.sleep(0.01)
+    assert process.poll() is None, "the build finished before it could be killed"
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    assert not (out / "manifest.json").exists()
+    finished = len(list(done.glob("*.json")))
+    assert 2 <= finished < 8
+    result = run_embryo("build", str(recipe), "--out", str(out), "--workers", "2")
+    assert result.returncode == 0, result.stderr
+    assert snapshot(out) == files
+
+
+def test_other_sources_pca_morph_meshes(tmp_path):
+    from toolkit.io import write_mesh
+    from toolkit.mesh import icosahedron
+
+    meshes = tmp_path / "shapes"
+    meshes.mkdir()
+    for i in range(3):
+        ico = icosahedron()
+        write_mesh(ico.with_vertices(ico.vertices * (1.0 + 0.2 * i)), meshes / f"m{i}.obj")
+    body = """\
+name = "sources"
+seed = 2
+lineage = "lineage.toml"
+[[categories]]
+name = "P"
+source = "pca"
+category = "K"
+exemplars = 3
+train = 2
+[[categories]]
+name = "M"
+source = "morph"
+between = ["G2-0", "G2-5"]
+t = [0.2, 0.8]
+exemplars = 3
+train = 2
+[[categories]]
+name = "F"
+source = "meshes"
+paths = ["shapes/m*.obj"]
+exemplars = 3
+train = 2
+[rendering.scene]
+width = 32
+height = 32
+samples = 0
+[counterbalance]
+keys = ["a", "s", "d"]
+"""
+    recipe = write_tiny(tmp_path, body=body, name="sources.toml")
+    with Local(1) as executor:
+        stimset = build(read_recipe(recipe), tmp_path / "set", executor)
+    origins = {e.id: e.origin for e in stimset.exemplars}
+    assert [origins[f"M-0{i}"]["t"] for i in range(3)] == [0.2, 0.5, 0.8]
+    assert origins["P-01"]["pca"] == "K" and origins["F-02"]["file"] == "m2.obj"
+    p = [read_mesh(stimset.path(f"meshes/P-0{i}.obj")) for i in range(3)]
+    assert np.array_equal(p[0].faces, p[1].faces)
+    assert not np.allclose(p[0].vertices, p[1].vertices)
+    f = read_mesh(stimset.path("meshes/F-02.obj"))
+    assert np.allclose(f.vertices, icosahedron().vertices * 1.4)
+    assert verify(stimset) == []
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    ("colour = 3\n", "unknown setting 'counterbalance.colour'"),
+    ("[[categories]]\nname = \"L\"\n", "category names"),
+    ("[[categories]]\nname = \"Q\"\nsource = \"meshes\"\npaths = [\"nope.obj\"]\n"
+     "exemplars = 1\ntrain = 1\n", "mesh file not found"),
+    ("[[categories]]\nname = \"Q\"\nexemplars = 3\ntrain = 4\n", "train = 4 exceeds"),
+])
+def test_bad_recipes_give_one_line_and_status_2(tmp_path, extra, message):
+    recipe = write_tiny(tmp_path, extra)
+    result = run_embryo("build", str(recipe), "--out", str(tmp_path / "out"), "--workers", "1")
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr
+    assert not (tmp_path / "out" / "manifest.json").exists()
+
+
+def test_an_impossible_distribution_target_is_refused(tmp_path):
+    recipe = write_tiny(tmp_path, body=Path(write_tiny(tmp_path)).read_text().replace(
+        'name = "L"\n', 'name = "L"\nfeature = "size"\ntolerance = 0.05\n'
+                        'target = { kind = "normal", mean = 100.0, sd = 0.01 }\n'))
+    with Local(1) as executor, pytest.raises(BuildError, match="no 4 members reach"):
+        build(read_recipe(recipe), tmp_path / "out", executor)
+
+
+def test_a_folder_holding_another_set_is_refused(reference, tmp_path):
+    recipe, files = reference
+    out = tmp_path / "set"
+    for name, data in files.items():
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_bytes(data)
+    result = run_embryo("build", str(recipe), "--out", str(out), "--seed", "8")
+    assert result.returncode == 2
+    assert "holds a different stimulus set" in result.stderr
+    assert snapshot(out) == files
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    result = run_embryo("build", str(recipe), "--out", str(other))
+    assert result.returncode == 2 and "not empty" in result.stderr
+
+
+def test_recipe_errors_name_the_setting(tmp_path):
+    recipe = write_tiny(tmp_path, "[rendering.vary]\nfill = [0.9, 0.5]\n")
+    with pytest.raises(RecipeError, match=r"rendering.vary.fill"):
+        read_recipe(recipe)
+
+
+def test_a_missing_recipe_file(tmp_path):
+    result = run_embryo("build", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o"))
+    assert result.returncode == 2 and "not found" in result.stderr
+
+
+def test_the_demo_recipe_is_valid():
+    source = read_recipe(Path(__file__).parents[2] / "stimuli" / "recipes" / "demo.toml")
+    assert [c.exemplars for c in source.recipe.categories] == [30, 30]
+    assert all(c.train < c.exemplars for c in source.recipe.categories)

@@ -1,0 +1,140 @@
+"""Counterbalanced assignments: balance, determinism, persistence, refusals."""
+
+from __future__ import annotations
+
+import threading
+from collections import Counter
+from itertools import pairwise
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from conftest import run_embryo
+from toolkit.stimset import counterbalance as cb
+from toolkit.stimset.manifest import Exemplar, Stimulus, StimulusSet, write_manifest
+
+
+def make_set(folder: Path, categories: str = "KL", train: int = 6, test: int = 2
+             ) -> StimulusSet:
+    """A stimulus set of tiny flat images (what counterbalancing reads is the manifest)."""
+    for sub in ("meshes", "images", "masks"):
+        (folder / sub).mkdir(parents=True)
+    exemplars, stimuli = [], []
+    for c in categories:
+        for i in range(train + test):
+            eid, role = f"{c}-{i:02d}", "train" if i < train else "test"
+            (folder / f"meshes/{eid}.obj").write_text(f"# {eid}\n")
+            exemplars.append(Exemplar(eid, c, role, f"meshes/{eid}.obj"))
+            sid = f"{eid}-v0"
+            Image.new("L", (4, 4), i).save(folder / f"images/{sid}.png")
+            Image.new("L", (4, 4), 255).save(folder / f"masks/{sid}.png")
+            stimuli.append(Stimulus(sid, eid, c, role, f"images/{sid}.png",
+                                    f"masks/{sid}.png"))
+    return write_manifest(folder, "cb", 0, {}, list(categories), exemplars, stimuli)
+
+
+def test_24_participants_are_balanced(tmp_path):
+    stimset = make_set(tmp_path)
+    design = cb.Design(keys=("f", "j"), blocks=3, seed=5)
+    chosen = [cb.assignment(stimset, design, slot) for slot in range(24)]
+    mappings = Counter(tuple(a.keys.items()) for a in chosen)
+    orders = Counter(a.block_order for a in chosen)
+    assert len(mappings) == 2 and set(mappings.values()) == {12}
+    assert len(orders) == 6 and set(orders.values()) == {4}
+    pairs = Counter((tuple(a.keys.items()), a.block_order) for a in chosen)
+    assert len(pairs) == 12 and set(pairs.values()) == {2}
+    # each key serves each category equally often
+    assert Counter(a.keys["K"] for a in chosen) == {"f": 12, "j": 12}
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6])
+def test_williams_square_is_balanced(n):
+    rows = cb.williams(n)
+    assert len(rows) == (n if n % 2 == 0 else 2 * n)
+    for position in range(n):  # every block in every position equally often
+        assert set(Counter(r[position] for r in rows).values()) == {len(rows) // n}
+    follows = Counter(p for r in rows for p in pairwise(r))
+    assert len(follows) == n * (n - 1) and len(set(follows.values())) == 1
+
+
+def test_three_categories_use_every_key_permutation(tmp_path):
+    stimset = make_set(tmp_path, "ABC", train=4, test=1)
+    design = cb.Design(keys=("a", "s", "d"), blocks=2)
+    chosen = [cb.assignment(stimset, design, slot) for slot in range(12)]
+    assert len({tuple(a.keys.values()) for a in chosen}) == 6
+    assert cb.cycle(stimset, design) == 12
+
+
+def test_an_assignment_covers_the_set_and_is_deterministic(tmp_path):
+    stimset = make_set(tmp_path)
+    design = cb.Design(blocks=2, seed=1)
+    a = cb.assignment(stimset, design, 3)
+    assert a == cb.assignment(stimset, design, 3)
+    shown = [s for block in a.training for s in block]
+    assert sorted(shown) == sorted(s.id for s in stimset.select(role="train"))
+    for block in a.training:  # an equal share of each category in every block
+        assert Counter(stimset.stimulus(s).category for s in block) == {"K": 3, "L": 3}
+    assert sorted(a.test) == sorted(s.id for s in stimset.select(role="test"))
+    orders = {cb.assignment(stimset, design, slot).training for slot in range(8)}
+    assert len(orders) == 8  # trial orders differ between participants
+    other_seed = cb.assignment(stimset, cb.Design(blocks=2, seed=2), 3)
+    assert other_seed.training != a.training
+
+
+def test_claim_takes_the_next_slot_and_refuses_a_reused_id(tmp_path):
+    stimset = make_set(tmp_path)
+    cb.prepare(stimset, cb.Design(blocks=2, seed=4), 4)
+    first = cb.claim(stimset, "P01")
+    second = cb.claim(stimset, "P02")
+    assert (first.slot, second.slot) == (0, 1) and first.keys != second.keys
+    assert cb.registry(stimset) == {"P01": 0, "P02": 1}
+    with pytest.raises(cb.AssignmentError, match="'P01' already has slot 0"):
+        cb.claim(stimset, "P01")
+    assert cb.assigned(stimset, "P02") == second
+    with pytest.raises(cb.AssignmentError, match="participant id"):
+        cb.claim(stimset, "../x")
+
+
+def test_sessions_starting_at_once_take_different_slots(tmp_path):
+    stimset = make_set(tmp_path)
+    slots: list[int] = []
+    threads = [threading.Thread(target=lambda i=i: slots.append(cb.claim(stimset, f"S{i}").slot))
+               for i in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(slots) == list(range(8))
+
+
+def test_another_design_is_refused(tmp_path):
+    stimset = make_set(tmp_path)
+    cb.prepare(stimset, cb.Design(blocks=2), 2)
+    with pytest.raises(cb.AssignmentError, match="different design"):
+        cb.prepare(stimset, cb.Design(blocks=3), 2)
+
+
+def test_bad_designs(tmp_path):
+    stimset = make_set(tmp_path)
+    with pytest.raises(cb.AssignmentError, match="one key per category"):
+        cb.assignment(stimset, cb.Design(keys=("f", "j", "k")), 0)
+    with pytest.raises(cb.AssignmentError, match="distinct"):
+        cb.Design(keys=("f", "f"))
+    with pytest.raises(cb.AssignmentError, match="at least one per block"):
+        cb.assignment(stimset, cb.Design(blocks=7), 0)
+
+
+def test_embryo_assign_writes_balanced_slots(tmp_path):
+    stimset = make_set(tmp_path / "set")
+    result = run_embryo("assign", str(stimset.root), "--participants", "24", "--blocks", "2")
+    assert result.returncode == 0, result.stderr
+    assert "K=f, L=j x12; K=j, L=f x12" in result.stdout
+    assert len(list((stimset.root / "assignments").glob("slot-*.json"))) == 24
+    assert np.all([p.stat().st_size > 0 for p in (stimset.root / "assignments").iterdir()])
+    again = run_embryo("assign", str(stimset.root), "--participants", "4", "--blocks", "3")
+    assert again.returncode == 2 and "different design" in again.stderr
+    (stimset.root / "images" / "K-00-v0.png").write_bytes(b"tampered")
+    refused = run_embryo("assign", str(stimset.root), "--participants", "2")
+    assert refused.returncode == 2 and "does not match its manifest" in refused.stderr

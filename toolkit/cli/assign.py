@@ -1,0 +1,49 @@
+"""``embryo assign``: counterbalanced assignments for the participants of a stimulus set."""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "assign", help="write counterbalanced per-participant assignments",
+        description="Write DIR/assignments/: the design and one slot-NNN.json per participant "
+                    "(response key per category, training blocks in a balanced Latin-square "
+                    "order, test order). The design comes from the recipe's [counterbalance] "
+                    "table unless given here. Sessions then take the next free slot.")
+    p.add_argument("folder", type=Path, metavar="DIR")
+    p.add_argument("--participants", type=int, required=True, help="slots to write")
+    p.add_argument("--keys", help="response keys, one per category, comma-separated (f,j)")
+    p.add_argument("--blocks", type=int, help="training blocks")
+    p.add_argument("--seed", type=int, help="seed of the trial orders")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from toolkit.stimset import counterbalance as cb
+    from toolkit.stimset.manifest import load_set, require_intact
+
+    stimset = load_set(args.folder)
+    require_intact(stimset)
+    design = cb.Design.from_dict(stimset.recipe.get("set", {}).get("counterbalance", {}),
+                                 "counterbalance")
+    changes = {}
+    if args.keys is not None:
+        changes["keys"] = tuple(k.strip() for k in args.keys.split(","))
+    if args.blocks is not None:
+        changes["blocks"] = args.blocks
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    design = cb.Design.from_dict({**design.to_dict(), **changes}, "counterbalance")
+    paths = cb.prepare(stimset, design, args.participants)
+    chosen = [cb.assignment(stimset, design, slot) for slot in range(args.participants)]
+    mappings = Counter(", ".join(f"{c}={k}" for c, k in a.keys.items()) for a in chosen)
+    orders = Counter("-".join(map(str, a.block_order)) for a in chosen)
+    print(f"{paths[0].parent}: {len(paths)} assignments; one cycle is "
+          f"{cb.cycle(stimset, design)} participants")
+    print("  keys: " + "; ".join(f"{m} x{n}" for m, n in sorted(mappings.items())))
+    print("  block orders: " + "; ".join(f"{o} x{n}" for o, n in sorted(orders.items())))
+    return 0

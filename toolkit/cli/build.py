@@ -1,0 +1,38 @@
+"""``embryo build``: a whole stimulus set from its recipe, locally or on a Dask cluster."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "build", help="build a stimulus set (meshes, images, masks, sheets, manifest)",
+        description="Build the stimulus set RECIPE.toml describes into OUT: meshes/, images/, "
+                    "masks/, sheets/<category>.png, lineage/ and manifest.json (every file "
+                    "with its sha256, every seed, the recipe). Deterministic and resumable: "
+                    "run it again after an interruption and it finishes the same set.")
+    p.add_argument("recipe", type=Path, metavar="RECIPE.toml")
+    p.add_argument("--out", type=Path, required=True, help="the set's folder")
+    p.add_argument("--seed", type=int, help="override the recipe's seed")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local worker processes (default: CPUs)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run the tasks on the Dask scheduler at ADDRESS (tcp://host:8786)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from toolkit.stimset.build import build
+    from toolkit.stimset.executors import Dask, Local
+    from toolkit.stimset.recipe import read_recipe
+
+    source = read_recipe(args.recipe, seed=args.seed)
+    executor = Dask(args.scheduler) if args.scheduler else Local(args.workers)
+    with executor:
+        stimset = build(source, args.out, executor)
+    counts = ", ".join(f"{c}: {len(stimset.select(c))}" for c in stimset.categories)
+    print(f"{args.out}: stimulus set '{stimset.name}' (seed {stimset.seed}), "
+          f"{len(stimset.stimuli)} images ({counts}); manifest sha256 {stimset.sha256[:12]}")
+    return 0

@@ -1,0 +1,421 @@
+"""Building a stimulus set from its recipe: deterministic, resumable, on any executor.
+
+A build has three stages, each resumable:
+
+1. *Exemplars*: the lineage is evolved (and members selected to reach a feature
+   distribution), PCA or morph shapes are made, or mesh files are read; every exemplar gets a
+   role (training or test) from the set's seed, and its mesh is written to ``meshes/``.
+2. *Images*: one task per exemplar renders all of its images, each with the viewpoint, size
+   and texture seed drawn from ``SeedSequence(seed, spawn_key=(3, category, exemplar,
+   view))``. Tasks run on the executor; their PNG bytes come back here and are written as
+   they arrive, each task's hashes recorded in ``.build/done/``.
+3. *Manifest*: contact sheets per category, then ``manifest.json``, written last: a folder
+   with a manifest is a complete set. ``.build/`` is then removed.
+
+A build killed at any point leaves only complete files (every write is atomic). Run again,
+it keeps each finished stage and task whose files still hash as recorded and redoes the
+rest, so it ends byte-identical to an uninterrupted build. A folder holding another set (a
+different recipe or seed) is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import asdict, dataclass, replace
+from glob import glob
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from toolkit.errors import InputError
+from toolkit.mesh import Mesh
+from toolkit.stimset.executors import Executor
+from toolkit.stimset.manifest import (
+    MANIFEST,
+    Exemplar,
+    Stimulus,
+    StimulusSet,
+    load_set,
+    verify,
+    write_manifest,
+)
+from toolkit.stimset.recipe import RecipeError, RecipeFile, Source
+
+STATE = ".build"
+"""The folder of an unfinished build's state, inside the set's folder."""
+
+# Spawn keys under the set's seed: one stream per purpose, so no draw shifts another.
+_ROLES, _VIEWS, _PCA = 2, 3, 4
+
+
+class BuildError(InputError):
+    """A build that cannot go on: a folder holding another set, an unreachable target."""
+
+
+@dataclass(frozen=True)
+class ExemplarTask:
+    """Render every image of one exemplar (sent to a worker)."""
+
+    exemplar: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    stimuli: tuple[tuple[str, dict[str, Any]], ...]
+    """(stimulus id, scene as a dict with absolute image paths), in order."""
+
+
+def render_exemplar(task: ExemplarTask) -> list[tuple[str, bytes, bytes]]:
+    """(stimulus id, image PNG, mask PNG) for each image of ``task`` (runs on a worker)."""
+    from toolkit.rendering.renderer import render
+    from toolkit.rendering.scene import Scene
+
+    mesh = Mesh(task.vertices, task.faces)
+    out = []
+    for stimulus_id, scene in task.stimuli:
+        rendering = render(mesh, Scene.from_dict(scene))
+        out.append((stimulus_id, rendering.png(), rendering.mask_png()))
+    return out
+
+
+def build(source: RecipeFile, out: str | Path, executor: Executor) -> StimulusSet:
+    """Build (or finish building) the stimulus set ``source`` describes into ``out``.
+
+    Parameters
+    ----------
+    source : RecipeFile
+        From :func:`toolkit.stimset.recipe.read_recipe`.
+    out : path-like
+        The set's folder: new, empty, an unfinished build of the same recipe, or a finished
+        one (then it is only verified, and rebuilt where files changed).
+    executor : Local or Dask
+        Where the tasks run (:mod:`toolkit.stimset.executors`).
+
+    Returns
+    -------
+    StimulusSet
+    """
+    recipe = source.recipe
+    out = Path(out)
+    identity = {"name": recipe.name, "seed": recipe.seed, "recipe": source.record}
+    finished = _claim(out, identity)
+    if finished is not None:
+        return finished
+    exemplars, meshes, extra = _exemplars(source, out, executor)
+    stimuli, tasks = _plan(source, exemplars, meshes)
+    _render(out, tasks, executor)
+    extra += _sheets(out, recipe.name, [c.name for c in recipe.categories], exemplars, stimuli)
+    stimset = write_manifest(out, recipe.name, recipe.seed, source.record,
+                             [c.name for c in recipe.categories], exemplars, stimuli, extra)
+    shutil.rmtree(out / STATE)
+    return stimset
+
+
+# -- the folder -----------------------------------------------------------------------------
+
+
+def _normal(record: Any) -> Any:
+    """``record`` as JSON reads it back (tuples become lists), for comparing."""
+    return json.loads(json.dumps(record))
+
+
+def _claim(out: Path, identity: dict[str, Any]) -> StimulusSet | None:
+    """Make ``out`` this build's folder; the finished set when it is already complete."""
+    from toolkit.io import write_text
+
+    if out.exists() and not out.is_dir():
+        raise BuildError(f"--out {out} is a file; expected a folder for the stimulus set")
+    state = out / STATE / "identity.json"
+    wanted = _normal(identity)
+    if (out / MANIFEST).is_file():
+        stimset = load_set(out)
+        found = {"name": stimset.name, "seed": stimset.seed, "recipe": stimset.recipe}
+        if _normal(found) != wanted:
+            raise BuildError(f"{out} holds a different stimulus set ('{stimset.name}', seed "
+                             f"{stimset.seed}); expected an empty folder or one built from "
+                             "this recipe and seed")
+        if not verify(stimset):
+            return stimset
+        # Files changed since it was built: rebuild them (a build is deterministic).
+        (out / MANIFEST).unlink()
+    elif state.is_file():
+        if _normal(json.loads(state.read_text(encoding="utf-8"))) != wanted:
+            raise BuildError(f"{out} holds an unfinished build of a different recipe or seed; "
+                             "expected an empty folder or the same recipe and seed")
+    elif out.is_dir() and any(out.iterdir()):
+        raise BuildError(f"{out} is not empty and holds no stimulus set; expected an empty "
+                         "or new folder")
+    for sub in ("meshes", "images", "masks", "sheets", f"{STATE}/done"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    if not state.is_file():
+        write_text(state, json.dumps(identity, indent=1) + "\n")
+    return None
+
+
+def _intact(out: Path, hashes: dict[str, str]) -> bool:
+    from toolkit.io import sha256_of
+
+    return all((out / rel).is_file() and sha256_of(out / rel) == sha for rel, sha in
+               hashes.items())
+
+
+# -- stage 1: exemplars ---------------------------------------------------------------------
+
+
+def _exemplars(source: RecipeFile, out: Path, executor: Executor
+               ) -> tuple[list[Exemplar], dict[str, Mesh], list[str]]:
+    """Every exemplar, its mesh, and the lineage's files (recorded in the manifest)."""
+    from toolkit.io import read_mesh, sha256_of, write_mesh, write_text
+
+    state = out / STATE / "exemplars.json"
+    if state.is_file():
+        done = json.loads(state.read_text(encoding="utf-8"))
+        if _intact(out, done["sha256"]):
+            kept = [Exemplar(**e) for e in done["exemplars"]]
+            return kept, {e.id: read_mesh(out / e.mesh) for e in kept}, done["extra"]
+    recipe = source.recipe
+    lineage = None
+    if any(c.source != "meshes" for c in recipe.categories):
+        from toolkit.phylogenesis.lineage import Recipe, evolve
+
+        lineage = evolve(Recipe.from_toml(source.resolve(recipe.lineage)),
+                         mapper=executor.map)
+    exemplars: list[Exemplar] = []
+    meshes: dict[str, Mesh] = {}
+    for ci, category in enumerate(recipe.categories):
+        made, lineage = _category_meshes(source, ci, category, lineage, executor)
+        order = np.random.default_rng(
+            np.random.SeedSequence(recipe.seed, spawn_key=(_ROLES, ci))).permutation(len(made))
+        training = set(order[:category.train].tolist())
+        digits = max(2, len(str(len(made) - 1)))
+        for i, (mesh, origin) in enumerate(made):
+            exemplar_id = f"{category.name}-{i:0{digits}d}"
+            relative = f"meshes/{exemplar_id}.obj"
+            write_mesh(mesh, out / relative)
+            exemplars.append(Exemplar(exemplar_id, category.name,
+                                      "train" if i in training else "test", relative, origin))
+            meshes[exemplar_id] = mesh
+    extra: list[str] = []
+    if lineage is not None:
+        from toolkit.phylogenesis.familytree import family_tree
+        from toolkit.phylogenesis.lineage import save
+
+        save(lineage, out / "lineage")
+        family_tree(lineage, out / "lineage" / "family-tree.png", title=recipe.name)
+        extra = sorted(p.relative_to(out).as_posix() for p in (out / "lineage").rglob("*")
+                       if p.is_file())
+    hashes = {e.mesh: sha256_of(out / e.mesh) for e in exemplars}
+    hashes.update({rel: sha256_of(out / rel) for rel in extra})
+    write_text(state, json.dumps({"exemplars": [asdict(e) for e in exemplars],
+                                  "sha256": hashes, "extra": extra}, indent=1) + "\n")
+    return exemplars, meshes, extra
+
+
+def _category_meshes(source: RecipeFile, ci: int, category: Source, lineage: Any,
+                     executor: Executor) -> tuple[list[tuple[Mesh, dict[str, Any]]], Any]:
+    """The meshes of one category with where each came from (and the lineage, which
+    selection may have grown)."""
+    n = category.exemplars
+    where = f"category '{category.name}'"
+    if category.source == "meshes":
+        return _mesh_files(source, category), lineage
+    if category.source == "morph":
+        from toolkit.shapespace.morph import interpolate
+
+        a, b = (_specimen(lineage, s, where).mesh for s in category.between)
+        positions = np.linspace(*category.t, n) if n > 1 else np.array([category.t[0]])
+        made = []
+        for t in positions.tolist():
+            mesh, _ = interpolate(a, b, t)
+            made.append((mesh, {"morph": list(category.between), "t": t}))
+        return made, lineage
+    name = category.lineage_category
+    if name not in lineage.categories:
+        raise RecipeError(f"{where}: the lineage has no category '{name}'; expected one of "
+                          f"{', '.join(lineage.categories)}")
+    if category.source == "pca":
+        from toolkit.shapespace.pca import fit
+
+        members = lineage.categories[name]
+        space = fit([lineage[m].mesh for m in members])
+        rng = np.random.SeedSequence(source.recipe.seed, spawn_key=(_PCA, ci))
+        shapes = space.sample(n, rng, spread=category.spread,
+                              components=category.components or None)
+        return [(mesh, {"pca": name, "members": len(members), "sample": i,
+                        "spread": category.spread})
+                for i, mesh in enumerate(shapes)], lineage
+    if category.feature:
+        from toolkit.phylogenesis.distribution import select_members
+
+        chosen = select_members(lineage, name, category.feature, category.target, n,
+                                tolerance=category.tolerance, mapper=executor.map)
+        if not chosen.selection.ok(category.tolerance):
+            raise BuildError(
+                f"{where}: no {n} members reach the {category.target.kind} target for "
+                f"'{category.feature}' (KS distance {chosen.selection.distance:.3f} after "
+                f"growing {chosen.grown} more; expected at most {category.tolerance})")
+        lineage, members = chosen.lineage, chosen.members
+    else:
+        pool = sorted(lineage.categories[name],
+                      key=lambda m: (-lineage[m].generation, int(m.split("-")[1])))
+        if len(pool) < n:
+            raise RecipeError(f"{where}: the lineage's category '{name}' has {len(pool)} "
+                              f"members; expected at least exemplars = {n} (grow more "
+                              "children, or select by a feature to grow more candidates)")
+        members = pool[:n]
+    return [(lineage[m].mesh, {"specimen": m, "generation": lineage[m].generation,
+                               "lineage": "lineage/lineage.json"})
+            for m in members], lineage
+
+
+def _specimen(lineage: Any, specimen_id: str, where: str) -> Any:
+    try:
+        return lineage[specimen_id]
+    except (KeyError, InputError):
+        raise RecipeError(f"{where}: specimen '{specimen_id}' is not in the lineage; expected "
+                          "an id such as G3-0") from None
+
+
+def _mesh_files(source: RecipeFile, category: Source) -> list[tuple[Mesh, dict[str, Any]]]:
+    from toolkit.io import read_mesh, sha256_of
+    from toolkit.meshcheck import check
+
+    paths: list[Path] = []
+    for pattern in category.paths:
+        full = source.resolve(pattern)
+        if any(ch in pattern for ch in "*?["):
+            matched = sorted(Path(p) for p in glob(str(full)))
+            if not matched:
+                raise RecipeError(f"category '{category.name}': no mesh file matches {full}")
+            paths += matched
+        elif not full.is_file():
+            raise RecipeError(f"category '{category.name}': mesh file not found: {full}")
+        else:
+            paths.append(full)
+    if len(paths) < category.exemplars:
+        raise RecipeError(f"category '{category.name}': {len(paths)} mesh files; expected at "
+                          f"least exemplars = {category.exemplars}")
+    made = []
+    for path in paths[:category.exemplars]:
+        mesh = read_mesh(path)
+        report = check(mesh, self_intersection=False)
+        if not report.closed:
+            raise RecipeError(f"{path}: not a closed triangle mesh ({report.problems()[0]}); "
+                              "expected a closed mesh")
+        made.append((mesh, {"file": path.name, "sha256": sha256_of(path)}))
+    return made
+
+
+# -- stage 2: images ------------------------------------------------------------------------
+
+
+def _plan(source: RecipeFile, exemplars: list[Exemplar], meshes: dict[str, Mesh]
+          ) -> tuple[list[Stimulus], list[ExemplarTask]]:
+    """Every stimulus with its scene (drawn from its own seed), and the tasks to render them."""
+    from toolkit.rendering.scene import Scene, camouflage
+
+    recipe = source.recipe
+    rendering, vary = recipe.rendering, recipe.rendering.vary
+    base = rendering.scene
+    index = {c.name: ci for ci, c in enumerate(recipe.categories)}
+    counters: dict[str, int] = {}
+    stimuli: list[Stimulus] = []
+    tasks: list[ExemplarTask] = []
+    for exemplar in exemplars:
+        ci = index[exemplar.category]
+        ei = counters[exemplar.category] = counters.get(exemplar.category, -1) + 1
+        views = rendering.views_train if exemplar.role == "train" else rendering.views_test
+        jobs = []
+        for vi in range(views):
+            key = [recipe.seed, _VIEWS, ci, ei, vi]
+            rng = np.random.default_rng(np.random.SeedSequence(key[0], spawn_key=key[1:]))
+            view = replace(base.view, azimuth=rng.uniform(*vary.azimuth),
+                           elevation=rng.uniform(*vary.elevation),
+                           roll=rng.uniform(*vary.roll))
+            fill, degrees = rng.uniform(*vary.fill), rng.uniform(*vary.degrees)
+            size = replace(base.size, fill=fill,
+                           degrees=degrees if vary.degrees[1] > 0 else base.size.degrees)
+            texture_seed = int(rng.integers(2**32)) if vary.texture_seed else base.material.seed
+            scene: Scene = replace(base, view=view, size=size,
+                                   material=replace(base.material, seed=texture_seed),
+                                   background=replace(base.background, seed=texture_seed))
+            if rendering.camouflage:
+                scene = camouflage(scene, rendering.texture, texture_seed,
+                                   base.material.tile, rendering.distractors)
+            stimulus_id = f"{exemplar.id}-v{vi}"
+            stimuli.append(Stimulus(stimulus_id, exemplar.id, exemplar.category, exemplar.role,
+                                    f"images/{stimulus_id}.png", f"masks/{stimulus_id}.png",
+                                    key, scene.to_dict()))
+            jobs.append((stimulus_id, _with_paths(scene.to_dict(), source)))
+        mesh = meshes[exemplar.id]
+        tasks.append(ExemplarTask(exemplar.id, mesh.vertices, mesh.faces, tuple(jobs)))
+    return stimuli, tasks
+
+
+def _with_paths(scene: dict[str, Any], source: RecipeFile) -> dict[str, Any]:
+    """``scene`` with its image textures' paths made absolute (relative to the recipe)."""
+    for part in ("material", "background"):
+        if scene[part]["image"]:
+            scene[part] = {**scene[part], "image": str(source.resolve(scene[part]["image"]))}
+    return scene
+
+
+def _render(out: Path, tasks: list[ExemplarTask], executor: Executor) -> None:
+    from toolkit.io import write_bytes, write_text
+
+    def record(task: ExemplarTask) -> Path:
+        return out / STATE / "done" / f"{task.exemplar}.json"
+
+    def finished(task: ExemplarTask) -> bool:
+        path = record(task)
+        return path.is_file() and _intact(out, json.loads(path.read_text(encoding="utf-8")))
+
+    pending = [t for t in tasks if not finished(t)]
+    results = executor.imap(render_exemplar, pending, "rendering")
+    for task, images in zip(pending, results, strict=True):
+        hashes = {}
+        for stimulus_id, png, mask in images:
+            for folder, data in (("images", png), ("masks", mask)):
+                relative = f"{folder}/{stimulus_id}.png"
+                write_bytes(out / relative, data)
+                hashes[relative] = _sha256(data)
+        write_text(record(task), json.dumps(hashes, indent=1) + "\n")
+
+
+def _sha256(data: bytes) -> str:
+    import hashlib
+
+    return hashlib.sha256(data).hexdigest()
+
+
+# -- stage 3: contact sheets ----------------------------------------------------------------
+
+
+def _sheets(out: Path, name: str, categories: list[str], exemplars: list[Exemplar],
+            stimuli: list[Stimulus]) -> list[str]:
+    """One contact sheet per category: the first image of each exemplar, labelled."""
+    import io
+
+    from PIL import Image
+
+    from toolkit.contactsheet import contact_sheet
+    from toolkit.io import write_bytes
+
+    first: dict[str, Stimulus] = {}
+    for s in stimuli:
+        first.setdefault(s.exemplar, s)
+    written = []
+    for category in categories:
+        members = [e for e in exemplars if e.category == category]
+        pictures = []
+        for e in members:
+            with Image.open(out / first[e.id].image) as image:
+                pictures.append(image.convert("RGB").resize((160, 160), Image.Resampling.LANCZOS))
+        sheet = contact_sheet(pictures, [f"{e.id} {e.role}" for e in members],
+                              title=f"{name}: category {category} ({len(members)} exemplars)")
+        buffer = io.BytesIO()
+        sheet.save(buffer, format="PNG", compress_level=6)
+        relative = f"sheets/{category}.png"
+        write_bytes(out / relative, buffer.getvalue())
+        written.append(relative)
+    return written

@@ -1,0 +1,312 @@
+"""Counterbalanced per-participant assignments: response keys, training blocks, test order.
+
+Each participant takes the next *slot*. A slot decides
+
+- the response key of each category: every permutation of the keys over the categories
+  (for up to 3 categories; beyond that the cyclic shifts, a Latin square), so each key serves
+  each category equally often;
+- the order of the training blocks: the training images are dealt into ``blocks`` blocks,
+  each holding an equal share of every category, and the blocks are presented in the order
+  of one row of a balanced Latin square (Williams 1949: every block comes in every position
+  equally often, and follows every other block equally often; ``2 * blocks`` rows when
+  ``blocks`` is odd);
+- the order of the trials within each block and of the test trials: shuffled from
+  ``SeedSequence(seed, spawn_key=(slot,))``.
+
+Slot ``s`` takes key mapping ``s mod M`` and block order ``(s div M) mod R``: over every run
+of ``M * R`` consecutive participants each combination of mapping and order occurs exactly
+once, and over any number of participants each mapping and each order occurs equally often
+up to one. Assignments are deterministic from the set, the design and the slot, and are kept
+in ``<set>/assignments/``: ``design.json`` (the design), ``slot-NNN.json`` (one per slot),
+and ``registry.json`` (which participant took which slot), so that the next participant
+takes the next balanced slot and no id is used twice.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from itertools import permutations
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from toolkit.errors import InputError
+from toolkit.params import Params, number
+from toolkit.stimset.manifest import StimulusSet
+
+FORMAT = "embryo-assignment/1"
+FOLDER = "assignments"
+
+
+class AssignmentError(InputError):
+    """A counterbalancing design or assignment that cannot be used."""
+
+
+@dataclass(frozen=True)
+class Design(Params):
+    """How participants are counterbalanced (see the module docstring)."""
+
+    NOUN: ClassVar[str] = "setting"
+    ERROR: ClassVar[type[InputError]] = AssignmentError
+    FILE: ClassVar[str] = "design"
+
+    keys: tuple[str, ...] = ("f", "j")
+    blocks: int = number(2, 1, 100, "training blocks the training images are dealt into")
+    seed: int = number(0, 0, 2**32 - 1, "seed of the trial orders")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if len(set(self.keys)) != len(self.keys) or not all(
+                isinstance(k, str) and k for k in self.keys):
+            raise AssignmentError(f"setting 'keys' = {list(self.keys)!r}; expected distinct "
+                                  "key names such as ['f', 'j']")
+
+
+@dataclass(frozen=True)
+class Assignment:
+    """What one participant does.
+
+    Attributes
+    ----------
+    slot : int
+        Its place in the counterbalancing cycle.
+    participant : str or None
+        Who took it (``None`` until claimed).
+    keys : dict
+        Response key of each category.
+    block_order : tuple of int
+        Which of the dealt blocks comes first, second, ...
+    training : tuple of tuple of str
+        Stimulus ids of each training block, in presentation order.
+    test : tuple of str
+        Stimulus ids of the test trials, in presentation order.
+    manifest_sha256 : str
+        The stimulus set it belongs to.
+    """
+
+    slot: int
+    participant: str | None
+    keys: dict[str, str]
+    block_order: tuple[int, ...]
+    training: tuple[tuple[str, ...], ...]
+    test: tuple[str, ...]
+    manifest_sha256: str
+    design: Design
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"format": FORMAT, "slot": self.slot, "participant": self.participant,
+                "manifest_sha256": self.manifest_sha256, "design": self.design.to_dict(),
+                "keys": self.keys, "block_order": list(self.block_order),
+                "training": [list(b) for b in self.training], "test": list(self.test)}
+
+    @classmethod
+    def from_dict(cls, data: Any, where: str = "assignment") -> Assignment:
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise AssignmentError(f"{where}: not an assignment; expected format {FORMAT!r}")
+        try:
+            return cls(int(data["slot"]), data["participant"], dict(data["keys"]),
+                       tuple(data["block_order"]), tuple(tuple(b) for b in data["training"]),
+                       tuple(data["test"]), str(data["manifest_sha256"]),
+                       Design.from_dict(data["design"], "design"))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise AssignmentError(f"{where}: malformed assignment ({exc})") from None
+
+
+def key_mappings(categories: tuple[str, ...], keys: tuple[str, ...]
+                 ) -> list[dict[str, str]]:
+    """Every balanced way to give each category its own key."""
+    if len(keys) != len(categories):
+        raise AssignmentError(f"{len(keys)} response keys {list(keys)} for "
+                              f"{len(categories)} categories {list(categories)}; expected "
+                              "one key per category")
+    if len(keys) <= 3:
+        orders = list(permutations(keys))
+    else:
+        orders = [keys[i:] + keys[:i] for i in range(len(keys))]
+    return [dict(zip(categories, order, strict=True)) for order in orders]
+
+
+def williams(n: int) -> list[tuple[int, ...]]:
+    """Rows of a balanced Latin square of order ``n`` (``2n`` rows when ``n`` is odd)."""
+    first = [0]
+    for j in range(1, n):
+        first.append((j + 1) // 2 if j % 2 else n - j // 2)
+    rows = [tuple((x + r) % n for x in first) for r in range(n)]
+    if n % 2:
+        rows += [tuple(reversed(row)) for row in rows]
+    return rows
+
+
+def deal(stimset: StimulusSet, blocks: int) -> list[list[str]]:
+    """Training stimulus ids dealt into ``blocks`` blocks, each an equal share of every
+    category (in manifest order; the order within a block is shuffled per participant)."""
+    dealt: list[list[str]] = [[] for _ in range(blocks)]
+    for category in stimset.categories:
+        ids = [s.id for s in stimset.select(category, "train")]
+        if len(ids) < blocks:
+            raise AssignmentError(f"category '{category}' has {len(ids)} training images; "
+                                  f"expected at least one per block ({blocks} blocks)")
+        for i, stimulus_id in enumerate(ids):
+            dealt[i % blocks].append(stimulus_id)
+    return dealt
+
+
+def assignment(stimset: StimulusSet, design: Design, slot: int) -> Assignment:
+    """The assignment of ``slot`` (pure: the same inputs give the same assignment)."""
+    if slot < 0:
+        raise AssignmentError(f"slot {slot}; expected 0 or more")
+    mappings = key_mappings(stimset.categories, design.keys)
+    orders = williams(design.blocks)
+    mapping = mappings[slot % len(mappings)]
+    order = orders[(slot // len(mappings)) % len(orders)]
+    rng = np.random.default_rng(np.random.SeedSequence(design.seed, spawn_key=(slot,)))
+    dealt = deal(stimset, design.blocks)
+    training = tuple(tuple(dealt[b][i] for i in rng.permutation(len(dealt[b]))) for b in order)
+    test_ids = [s.id for s in stimset.select(role="test")]
+    if not test_ids:
+        raise AssignmentError(f"stimulus set {stimset.root} has no test images")
+    test = tuple(test_ids[i] for i in rng.permutation(len(test_ids)))
+    return Assignment(slot, None, mapping, order, training, test, stimset.sha256, design)
+
+
+def cycle(stimset: StimulusSet, design: Design) -> int:
+    """Participants in one full counterbalancing cycle (every mapping with every order)."""
+    return len(key_mappings(stimset.categories, design.keys)) * len(williams(design.blocks))
+
+
+def folder(stimset: StimulusSet) -> Path:
+    return stimset.root / FOLDER
+
+
+def prepare(stimset: StimulusSet, design: Design, participants: int) -> list[Path]:
+    """Write the design and the first ``participants`` slots into ``<set>/assignments/``.
+
+    A folder already holding another design is refused (it would unbalance the slots
+    already taken); the same design again is fine and writes nothing new.
+    """
+    from toolkit.io import write_text
+
+    if participants < 1:
+        raise AssignmentError(f"participants {participants}; expected at least 1")
+    where = folder(stimset)
+    where.mkdir(exist_ok=True)
+    existing = load_design(stimset)
+    if existing is not None and existing != design:
+        raise AssignmentError(f"{where} already holds a different design "
+                              f"({json.dumps(existing.to_dict())}); expected "
+                              f"{json.dumps(design.to_dict())} or a new stimulus set")
+    if existing is None:
+        write_text(where / "design.json", _design_text(stimset, design))
+    paths = []
+    for slot in range(participants):
+        path = where / f"slot-{slot:03d}.json"
+        if not path.exists():
+            write_text(path, json.dumps(assignment(stimset, design, slot).to_dict(),
+                                        indent=1) + "\n")
+        paths.append(path)
+    return paths
+
+
+def _design_text(stimset: StimulusSet, design: Design) -> str:
+    return json.dumps({"format": FORMAT, "manifest_sha256": stimset.sha256,
+                       "design": design.to_dict()}, indent=1) + "\n"
+
+
+def load_design(stimset: StimulusSet) -> Design | None:
+    """The design in ``<set>/assignments/design.json``, or ``None`` when there is none."""
+    path = folder(stimset) / "design.json"
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        design_data = data["design"]
+        sha = data["manifest_sha256"]
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise AssignmentError(f"{path}: malformed design ({exc})") from None
+    if sha != stimset.sha256:
+        raise AssignmentError(f"{path} belongs to another stimulus set (manifest sha256 "
+                              f"{sha[:12]}..., expected {stimset.sha256[:12]}...)")
+    return Design.from_dict(design_data, "design")
+
+
+def registry(stimset: StimulusSet) -> dict[str, int]:
+    """Which participant took which slot."""
+    path = folder(stimset) / "registry.json"
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        return {str(k): int(v) for k, v in data["participants"].items()}
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise AssignmentError(f"{path}: malformed registry ({exc})") from None
+
+
+@contextmanager
+def _locked(where: Path, timeout: float = 10.0) -> Iterator[None]:
+    """Hold ``where/.lock`` so that two sessions starting at once take different slots."""
+    lock = where / ".lock"
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            break
+        except FileExistsError:
+            if time.monotonic() > deadline:
+                raise AssignmentError(f"{lock} is held by another session; remove it if no "
+                                      "session is starting") from None
+            time.sleep(0.05)
+    try:
+        yield
+    finally:
+        os.close(fd)
+        lock.unlink(missing_ok=True)
+
+
+def claim(stimset: StimulusSet, participant: str) -> Assignment:
+    """Give ``participant`` the next free slot and record it; a reused id is refused.
+
+    Uses the set's design (``embryo assign`` writes it; without one, :class:`Design` ()).
+    """
+    from toolkit.io import write_text
+
+    if not participant or not participant.replace("-", "").replace("_", "").isalnum():
+        raise AssignmentError(f"participant id {participant!r}; expected letters, digits, "
+                              "'-' or '_'")
+    where = folder(stimset)
+    where.mkdir(exist_ok=True)
+    with _locked(where):
+        design = load_design(stimset)
+        if design is None:
+            design = Design()
+            write_text(where / "design.json", _design_text(stimset, design))
+        taken = registry(stimset)
+        if participant in taken:
+            raise AssignmentError(f"participant '{participant}' already has slot "
+                                  f"{taken[participant]} in {where}; expected a new id "
+                                  "(use --resume to continue that session)")
+        slot = len(taken)
+        chosen = assignment(stimset, design, slot)
+        chosen = Assignment(slot, participant, chosen.keys, chosen.block_order,
+                            chosen.training, chosen.test, chosen.manifest_sha256, design)
+        taken[participant] = slot
+        write_text(where / "registry.json",
+                   json.dumps({"format": FORMAT, "participants": taken}, indent=1) + "\n")
+    return chosen
+
+
+def assigned(stimset: StimulusSet, participant: str) -> Assignment:
+    """The assignment ``participant`` already claimed (for resuming a session)."""
+    taken = registry(stimset)
+    if participant not in taken:
+        raise AssignmentError(f"participant '{participant}' has no slot in "
+                              f"{folder(stimset)}; nothing to resume")
+    design = load_design(stimset) or Design()
+    chosen = assignment(stimset, design, taken[participant])
+    return Assignment(chosen.slot, participant, chosen.keys, chosen.block_order,
+                      chosen.training, chosen.test, chosen.manifest_sha256, design)

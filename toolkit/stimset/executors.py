@@ -1,0 +1,134 @@
+"""Where a build's tasks run: local worker processes, or a Dask distributed cluster.
+
+Both executors take the same module-level task functions and the same task values, and
+yield results in task order, so a build is byte-identical whichever runs it. Results come
+back to the calling process, which alone writes files: a cluster's workers need the toolkit
+installed but no access to the output folder.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any, TypeVar
+
+from toolkit.errors import InputError
+from toolkit.parallel import default_jobs, worker_setup
+from toolkit.progress import Progress
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+class Local:
+    """``workers`` spawned processes on this machine (1: run in this process)."""
+
+    def __init__(self, workers: int | None = None) -> None:
+        if workers is not None and workers < 1:
+            raise InputError(f"--workers {workers}; expected 1 or more")
+        self.workers = workers or default_jobs()
+        self._pool: ProcessPoolExecutor | None = None
+
+    def describe(self) -> str:
+        return f"{self.workers} local worker{'s' if self.workers > 1 else ''}"
+
+    def imap(self, fn: Callable[[T], R], items: Sequence[T], label: str) -> Iterator[R]:
+        """``fn`` over ``items``, yielding each result (in order) as soon as it is ready."""
+        with Progress(len(items), label) as bar:
+            if self.workers == 1 or len(items) <= 1:
+                for x in items:
+                    yield fn(x)
+                    bar.advance()
+                return
+            for result in self._executor().map(fn, items):
+                yield result
+                bar.advance()
+
+    def map(self, fn: Callable[[T], R], items: Sequence[T], label: str = "working"
+            ) -> list[R]:
+        return list(self.imap(fn, list(items), label))
+
+    def _executor(self) -> ProcessPoolExecutor:
+        # One pool for the whole build: spawning and importing costs about a second a worker.
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                self.workers, mp_context=multiprocessing.get_context("spawn"),
+                initializer=worker_setup, initargs=(self.workers,))
+        return self._pool
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> Local:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class Dask:
+    """The workers of the Dask distributed scheduler at ``address`` (e.g. ``tcp://host:8786``)
+    or of a ``distributed.Client`` given directly."""
+
+    def __init__(self, address: Any, timeout: float = 10.0) -> None:
+        try:
+            from distributed import Client
+        except ImportError:  # pragma: no cover - the cluster extra is not installed
+            raise InputError("--scheduler needs Dask: pip install 'embryo-toolkit[cluster]'"
+                             ) from None
+        if isinstance(address, Client):
+            self.client, self._own = address, False
+        else:
+            try:
+                self.client = Client(address, timeout=timeout)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise InputError(f"cannot reach the Dask scheduler at {address!r} ({exc}); "
+                                 "expected a running scheduler, e.g. tcp://host:8786"
+                                 ) from None
+            self._own = True
+        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+
+    def describe(self) -> str:
+        address = self.client.scheduler_info().get("address", "?")
+        return f"Dask cluster at {address} ({self.workers} workers)"
+
+    def imap(self, fn: Callable[[T], R], items: Sequence[T], label: str) -> Iterator[R]:
+        threads = max(1, default_jobs() // self.workers)
+        # Tasks carry meshes: send them to the workers directly, not inside the task graph.
+        data = self.client.scatter(list(items))
+        futures = self.client.map(_on_worker, [fn] * len(items), data,
+                                  [threads] * len(items), pure=False)
+        try:
+            with Progress(len(items), label) as bar:
+                for future in futures:
+                    yield future.result()
+                    bar.advance()
+        finally:
+            self.client.cancel(futures + data)
+
+    def map(self, fn: Callable[[T], R], items: Sequence[T], label: str = "working"
+            ) -> list[R]:
+        return list(self.imap(fn, list(items), label))
+
+    def close(self) -> None:
+        if self._own:
+            self.client.close()
+
+    def __enter__(self) -> Dask:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _on_worker(fn: Callable[[T], R], item: T, threads: int) -> R:
+    # Before this worker's first GL context: llvmpipe's threads would only contend.
+    os.environ.setdefault("LP_NUM_THREADS", str(threads))
+    return fn(item)
+
+
+Executor = Local | Dask

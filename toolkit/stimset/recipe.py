@@ -1,0 +1,223 @@
+"""The recipe of a stimulus set: categories, exemplars, variation, rendering, counterbalancing.
+
+A recipe is TOML; every setting is validated and an unknown one is named by its dotted path.
+Paths in it are relative to the recipe file. The demo (``stimuli/recipes/demo.toml``)::
+
+    name = "demo"
+    seed = 1
+    lineage = "figure3.toml"        # a virtual-phylogenesis recipe (categories K and L)
+
+    [[categories]]
+    name = "K"                      # source "lineage": members of the lineage's category K
+    exemplars = 30
+    train = 20                      # 20 exemplars for training, the other 10 for test
+
+    [[categories]]
+    name = "L"
+    feature = "size"                # choose the members so that size ...
+    target = { kind = "bimodal" }   # ... is bimodal (the paper's Protocol 2.2)
+
+    [rendering]
+    views_train = 2                 # images per training exemplar, each its own view
+    [rendering.vary]
+    azimuth = [0.0, 360.0]          # uniform ranges, drawn per image from its seed
+
+A category's ``source`` is one of
+
+``lineage``
+    Members of category ``category`` (default: the category's name) of the lineage; with
+    ``feature``, members chosen so that the feature follows ``target``, growing more
+    candidates when the lineage has too few.
+``meshes``
+    Closed triangle mesh files: ``paths``, each a file or a glob pattern.
+``pca``
+    New shapes drawn from the principal-component space of the lineage category
+    ``category``: each component's weight normal with ``spread`` standard deviations.
+``morph``
+    Shapes morphed between the two lineage specimens ``between``, at positions evenly
+    spaced over ``t``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+from toolkit.errors import InputError
+from toolkit.params import Params, choice, number, read_toml
+from toolkit.phylogenesis.selection import Target
+from toolkit.rendering.scene import TEXTURES, Scene
+from toolkit.stimset.counterbalance import Design
+
+SOURCES: tuple[str, ...] = ("lineage", "meshes", "pca", "morph")
+
+
+class RecipeError(InputError):
+    """A stimulus-set recipe that is malformed or names an unknown or bad setting."""
+
+
+@dataclass(frozen=True)
+class _Settings(Params):
+    NOUN: ClassVar[str] = "setting"
+    ERROR: ClassVar[type[InputError]] = RecipeError
+
+
+def _check_span(name: str, span: tuple[float, float], lo: float, hi: float) -> None:
+    a, b = span
+    if not (math.isfinite(a) and math.isfinite(b) and lo <= a <= b <= hi):
+        raise RecipeError(f"setting '{name}' = {list(span)!r}; expected [low, high] with "
+                          f"{lo} <= low <= high <= {hi}")
+
+
+@dataclass(frozen=True)
+class Source(_Settings):
+    """One category of the set and where its exemplars come from (see the module docs)."""
+
+    name: str = "K"
+    source: str = choice("lineage", SOURCES, "where the exemplars come from")
+    category: str = ""
+    paths: tuple[str, ...] = ()
+    between: tuple[str, ...] = ()
+    t: tuple[float, float] = (0.0, 1.0)
+    spread: float = number(1.0, 1e-6, 10.0, "PCA weights' standard deviation, in sds")
+    components: int = number(0, 0, 10000, "PCA components varied (0: all)")
+    exemplars: int = number(30, 1, 100000, "exemplars in the category")
+    train: int = number(20, 0, 100000, "exemplars for training; the rest are for test")
+    feature: str = ""
+    target: Target = field(default_factory=Target)
+    tolerance: float = number(0.15, 0.0, 1.0, "largest KS distance to the target")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        where = f"category '{self.name}'"
+        if not self.name or not self.name.replace("_", "").isalnum():
+            raise RecipeError(f"category name {self.name!r}; expected letters, digits or '_'")
+        if self.train > self.exemplars:
+            raise RecipeError(f"{where}: train = {self.train} exceeds exemplars = "
+                              f"{self.exemplars}; expected at most that many")
+        if self.source == "meshes" and not self.paths:
+            raise RecipeError(f"{where}: source 'meshes' needs 'paths' (mesh files or globs)")
+        if self.source == "morph" and len(self.between) != 2:
+            raise RecipeError(f"{where}: source 'morph' needs 'between' = two lineage "
+                              f"specimen ids; got {list(self.between)!r}")
+        if self.feature and self.source != "lineage":
+            raise RecipeError(f"{where}: 'feature' selection needs source 'lineage'; got "
+                              f"{self.source!r}")
+        _check_span(f"categories.{self.name}.t", self.t, 0.0, 1.0)
+        if self.feature:
+            from toolkit.phylogenesis.features import FEATURES
+
+            if self.feature not in FEATURES:
+                raise RecipeError(f"{where}: unknown feature {self.feature!r}; expected one "
+                                  f"of {', '.join(FEATURES)}")
+
+    @property
+    def lineage_category(self) -> str:
+        return self.category or self.name
+
+
+@dataclass(frozen=True)
+class Vary(_Settings):
+    """Per-image distributions: each image draws these uniformly from its own seed."""
+
+    azimuth: tuple[float, float] = (0.0, 360.0)
+    elevation: tuple[float, float] = (-15.0, 30.0)
+    roll: tuple[float, float] = (0.0, 0.0)
+    fill: tuple[float, float] = (0.6, 0.75)
+    degrees: tuple[float, float] = (0.0, 0.0)
+    texture_seed: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_span("rendering.vary.azimuth", self.azimuth, -360.0, 360.0)
+        _check_span("rendering.vary.elevation", self.elevation, -90.0, 90.0)
+        _check_span("rendering.vary.roll", self.roll, -360.0, 360.0)
+        _check_span("rendering.vary.fill", self.fill, 0.01, 1.0)
+        _check_span("rendering.vary.degrees", self.degrees, 0.0, 170.0)
+
+
+@dataclass(frozen=True)
+class Rendering(_Settings):
+    """How each exemplar becomes images: the base scene, camouflage, views, variation."""
+
+    scene: Scene = field(default_factory=Scene)
+    camouflage: bool = False
+    texture: str = choice("leafy", TEXTURES, "camouflage texture")
+    distractors: int = number(0, 0, 64, "camouflage distractor objects")
+    views_train: int = number(2, 1, 1000, "images per training exemplar")
+    views_test: int = number(1, 1, 1000, "images per test exemplar")
+    vary: Vary = field(default_factory=Vary)
+
+
+@dataclass(frozen=True)
+class SetRecipe(_Settings):
+    """Everything that decides a stimulus set."""
+
+    FILE: ClassVar[str] = "stimulus-set recipe"
+
+    name: str = "stimuli"
+    seed: int = number(0, 0, 2**32 - 1, "root seed of the set")
+    lineage: str = ""
+    categories: tuple[Source, ...] = ()
+    rendering: Rendering = field(default_factory=Rendering)
+    counterbalance: Design = field(default_factory=Design)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        names = [c.name for c in self.categories]
+        if len(names) < 2:
+            raise RecipeError(f"recipe has {len(names)} categories; expected at least 2 "
+                              "[[categories]] tables")
+        if len(set(names)) != len(names):
+            raise RecipeError(f"category names {names}; expected each name once")
+        needs = [c.name for c in self.categories if c.source != "meshes"]
+        if needs and not self.lineage:
+            raise RecipeError(f"categories {needs} come from a lineage; expected 'lineage' = "
+                              "the path of a virtual-phylogenesis recipe")
+
+
+@dataclass(frozen=True)
+class RecipeFile:
+    """A recipe as read from disk: the settings, the folder its paths are relative to, and
+    the raw tables (of it and of its lineage recipe) that the manifest records."""
+
+    recipe: SetRecipe
+    base: Path
+    record: dict[str, Any]
+
+    def resolve(self, relative: str) -> Path:
+        path = Path(relative)
+        return path if path.is_absolute() else self.base / path
+
+
+def read_recipe(path: str | Path, seed: int | None = None) -> RecipeFile:
+    """Read and validate a stimulus-set recipe (and its lineage recipe, if any).
+
+    Parameters
+    ----------
+    path : path-like
+        The TOML file.
+    seed : int, optional
+        Replaces the recipe's seed.
+    """
+    from dataclasses import replace
+
+    path = Path(path)
+    recipe = SetRecipe.from_toml(path)
+    raw = read_toml(path, SetRecipe.FILE, RecipeError)
+    if seed is not None:
+        if not 0 <= seed < 2**32:
+            raise RecipeError(f"seed {seed}; expected 0..{2**32 - 1}")
+        recipe = replace(recipe, seed=seed)
+        raw = {**raw, "seed": seed}
+    record: dict[str, Any] = {"file": path.name, "set": raw}
+    if recipe.lineage:
+        from toolkit.phylogenesis.lineage import Recipe
+
+        lineage_path = Path(recipe.lineage)
+        lineage_path = lineage_path if lineage_path.is_absolute() else path.parent / lineage_path
+        Recipe.from_toml(lineage_path)  # validate now, before anything is built
+        record["lineage"] = read_toml(lineage_path, "lineage recipe")
+    return RecipeFile(recipe, path.parent.resolve(), record)
