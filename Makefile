@@ -19,3 +19,4 @@ bench: setup
 	.venv/bin/python benchmarks/bench_grow.py
 	.venv/bin/python benchmarks/bench_render.py
 	.venv/bin/python benchmarks/bench_evolve.py
+	.venv/bin/python benchmarks/bench_build.py

@@ -1,10 +1,16 @@
 """Building a stimulus set: 1 local worker, 2 local workers, and a 2-worker Dask cluster.
 
 Builds the same recipe (default: the demo, ``stimuli/recipes/demo.toml``: a 75-specimen
-lineage and 100 images of 512 x 512) from scratch into fresh folders, side by side in one
-run, and prints images per second of the whole build and of its rendering stage, the
-speed-up from 1 to 2 workers (goal: at least 1.8) and the Dask path against the local one
-(goal: within 10 %). It also checks that the three sets are byte-identical.
+lineage and 100 images of 512 x 512) from scratch into fresh folders, each configuration in
+a fresh process, one after the other in one run. It prints images per second of the whole
+build and of its rendering stage, the speed-up from 1 to 2 workers (goal: at least 1.8) and
+the Dask path against the local one (goal: within 10 %), and checks that all the sets are
+byte-identical.
+
+On a CPU-only machine a single worker is not single-threaded: llvmpipe (software OpenGL)
+rasterizes on every core. So "1 worker" is shown twice: as a user gets it, and held to one
+core (``LP_NUM_THREADS=1``, the share each of 2 workers gets on 2 cores), which is the
+baseline of per-worker scaling.
 
 Run: ``.venv/bin/python benchmarks/bench_build.py [--recipe PATH]``
 """
@@ -13,14 +19,20 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import json
+import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from toolkit.stimset import build as build_module
-from toolkit.stimset.build import build
-from toolkit.stimset.executors import Dask, Local
-from toolkit.stimset.recipe import read_recipe
+CONFIGS = {
+    "1 worker": ("local", 1, {}),
+    "1 worker, 1 core": ("local", 1, {"LP_NUM_THREADS": "1"}),
+    "2 workers": ("local", 2, {}),
+    "Dask, 2 workers": ("dask", 2, {}),
+}
 
 
 def digest(folder: Path) -> str:
@@ -32,8 +44,12 @@ def digest(folder: Path) -> str:
     return h.hexdigest()
 
 
-def timed_build(recipe: Path, out: Path, executor: Local | Dask) -> tuple[float, float, int]:
-    """(whole build s, rendering stage s, images)."""
+def measure(recipe: Path, out: Path, kind: str, workers: int) -> dict[str, float]:
+    """Build once in this process; the whole build's and the rendering stage's seconds."""
+    from toolkit.stimset import build as build_module
+    from toolkit.stimset.executors import Dask, Local
+    from toolkit.stimset.recipe import read_recipe
+
     spent = {"render": 0.0}
     render = build_module._render
 
@@ -43,44 +59,58 @@ def timed_build(recipe: Path, out: Path, executor: Local | Dask) -> tuple[float,
         spent["render"] = time.perf_counter() - start
 
     build_module._render = timed_render
-    try:
-        start = time.perf_counter()
-        stimset = build(read_recipe(recipe), out, executor)
-        total = time.perf_counter() - start
-    finally:
-        build_module._render = render
-    return total, spent["render"], len(stimset.stimuli)
+    if kind == "local":
+        with Local(workers) as executor:
+            executor.map(abs, [0, 1])  # workers started first, as a cluster's would be
+            start = time.perf_counter()
+            stimset = build_module.build(read_recipe(recipe), out, executor)
+            total = time.perf_counter() - start
+    else:
+        from distributed import Client, LocalCluster
+
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster, Client(cluster) as client, \
+                Dask(client) as executor:
+            start = time.perf_counter()
+            stimset = build_module.build(read_recipe(recipe), out, executor)
+            total = time.perf_counter() - start
+    return {"total": total, "render": spent["render"], "images": len(stimset.stimuli)}
 
 
 def main() -> None:
     here = Path(__file__).resolve().parents[1]
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--recipe", type=Path, default=here / "stimuli/recipes/demo.toml")
+    parser.add_argument("--one", nargs=3, metavar=("KIND", "WORKERS", "OUT"),
+                        help=argparse.SUPPRESS)  # one configuration, in a child process
     args = parser.parse_args()
-    from distributed import Client, LocalCluster
-
-    results = {}
+    if args.one:
+        kind, workers, out = args.one
+        print(json.dumps(measure(args.recipe, Path(out), kind, int(workers))))
+        return
+    results, digests = {}, set()
     with tempfile.TemporaryDirectory() as tmp:
-        with Local(1) as one:
-            results["1 worker"] = timed_build(args.recipe, Path(tmp) / "one", one)
-        with Local(2) as two:
-            two.map(abs, [0, 1])  # start the workers first, as a cluster would be
-            results["2 workers"] = timed_build(args.recipe, Path(tmp) / "two", two)
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster, Client(cluster) as client, \
-                Dask(client) as dask:
-            results["Dask, 2 workers"] = timed_build(args.recipe, Path(tmp) / "dask", dask)
-        same = len({digest(Path(tmp) / name) for name in ("one", "two", "dask")}) == 1
-    print(f"recipe {args.recipe.name}: {results['1 worker'][2]} images")
-    print(f"{'executor':<16} {'build s':>8} {'images/s':>9} {'render s':>9} {'render img/s':>13}")
-    for name, (total, render, n) in results.items():
-        print(f"{name:<16} {total:8.2f} {n / total:9.1f} {render:9.2f} {n / render:13.1f}")
-    one, two, dask = results.values()
-    print(f"speed-up 1 -> 2 workers: whole build {one[0] / two[0]:.2f}x, rendering "
-          f"{one[1] / two[1]:.2f}x (goal >= 1.8)")
-    print(f"Dask / local (2 workers): whole build {dask[0] / two[0]:.2f}, rendering "
-          f"{dask[1] / two[1]:.2f} (goal <= 1.10)")
-    print(f"identical sets: {same}")
+        for i, (name, (kind, workers, env)) in enumerate(CONFIGS.items()):
+            out = Path(tmp) / str(i)
+            child = subprocess.run(
+                [sys.executable, __file__, "--recipe", str(args.recipe), "--one", kind,
+                 str(workers), str(out)], env={**os.environ, **env}, capture_output=True,
+                text=True, check=True)
+            results[name] = json.loads(child.stdout.strip().splitlines()[-1])
+            digests.add(digest(out))
+    n = results["1 worker"]["images"]
+    print(f"recipe {args.recipe.name}: {n} images, {os.cpu_count()} CPUs")
+    print(f"{'executor':<18} {'build s':>8} {'images/s':>9} {'render s':>9} {'render img/s':>13}")
+    for name, r in results.items():
+        print(f"{name:<18} {r['total']:8.2f} {n / r['total']:9.1f} {r['render']:9.2f} "
+              f"{n / r['render']:13.1f}")
+    one, core, two, dask = (results[k] for k in CONFIGS)
+    for label, base in (("1 worker", one), ("1 worker, 1 core", core)):
+        print(f"speed-up {label} -> 2 workers: whole build {base['total'] / two['total']:.2f}x,"
+              f" rendering {base['render'] / two['render']:.2f}x (goal >= 1.8)")
+    print(f"Dask / local (2 workers): whole build {dask['total'] / two['total']:.2f}, "
+          f"rendering {dask['render'] / two['render']:.2f} (goal <= 1.10)")
+    print(f"identical sets: {len(digests) == 1}")
 
 
 if __name__ == "__main__":

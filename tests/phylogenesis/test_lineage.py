@@ -188,11 +188,14 @@ def test_named_categories_and_bad_recipes(tmp_path):
 
 def test_committed_recipes_parse_and_their_ancestors_are_sound(request):
     from toolkit.io import read_mesh
+    from toolkit.params import read_toml
 
     folder = request.config.rootpath / "stimuli" / "recipes"
     recipes = sorted(folder.glob("*.toml"))
     assert len(recipes) >= 2
     for path in recipes:
+        if "lineage" in read_toml(path, "recipe"):  # a stimulus-set recipe: tests/stimset
+            continue
         recipe = Recipe.from_toml(path)
         if recipe.ancestor.kind == "mesh":
             assert check(read_mesh(recipe.ancestor.path)).ok, path
