@@ -1,0 +1,333 @@
+"""The analysis report: CSV tables, PNG figures and one ``index.html`` linking them.
+
+:func:`write_report` takes the tidy DataFrames of :mod:`toolkit.inference.behaviour` (or any
+others) and figures, and writes a folder that opens in any browser with no network and no
+JavaScript: the page is self-contained apart from its PNGs, every link is relative, and every
+file is written atomically with ``index.html`` last (a folder with an index is complete).
+
+The figures are built on matplotlib's Agg canvas directly, never through pyplot, so they touch
+no global state and need no display; matplotlib is imported only when a figure is made.
+"""
+
+from __future__ import annotations
+
+import html
+import io
+import math
+import os
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from toolkit.errors import InputError
+from toolkit.inference.informativeness import plot_fragments
+from toolkit.io.atomic import write_bytes, write_text
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+__all__ = ["new_figure", "plot_agreement", "plot_fragments", "plot_learning_curves",
+           "plot_psychometric", "save_figure", "write_report"]
+
+DPI = 110
+HTML_ROWS = 60
+"""Rows of a table shown in the page; the CSV always has all of them."""
+
+
+def new_figure(size: tuple[float, float]) -> Figure:
+    """A matplotlib Figure on an Agg canvas (no pyplot, no display)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def figure_png(fig: Figure) -> bytes:
+    """PNG bytes of a figure (no time stamp or software tag, so reruns give equal bytes)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
+    return buf.getvalue()
+
+
+def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
+    """Write ``fig`` as PNG to ``path`` atomically."""
+    return write_bytes(path, figure_png(fig))
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _categories(trials: pd.DataFrame) -> list[str]:
+    cats = [c[len("posterior_"):] for c in trials.columns if str(c).startswith("posterior_")]
+    if len(cats) < 2:
+        raise InputError("trial table has no posterior_<category> columns; expected the "
+                         "trials table of behaviour.analyze")
+    return cats
+
+
+def _interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    from toolkit.inference.behaviour import proportion_ci
+
+    return proportion_ci(successes, n, level)
+
+
+def plot_psychometric(trials: pd.DataFrame, beta: float, lapse: float,
+                      category: str | None = None, bins: int = 10) -> Figure:
+    """p(human chooses ``category``) against the model's posterior for it, binned, with the
+    fitted softmax-with-lapse curve.
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        :attr:`Analysis.trials`: ``posterior_<c>``, ``choice``, ``responded``.
+    beta, lapse : float
+        The fitted link (e.g. the pooled row of :attr:`Analysis.subjects`).
+    category : str, optional
+        Default: the first category.
+    bins : int
+        Equal-width bins of the posterior on [0, 1]; each shows the proportion with its
+        Clopper-Pearson 95% interval.
+    """
+    from toolkit.inference.behaviour import choice_probabilities
+
+    cats = _categories(trials)
+    category = cats[0] if category is None else category
+    if category not in cats:
+        raise InputError(f"unknown category {category!r}; expected one of {', '.join(cats)}")
+    done = trials[trials["responded"].astype(bool)] if "responded" in trials else trials
+    x = done[f"posterior_{category}"].to_numpy(dtype=float)
+    chose = (done["choice"].astype(str).to_numpy() == category)
+    edges = np.linspace(0, 1, bins + 1)
+    which = np.clip(np.digitize(x, edges) - 1, 0, bins - 1)
+    fig = new_figure((5.2, 4.0))
+    ax = fig.add_subplot()
+    for b in range(bins):
+        sel = which == b
+        n = int(sel.sum())
+        if not n:
+            continue
+        k = int(chose[sel].sum())
+        lo, hi = _interval(k, n)
+        mid = float(x[sel].mean())
+        ax.errorbar(mid, k / n, yerr=[[k / n - lo], [hi - k / n]], fmt="o", color="black",
+                    ms=3 + 4 * min(1.0, n / max(1, len(x)) * bins), capsize=2)
+    grid = np.linspace(1e-4, 1 - 1e-4, 200)
+    if len(cats) == 2:
+        # Two categories: the curve is exact, p = lapse/2 + (1-lapse) logistic(beta logit(x)).
+        logp = np.log(np.column_stack([grid, 1 - grid]))
+        curve = choice_probabilities(logp, beta, lapse)[:, 0]
+        ax.plot(grid, curve, color="tab:blue", label=f"fit: beta {beta:.2f}, lapse {lapse:.3f}")
+    else:
+        # More categories: the prediction depends on the others too; show its bin means.
+        logp = np.log(np.clip(done[[f"posterior_{c}" for c in cats]].to_numpy(float), 0, 1))
+        pred = choice_probabilities(logp, beta, lapse)[:, cats.index(category)]
+        means = [pred[which == b].mean() if (which == b).any() else np.nan for b in range(bins)]
+        ax.plot(0.5 * (edges[1:] + edges[:-1]), means, "-", color="tab:blue",
+                label=f"fit (bin means): beta {beta:.2f}, lapse {lapse:.3f}")
+    ax.plot([0, 1], [0, 1], ":", color="gray", lw=0.8, label="probability matching")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel(f"model posterior p({category} | F)")
+    ax.set_ylabel(f"p(human chooses {category})")
+    ax.legend(fontsize=7, loc="upper left")
+    return fig
+
+
+def plot_agreement(subjects: pd.DataFrame) -> Figure:
+    """Per-subject choice agreement with its interval, the pooled value, and model accuracy.
+
+    Parameters
+    ----------
+    subjects : pandas.DataFrame
+        :attr:`Analysis.subjects` (``agreement``, ``agreement_lo``, ``agreement_hi``,
+        ``model_accuracy``, ``human_accuracy``, ``level``).
+    """
+    for col in ("participant", "agreement", "agreement_lo", "agreement_hi"):
+        if col not in subjects.columns:
+            raise InputError(f"subject table lacks column {col!r}; expected the subjects table "
+                             "of behaviour.analyze")
+    level = subjects["level"] if "level" in subjects else np.full(len(subjects), "subject")
+    subs = subjects[np.asarray(level) == "subject"]
+    pooled = subjects[np.asarray(level) == "pooled"]
+    fig = new_figure((max(4.0, 0.22 * len(subs) + 2.0), 3.8))
+    ax = fig.add_subplot()
+    pos = np.arange(len(subs))
+    a = subs["agreement"].to_numpy(float)
+    ax.errorbar(pos, a, yerr=[a - subs["agreement_lo"].to_numpy(float),
+                              subs["agreement_hi"].to_numpy(float) - a],
+                fmt="o", color="black", ms=4, capsize=2, label="agreement (95% CI)")
+    if "model_accuracy" in subs:
+        ax.plot(pos, subs["model_accuracy"].to_numpy(float), "x", color="tab:orange",
+                label="model accuracy")
+    if "human_accuracy" in subs:
+        ax.plot(pos, subs["human_accuracy"].to_numpy(float), "+", color="tab:green",
+                label="human accuracy")
+    if len(pooled):
+        p = float(pooled["agreement"].iloc[0])
+        ax.axhline(p, color="tab:blue", lw=1, label=f"pooled agreement {p:.3f}")
+    ax.set_xticks(pos, subs["participant"].astype(str).tolist(), rotation=90, fontsize=7)
+    ax.set_ylim(0, 1.02)
+    ax.set_ylabel("fraction of test trials")
+    ax.set_xlabel("participant")
+    ax.legend(fontsize=7, loc="lower right")
+    return fig
+
+
+def plot_learning_curves(learning: pd.DataFrame, block_size: int | None = None) -> Figure:
+    """Accuracy by block of training trials: the ideal learner against the humans.
+
+    Parameters
+    ----------
+    learning : pandas.DataFrame
+        :attr:`Analysis.learning` (``participant``, ``position``, ``human_correct``,
+        ``model_expected_correct``, ``responded``; ``block`` when present).
+    block_size : int, optional
+        Group trials by position in blocks of this many; default: the ``block`` column if
+        present, else blocks of 20 trials.
+
+    The human line is the pooled proportion correct per block with its 95% Clopper-Pearson
+    interval; the ideal learner's line is its expected accuracy (ties counted as chance).
+    """
+    for col in ("position", "human_correct", "model_expected_correct"):
+        if col not in learning.columns:
+            raise InputError(f"learning table lacks column {col!r}; expected the learning table "
+                             "of behaviour.analyze")
+    if block_size is None and "block" in learning.columns:
+        block = learning["block"].to_numpy()
+        label = "block"
+    else:
+        size = 20 if block_size is None else block_size
+        if size < 1:
+            raise InputError(f"block_size = {size!r}; expected at least 1")
+        block = learning["position"].to_numpy() // size
+        label = f"block of {size} training trials"
+    keys = sorted(set(block.tolist()))
+    responded = (learning["responded"].to_numpy(bool) if "responded" in learning
+                 else np.ones(len(learning), bool))
+    human, hlo, hhi, model = [], [], [], []
+    for k in keys:
+        sel = block == k
+        hs = sel & responded
+        n, x = int(hs.sum()), int(learning["human_correct"].to_numpy()[hs].sum())
+        lo, hi = _interval(x, n)
+        human.append(x / n if n else math.nan)
+        hlo.append(lo)
+        hhi.append(hi)
+        model.append(float(learning["model_expected_correct"].to_numpy(float)[sel].mean()))
+    pos = np.arange(len(keys))
+    fig = new_figure((5.4, 3.8))
+    ax = fig.add_subplot()
+    ax.fill_between(pos, hlo, hhi, color="tab:green", alpha=0.2, lw=0)
+    ax.plot(pos, human, "o-", color="tab:green", ms=3, label="humans (95% CI)")
+    ax.plot(pos, model, "s--", color="tab:blue", ms=3, label="ideal learner (earlier trials)")
+    ax.set_xticks(pos, [str(k) for k in keys], fontsize=7)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel(label)
+    ax.set_ylabel("proportion correct")
+    ax.legend(fontsize=7, loc="lower right")
+    return fig
+
+
+# --------------------------------------------------------------------------- the page
+
+
+_SLUG = re.compile(r"[^A-Za-z0-9_.-]+")
+
+_STYLE = """body{font-family:sans-serif;margin:2em;max-width:1200px;color:#222}
+table{border-collapse:collapse;font-size:12px;margin:0.5em 0 1.5em}
+th,td{border:1px solid #ccc;padding:2px 6px;text-align:right}th{background:#f0f0f0}
+img{max-width:100%;border:1px solid #ddd}figure{margin:1em 0 2em}
+.note{color:#666;font-size:12px}"""
+
+
+def _slug(name: str, used: set[str]) -> str:
+    slug = _SLUG.sub("-", str(name)).strip("-.") or "item"
+    if slug in used:
+        raise InputError(f"two report items are both named {slug!r} as files; expected "
+                         "distinct names")
+    used.add(slug)
+    return slug
+
+
+def _png_bytes(name: str, figure: Any) -> bytes:
+    if isinstance(figure, (bytes, bytearray)):
+        data = bytes(figure)
+    elif isinstance(figure, (str, os.PathLike)):
+        path = Path(figure)
+        if not path.is_file():
+            raise InputError(f"figure {name!r}: file not found: {path}")
+        data = path.read_bytes()
+    elif hasattr(figure, "savefig"):
+        data = figure_png(figure)
+    else:
+        raise InputError(f"figure {name!r} is {type(figure).__name__}; expected a matplotlib "
+                         "Figure, PNG bytes or a PNG file")
+    if not data.startswith(b"\x89PNG\r\n\x1a\n"):
+        raise InputError(f"figure {name!r} is not PNG data")
+    return data
+
+
+def write_report(folder: str | os.PathLike[str], tables: Mapping[str, pd.DataFrame],
+                 figures: Mapping[str, Any] | None = None, *, title: str = "Analysis report",
+                 notes: Sequence[str] = (), captions: Mapping[str, str] | None = None) -> Path:
+    """Write ``<name>.csv`` per table, ``<name>.png`` per figure and ``index.html``.
+
+    Parameters
+    ----------
+    folder : path-like
+        Created if missing.
+    tables : mapping of name -> pandas.DataFrame
+        Each written whole as CSV and shown in the page (the first :data:`HTML_ROWS` rows).
+    figures : mapping of name -> matplotlib Figure, PNG bytes or PNG file path
+    title : str
+    notes : sequence of str
+        Paragraphs shown under the title (method notes, seeds, versions).
+    captions : mapping of name -> str
+        A caption for a table or figure.
+
+    Returns
+    -------
+    pathlib.Path
+        The ``index.html`` written.
+    """
+    root = Path(folder)
+    root.mkdir(parents=True, exist_ok=True)
+    captions = dict(captions or {})
+    used: set[str] = {"index"}
+    parts = [f"<h1>{html.escape(title)}</h1>"]
+    parts += [f"<p>{html.escape(n)}</p>" for n in notes]
+    figure_items = list((figures or {}).items())
+    if figure_items:
+        parts.append("<h2>Figures</h2>")
+    for name, fig in figure_items:
+        slug = _slug(name, used)
+        file = f"{slug}.png"
+        write_bytes(root / file, _png_bytes(name, fig))
+        cap = html.escape(captions.get(name, name))
+        parts.append(f'<figure><img src="{html.escape(file)}" alt="{html.escape(name)}">'
+                     f"<figcaption>{cap}</figcaption></figure>")
+    if tables:
+        parts.append("<h2>Tables</h2>")
+    for name, df in tables.items():
+        if not hasattr(df, "to_csv"):
+            raise InputError(f"table {name!r} is {type(df).__name__}; expected a DataFrame")
+        slug = _slug(name, used)
+        file = f"{slug}.csv"
+        write_text(root / file, df.to_csv(index=False, lineterminator="\n"))
+        shown = df.head(HTML_ROWS)
+        more = (f" (first {HTML_ROWS} of {len(df)} rows)" if len(df) > HTML_ROWS else "")
+        parts.append(f"<h3>{html.escape(captions.get(name, name))}</h3>"
+                     f'<p class="note"><a href="{html.escape(file)}">{html.escape(file)}</a>'
+                     f"{more}</p>")
+        parts.append(shown.to_html(index=False, float_format=lambda v: f"{v:.4g}",
+                                   na_rep="", border=0, escape=True))
+    page = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>\n"
+            + "\n".join(parts) + "\n</body></html>\n")
+    return write_text(root / "index.html", page)
