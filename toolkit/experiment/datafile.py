@@ -1,0 +1,247 @@
+"""Participant data that survive a crash: one CSV row per finished trial, and a JSON sidecar.
+
+``<data>/<participant>_session<N>.csv`` gets its header when the session starts and one row
+each time a trial ends; every row is flushed and ``fsync``-ed before the next trial begins, so
+a crash, a kill or a power cut loses at most the trial that was on screen. The file is plain
+UTF-8 without a byte-order mark, ``\\n`` line ends and no trailing commas: ``pandas.read_csv``
+reads it as it is (``correct`` as booleans, empty cells as missing).
+
+``<data>/<participant>_session<N>.json`` (the sidecar) is written atomically when the session
+starts, with ``completed: false``, after each block, and at the end. ``<participant>_
+session<N>.log`` is a line-by-line account of the session (screens, onsets, responses) for
+the experimenter, flushed as it goes.
+
+An existing data file for the same participant and session is never overwritten: a new
+session refuses it, and :func:`read_rows` (for ``--resume``) reads it back, dropping a last
+line that a kill cut short.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from toolkit.errors import InputError
+
+FORMAT = "embryo-session/1"
+"""The sidecar format."""
+
+COLUMNS: tuple[str, ...] = (
+    "participant",     # participant id
+    "session",         # session number
+    "part",            # 1, then 2 after the first --resume, ...
+    "block",           # 1-based block number in the session
+    "phase",           # training, test or fragment
+    "trial",           # 1-based trial number in the block
+    "stimulus",        # stimulus id (fragments: "fragment:<name>")
+    "category",        # true category ("" for a fragment of no known category)
+    "image",           # image file, relative to the set's (or fragment) folder
+    "image_sha256",    # sha256 of the image bytes that were shown
+    "key",             # key pressed ("" when no response in time)
+    "response",        # category of that key ("" when no response)
+    "correct",         # True / False ("" when the true category is unknown)
+    "rt",              # response time from image onset, seconds ("" when no response)
+    "onset",           # image onset (flip time), seconds since the Unix epoch
+    "duration",        # time the image was on screen, onset to offset flip, seconds
+    "frames",          # frames the image was drawn on
+    "dropped_frames",  # of those, frame intervals longer than 1.5 refresh periods
+)
+
+
+class DataError(InputError):
+    """A data file that would be overwritten, or cannot be read back to resume."""
+
+
+def stem(participant: str, session: int) -> str:
+    """File name stem of a participant's session."""
+    return f"{participant}_session{session}"
+
+
+def paths(folder: str | Path, participant: str, session: int) -> tuple[Path, Path, Path]:
+    """The CSV, sidecar and log paths of a participant's session."""
+    base = Path(folder) / stem(participant, session)
+    return base.with_suffix(".csv"), base.with_suffix(".json"), base.with_suffix(".log")
+
+
+def format_row(values: Mapping[str, Any]) -> dict[str, str]:
+    """The row as the file holds it: every column as text (floats to the microsecond)."""
+    missing = [c for c in COLUMNS if c not in values]
+    if missing:
+        raise ValueError(f"row lacks columns {missing}")
+    out = {}
+    for column in COLUMNS:
+        value = values[column]
+        if value is None:
+            out[column] = ""
+        elif isinstance(value, bool):
+            out[column] = "True" if value else "False"
+        elif isinstance(value, float):
+            out[column] = f"{value:.6f}"
+        else:
+            out[column] = str(value)
+    return out
+
+
+def _line(row: Mapping[str, str] | Sequence[str]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow([row[c] for c in COLUMNS] if isinstance(row, Mapping) else row)
+    return buffer.getvalue()
+
+
+def _lock(handle: io.TextIOWrapper, path: Path) -> None:
+    """Hold an exclusive lock on the open file (the kernel drops it when the process dies),
+    so that two processes never write one session; not available on Windows."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        return
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        raise DataError(f"{path} is being written by a session that is still running; "
+                        "expected it to end (or be ended) first") from None
+
+
+class DataFile:
+    """The CSV of one session, open for appending rows, locked while open.
+
+    ``DataFile.create(path)`` refuses an existing file; ``DataFile.append_to(path)``
+    continues one (then :func:`read_rows` with ``repair``).
+    """
+
+    def __init__(self, path: Path, handle: io.TextIOWrapper) -> None:
+        self.path, self._fh = path, handle
+        _lock(handle, path)
+
+    @classmethod
+    def create(cls, path: str | Path) -> DataFile:
+        path = Path(path)
+        try:
+            handle = open(path, "x", encoding="utf-8", newline="")  # noqa: SIM115
+        except FileExistsError:
+            raise DataError(f"data file {path} already exists; expected a new participant "
+                            "id or session (or --resume to continue it)") from None
+        file = cls(path, handle)
+        file._write(_line(COLUMNS))
+        return file
+
+    @classmethod
+    def append_to(cls, path: str | Path) -> DataFile:
+        path = Path(path)
+        if not path.is_file():
+            raise DataError(f"data file not found: {path}; nothing to resume")
+        return cls(path, open(path, "a", encoding="utf-8", newline=""))
+
+    def _write(self, text: str) -> None:
+        self._fh.write(text)
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def append(self, row: Mapping[str, str]) -> None:
+        """Write one finished trial and make it durable before returning."""
+        self._write(_line(row))
+
+    def close(self) -> None:
+        self._fh.close()
+
+    def __enter__(self) -> DataFile:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def read_rows(path: str | Path, participant: str, session: int,
+              repair: bool = False) -> list[dict[str, str]]:
+    """The rows of a data file, checked: its header, and each row's participant and session.
+
+    A last line without its line end is a trial a kill interrupted while it was written;
+    with ``repair`` it is cut off the file, otherwise it is ignored.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"data file not found: {path}; nothing to resume")
+    data = path.read_bytes()
+    if data.startswith(b"\xef\xbb\xbf"):
+        raise DataError(f"{path} starts with a byte-order mark; expected a file written by "
+                        "this toolkit")
+    complete = data[: data.rfind(b"\n") + 1]
+    if len(complete) != len(data) and repair:
+        with open(path, "r+b") as fh:
+            fh.truncate(len(complete))
+            fh.flush()
+            os.fsync(fh.fileno())
+    try:
+        text = complete.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DataError(f"{path} is not UTF-8 text ({exc})") from None
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader, None)
+    if header is None:  # killed before the header was durable
+        if repair:
+            with open(path, "w", encoding="utf-8", newline="") as fh:
+                fh.write(_line(COLUMNS))
+                fh.flush()
+                os.fsync(fh.fileno())
+        return []
+    if tuple(header) != COLUMNS:
+        raise DataError(f"{path} has columns {header}; expected {list(COLUMNS)}")
+    rows = []
+    for n, values in enumerate(reader, start=2):
+        if len(values) != len(COLUMNS):
+            raise DataError(f"{path} line {n} has {len(values)} fields; expected "
+                            f"{len(COLUMNS)}")
+        row = dict(zip(COLUMNS, values, strict=True))
+        if row["participant"] != participant or row["session"] != str(session):
+            raise DataError(f"{path} line {n} belongs to participant {row['participant']!r} "
+                            f"session {row['session']}; expected {participant!r} session "
+                            f"{session}")
+        rows.append(row)
+    return rows
+
+
+def write_sidecar(path: str | Path, record: Mapping[str, Any]) -> Path:
+    """Write the sidecar atomically (complete under its name, or not at all)."""
+    from toolkit.io import write_text
+
+    return write_text(path, json.dumps(record, indent=1, sort_keys=False, default=str) + "\n")
+
+
+def read_sidecar(path: str | Path) -> dict[str, Any]:
+    """A session's sidecar; a missing or malformed one raises :class:`DataError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"session record not found: {path}; nothing to resume")
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DataError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(record, dict) or record.get("format") != FORMAT:
+        raise DataError(f"{path}: not a session record; expected format {FORMAT!r}")
+    return record
+
+
+class Log:
+    """The session's human-readable log: one line per event, flushed at once."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._fh = open(self.path, "a", encoding="utf-8", newline="")  # noqa: SIM115
+
+    def write(self, event: str, **details: Any) -> None:
+        import time
+
+        stamp = time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime())
+        extra = "".join(f" {k}={v}" for k, v in details.items())
+        self._fh.write(f"{stamp} {event}{extra}\n")
+        self._fh.flush()
+
+    def close(self) -> None:
+        self._fh.close()
