@@ -6,13 +6,13 @@ setup:
 	bash scripts/setup.sh
 
 run: setup
-	.venv/bin/embryo grow --count 16 --seed 1 --out out/embryos
+	.venv/bin/embryo demo --out out/demo
 
 test: setup
 	bash scripts/test.sh
 
 lint: setup
-	.venv/bin/ruff check toolkit tests benchmarks
+	.venv/bin/ruff check toolkit tests benchmarks experiments analysis scripts
 	.venv/bin/mypy
 
 bench: setup
@@ -20,3 +20,6 @@ bench: setup
 	.venv/bin/python benchmarks/bench_render.py
 	.venv/bin/python benchmarks/bench_evolve.py
 	.venv/bin/python benchmarks/bench_build.py
+	.venv/bin/python benchmarks/bench_fragments.py
+	.venv/bin/python benchmarks/bench_analyze.py
+	.venv/bin/python benchmarks/bench_frames.py

@@ -6,9 +6,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # Debian packages: headless OpenGL (EGL/llvmpipe), a virtual X screen with real key events for
-# PsychoPy, and the audio libraries without which psychtoolbox's keyboard silently returns no keys.
+# PsychoPy, the audio libraries without which psychtoolbox's keyboard silently returns no keys,
+# and Chromium, in which the tests open the analysis report (scripts/check_report.py).
 DEBS=(xvfb xauth xdotool libgl1 libgl1-mesa-dri libglu1-mesa libegl1 libegl-mesa0
-      libjack-jackd2-0 libportaudio2)
+      libjack-jackd2-0 libportaudio2 chromium)
 
 missing=()
 for p in "${DEBS[@]}"; do

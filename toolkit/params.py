@@ -9,6 +9,7 @@ value given, and what is allowed. Genotypes, scenes and recipes are all built th
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import types
@@ -163,3 +164,36 @@ def _parse(owner: type[Params], hint: Any, value: Any, path: str) -> Any:
             raise error(f"{noun} '{path}' = {value!r}; expected a string")
         return value
     raise TypeError(f"unsupported {noun} type {hint} at {path}")
+
+
+def toml_text(data: dict[str, Any]) -> str:
+    """``data`` (nested dicts of strings, numbers, booleans and lists of them) as TOML.
+
+    The inverse of :func:`read_toml` for what parameter objects' :meth:`Params.to_dict`
+    gives, so a changed copy of a config or recipe can be written for a tool to read.
+    """
+    def value(v: Any, where: str) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, int):
+            return str(v)
+        if isinstance(v, float):
+            if not math.isfinite(v):
+                return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+            return repr(v)
+        if isinstance(v, str):
+            return json.dumps(v, ensure_ascii=False)  # JSON's escapes are TOML's
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x, where) for x in v) + "]"
+        raise TypeError(f"{where}: {type(v).__name__} has no TOML form here")
+
+    def table(d: dict[str, Any], prefix: str) -> list[str]:
+        lines = [f"{k} = {value(v, prefix + k)}" for k, v in d.items()
+                 if not isinstance(v, dict)]
+        for k, v in d.items():
+            if isinstance(v, dict):
+                name = f"{prefix}{k}"
+                lines += ["", f"[{name}]", *table(v, name + ".")]
+        return lines
+
+    return "\n".join(table(data, "")).lstrip("\n") + "\n"

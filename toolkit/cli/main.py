@@ -13,14 +13,18 @@ from collections.abc import Sequence
 
 from toolkit import __version__
 from toolkit.cli import (
+    analyze,
     assign,
     build,
     check,
+    demo,
     evolve,
+    fragments,
     grow,
     morph,
     pca,
     render,
+    run,
     select,
     similarity,
     verify,
@@ -28,8 +32,8 @@ from toolkit.cli import (
 from toolkit.cli import print as print_
 from toolkit.errors import ToolkitError
 
-COMMANDS = (grow, evolve, select, similarity, morph, pca, print_, render, check, build, verify,
-            assign)
+COMMANDS = (demo, grow, evolve, select, similarity, morph, pca, print_, render, check, build,
+            verify, assign, run, fragments, analyze)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -124,6 +124,26 @@ def observer_features(stimset: StimulusSet, grid: int = 4) -> dict[str, np.ndarr
     return {sid: values > threshold for sid, values in raw.items()}
 
 
+def fragment_features(stimset: StimulusSet, selection: str) -> dict[str, np.ndarray]:
+    """Binary informative-fragment features of every stimulus (:mod:`toolkit.inference`).
+
+    ``selection`` is a fragment selection's ``selection.json`` or folder, relative to the
+    stimulus set; F = 1 where the image's maximum absolute normalised cross-correlation with
+    the fragment reaches the fragment's threshold.
+    """
+    from pathlib import Path
+
+    from toolkit.inference.fragments import binary, load_luminance, ncc_max
+    from toolkit.inference.informativeness import load_selection
+
+    path = Path(selection)
+    chosen = load_selection(path if path.is_absolute() else stimset.root / path)
+    images = [load_luminance(stimset.path(s.image)) for s in stimset.stimuli]
+    window = chosen.meta.get("window")
+    values = binary(ncc_max(images, chosen.fragments, window=window), chosen.thresholds)
+    return {s.id: row for s, row in zip(stimset.stimuli, values, strict=True)}
+
+
 # ---------------------------------------------------------------------------------------
 # sending real key events
 
@@ -369,6 +389,7 @@ def make_observer(name: str, stimset: StimulusSet, seed: int,
     if name == "random":
         return RandomObserver(stimset.categories, seed, settings)
     if name == "bayes":
-        return BayesianObserver(stimset.categories, observer_features(stimset), seed,
-                                settings)
+        features = (fragment_features(stimset, settings.features) if settings.features
+                    else observer_features(stimset))
+        return BayesianObserver(stimset.categories, features, seed, settings)
     raise InputError(f"simulated observer {name!r}; expected one of {', '.join(OBSERVERS)}")

@@ -1,0 +1,152 @@
+"""The main job end to end on a small recipe: build, participants in PsychoPy, fragments,
+analysis, and the report opened in headless Chromium; then the analysis's bad inputs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from conftest import run_embryo
+
+ROOT = Path(__file__).resolve().parents[2]
+
+LINEAGE = """\
+seed = 5
+division_until = 1
+[ancestor]
+kind = "icosahedron"
+[[generations]]
+children = 2
+cycles = 12
+differentiate = 4
+mutation = 6.0
+[[generations]]
+children = 8
+cycles = 2
+"""
+
+RECIPE = """\
+name = "small"
+seed = 3
+lineage = "lineage.toml"
+[[categories]]
+name = "K"
+exemplars = 8
+train = 6
+[[categories]]
+name = "L"
+exemplars = 8
+train = 6
+[rendering]
+views_train = 2
+views_test = 1
+[rendering.scene]
+width = 160
+height = 160
+[counterbalance]
+blocks = 2
+"""
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``embryo demo`` with 2 participants on the small recipe (run once for the module)."""
+    base = tmp_path_factory.mktemp("demo")
+    (base / "lineage.toml").write_text(LINEAGE)
+    (base / "small.toml").write_text(RECIPE)
+    out = base / "out"
+    result = run_embryo("demo", "--out", str(out), "--recipe", str(base / "small.toml"),
+                        "--participants", "2", "--parallel", "2")
+    assert result.returncode == 0, result.stderr
+    assert f"report: {(out / 'report' / 'index.html').resolve()}" in result.stdout
+    return out
+
+
+@pytest.mark.slow
+def test_the_demo_writes_every_part(demo):
+    for part in ("stimuli/manifest.json", "fragments/selection.json", "fragments/fragments.png",
+                 "data/P01_session1.csv", "data/P02_session1.csv", "report/index.html",
+                 "report/subjects.csv", "report/test-trials.csv"):
+        assert (demo / part).is_file(), part
+    subjects = pd.read_csv(demo / "report" / "subjects.csv")
+    assert subjects["participant"].tolist() == ["P01", "P02", "pooled"]
+    # every training image once: 6 exemplars x 2 views x 2 categories = 24 exposures
+    assert (subjects["n_train"] == [24, 24, 48]).all()
+    assert (subjects["n_test"] == [4, 4, 8]).all()
+    for p in ("P01", "P02"):
+        sidecar = json.loads((demo / "data" / f"{p}_session1.json").read_text())
+        assert sidecar["completed"] is True
+    page = (demo / "report" / "index.html").read_text()
+    for name in ("contact-sheet-category-K.png", "family-tree.png", "morph-strip.png",
+                 "PCA-strip.png", "model-against-behaviour.png", "agreement-per-subject.png",
+                 "learning-curves.png", "informative-fragments.png"):
+        assert f'src="{name}"' in page, name
+
+
+@pytest.mark.slow
+def test_the_report_opens_in_chromium_with_every_figure(demo):
+    if shutil.which("chromium") is None:
+        pytest.fail("chromium is not installed (scripts/setup.sh installs it)")
+    check = [sys.executable, str(ROOT / "scripts" / "check_report.py"),
+             str(demo / "report" / "index.html")]
+    done = subprocess.run(check, capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr
+    assert "all 9 figures shown" in done.stdout
+    broken = demo / "broken-report"
+    shutil.copytree(demo / "report", broken)
+    (broken / "PCA-strip.png").unlink()
+    done = subprocess.run([*check[:2], str(broken / "index.html")], capture_output=True,
+                          text=True, timeout=180)
+    assert done.returncode == 1 and "figure did not load: PCA-strip.png" in done.stderr
+
+
+@pytest.mark.slow
+def test_a_rerun_reuses_everything(demo):
+    before = {p: p.stat().st_mtime_ns for p in (demo / "stimuli").rglob("*.png")}
+    data = (demo / "data" / "P01_session1.csv").read_bytes()
+    result = run_embryo("demo", "--out", str(demo), "--recipe",
+                        str(demo.parent / "small.toml"), "--participants", "2")
+    assert result.returncode == 0, result.stderr
+    assert "P01: complete (kept)" in result.stderr
+    assert {p: p.stat().st_mtime_ns for p in (demo / "stimuli").rglob("*.png")} == before
+    assert (demo / "data" / "P01_session1.csv").read_bytes() == data
+
+
+@pytest.mark.slow
+def test_analysis_refuses_bad_data(demo, tmp_path):
+    args = ["--stimuli", str(demo / "stimuli"), "--fragments", str(demo / "fragments")]
+    data = tmp_path / "data"
+    shutil.copytree(demo / "data", data, ignore=shutil.ignore_patterns("configs"))
+
+    def analyze() -> subprocess.CompletedProcess[str]:
+        return run_embryo("analyze", "--data", str(data), *args, "--out", str(tmp_path / "r"))
+
+    assert analyze().returncode == 0
+    csv = data / "P01_session1.csv"
+    original = csv.read_text()
+    rows = original.splitlines()
+    sha = rows[1].split(",")[9]
+    csv.write_text(original.replace(sha, "0" * 64, 1))
+    result = analyze()
+    assert result.returncode == 2 and "was logged with sha256 000000000000" in result.stderr
+    csv.write_text(original.replace("image_sha256", "image_hash", 1))
+    result = analyze()
+    assert result.returncode == 2 and "columns ['image_sha256'] are missing" in result.stderr
+    csv.write_text(original)
+    sidecar = data / "P02_session1.json"
+    record = json.loads(sidecar.read_text())
+    record["stimulus_set"]["sha256"] = "f" * 64
+    sidecar.write_text(json.dumps(record))
+    result = analyze()
+    assert result.returncode == 2 and "comes from another stimulus set" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    result = run_embryo("analyze", "--data", str(empty), *args, "--out", str(tmp_path / "r2"))
+    assert result.returncode == 2 and "holds no data files" in result.stderr

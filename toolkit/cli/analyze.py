@@ -1,0 +1,48 @@
+"""``embryo analyze``: each subject's Bayesian prediction against their choices; a report."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "analyze", help="compare each subject's choices with the ideal observer; HTML report",
+        description="For each participant in DATA_DIR: p(F|C) of every fragment counted "
+                    "exactly over the training images that participant saw, each test choice "
+                    "predicted by Bayes' rule, and the prediction compared with the choice "
+                    "(agreement, kappa, a softmax-with-lapse fit, baselines). Writes "
+                    "REPORT_DIR/index.html with figures and CSV tables.")
+    p.add_argument("--data", type=Path, required=True, metavar="DATA_DIR",
+                   help="the experiment's data folder")
+    p.add_argument("--stimuli", type=Path, required=True, metavar="STIMULI",
+                   help="the stimulus set the data were recorded with")
+    p.add_argument("--fragments", type=Path, required=True, metavar="FRAGMENTS",
+                   help="selection.json from `embryo fragments select` (or its folder)")
+    p.add_argument("--out", type=Path, required=True, metavar="REPORT_DIR")
+    p.add_argument("--priors", choices=("exposure", "flat"), default="exposure",
+                   help="category priors: exposure frequencies (default) or flat")
+    p.add_argument("--alpha", type=float, default=0.0,
+                   help="add-alpha smoothing of p(F|C) (default 0, as in the paper)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from toolkit.errors import InputError
+    from toolkit.inference.informativeness import load_selection
+    from toolkit.inference.study import analyze_study
+    from toolkit.stimset.manifest import load_set, require_intact
+
+    if not args.alpha >= 0:
+        raise InputError(f"--alpha {args.alpha}; expected 0 or more")
+    stimset = load_set(args.stimuli)
+    require_intact(stimset)
+    selection = load_selection(args.fragments)
+    recorded = selection.meta.get("stimulus_set", {}).get("sha256")
+    if recorded not in (None, stimset.sha256):
+        raise InputError(f"{args.fragments} was selected from another stimulus set (manifest "
+                         f"sha256 {recorded[:12]}..., expected {stimset.sha256[:12]}...)")
+    path = analyze_study(args.data, stimset, selection, args.out, args.priors, args.alpha)
+    print(f"report: {path}")
+    return 0

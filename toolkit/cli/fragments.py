@@ -1,0 +1,66 @@
+"""``embryo fragments select``: informative fragments of a stimulus set's training images."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "fragments", help="informative fragments (Ullman et al. 2002) of a stimulus set",
+        description="Fragments of the training images of a stimulus set.")
+    inner = p.add_subparsers(dest="action", metavar="ACTION", required=True)
+    s = inner.add_parser(
+        "select", help="choose the k most informative fragments, and matched controls",
+        description="Cut candidate fragments from STIMULI's training images (inside the "
+                    "object masks, at several sizes), give each the threshold that maximises "
+                    "the mutual information between its feature and the category, and choose "
+                    "k greedily, each adding the most information given those already "
+                    "chosen. Writes OUT/selection.json with one PNG per fragment, "
+                    "OUT/fragments.png (like the paper's Figure 8), and matched uninformative "
+                    "controls in OUT/controls/.")
+    s.add_argument("stimuli", type=Path, metavar="STIMULI", help="stimulus set folder")
+    s.add_argument("--out", type=Path, required=True,
+                   help="output folder (or its selection.json)")
+    s.add_argument("--k", type=int, default=8, help="informative fragments (default 8)")
+    s.add_argument("--sizes", default="48,64,96", help="fragment sides, pixels (48,64,96)")
+    s.add_argument("--candidates", type=int, default=400, help="candidates sampled (400)")
+    s.add_argument("--inside", type=float, default=0.5,
+                   help="fraction of a fragment that must lie on the object (0.5)")
+    s.add_argument("--window", type=int, help="search only this many pixels around each "
+                                              "fragment's origin (default: whole image)")
+    s.add_argument("--seed", type=int, default=0, help="seed of the candidate sampling")
+    s.add_argument("--no-controls", action="store_true", help="skip uninformative controls")
+    s.add_argument("--control-mi", type=float, default=0.05,
+                   help="most information a control may carry, bits (0.05)")
+    s.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from toolkit.errors import InputError
+    from toolkit.inference.study import FragmentSettings, save_fragments, select_fragments
+    from toolkit.stimset.manifest import load_set, require_intact
+
+    try:
+        sizes = tuple(int(v) for v in args.sizes.split(","))
+    except ValueError:
+        raise InputError(f"--sizes {args.sizes!r}; expected comma-separated whole numbers "
+                         "such as 48,64,96") from None
+    if args.k < 1 or args.candidates < args.k:
+        raise InputError(f"--k {args.k} with --candidates {args.candidates}; expected "
+                         "1 <= k <= candidates")
+    out = args.out.parent if args.out.suffix == ".json" else args.out
+    stimset = load_set(args.stimuli)
+    require_intact(stimset)
+    settings = FragmentSettings(k=args.k, sizes=sizes, candidates=args.candidates,
+                                inside=args.inside, controls=not args.no_controls,
+                                control_mi=args.control_mi,
+                                window=args.window,
+                                seed=args.seed)
+    informative, controls = select_fragments(stimset, settings)
+    path = save_fragments(out, stimset, informative, controls)
+    bits = ", ".join(f"{mi:.3f}" for mi in informative.mi)
+    print(f"{path}: {len(informative)} fragments (MI {bits} bits)"
+          + (f"; {len(controls)} controls in {out / 'controls'}" if controls else ""))
+    return 0

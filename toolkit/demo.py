@@ -1,0 +1,241 @@
+"""The main job end to end: a stimulus set, simulated participants, fragments, analysis, report.
+
+:func:`run_demo` does what a lab does, on the built-in demo recipe, and reuses whatever a
+previous run finished:
+
+1. builds the stimulus set (``embryo build``; a finished, intact set is kept);
+2. writes the counterbalanced assignments (``embryo assign``);
+3. selects informative fragments from the training images (``embryo fragments select``);
+4. runs each simulated participant through the real PsychoPy task, each on its own virtual
+   screen (``embryo run --simulate bayes``; complete sessions are kept, incomplete ones
+   resumed). The observers learn p(F|C) of the selected fragments from feedback and choose
+   by softmax with lapses, each participant with its own inverse temperature;
+5. analyses every participant (``embryo analyze``) and writes the HTML report, with the
+   stimuli's pictures: contact sheets, the family tree, a morph strip and a PCA strip.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from toolkit.errors import InputError
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO_RECIPE = ROOT / "stimuli" / "recipes" / "demo.toml"
+DEMO_CONFIG = ROOT / "experiments" / "category_learning" / "demo.toml"
+
+
+@dataclass(frozen=True)
+class Demo:
+    """Where the demo's parts go, under ``out``."""
+
+    out: Path
+
+    @property
+    def stimuli(self) -> Path:
+        return self.out / "stimuli"
+
+    @property
+    def fragments(self) -> Path:
+        return self.out / "fragments"
+
+    @property
+    def data(self) -> Path:
+        return self.out / "data"
+
+    @property
+    def report(self) -> Path:
+        return self.out / "report"
+
+    @property
+    def figures(self) -> Path:
+        return self.out / "figures"
+
+
+def say(message: str) -> None:
+    print(f"embryo demo: {message}", file=sys.stderr, flush=True)
+
+
+def run_demo(out: str | Path = "out/demo", recipe: str | Path = DEMO_RECIPE,
+             config: str | Path = DEMO_CONFIG, participants: int = 8, parallel: int = 4,
+             seed: int = 1) -> Path:
+    """Run the whole pipeline into ``out``; returns the report's ``index.html``.
+
+    Parameters
+    ----------
+    out : path-like
+        Everything goes under it: ``stimuli/``, ``fragments/``, ``data/``, ``figures/``,
+        ``report/``.
+    recipe : path-like
+        The stimulus-set recipe (default: ``stimuli/recipes/demo.toml``).
+    config : path-like
+        The session settings for the simulated participants (default: the study's
+        ``demo.toml``, a brisk pace).
+    participants : int
+        Simulated participants, ``P01``, ``P02``, ...
+    parallel : int
+        Sessions run at once, each under its own ``xvfb-run``.
+    seed : int
+        Seed of the participants' session seeds and inverse temperatures.
+    """
+    from toolkit.inference.informativeness import load_selection
+    from toolkit.inference.study import (
+        FragmentSettings,
+        analyze_study,
+        save_fragments,
+        select_fragments,
+    )
+    from toolkit.stimset import counterbalance
+    from toolkit.stimset.build import build
+    from toolkit.stimset.executors import Local
+    from toolkit.stimset.manifest import require_intact
+    from toolkit.stimset.recipe import read_recipe
+
+    if participants < 1 or parallel < 1:
+        raise InputError(f"{participants} participants, {parallel} at once; expected at "
+                         "least 1 of each")
+    where = Demo(Path(out))
+    where.out.mkdir(parents=True, exist_ok=True)
+    source = read_recipe(recipe)
+    say(f"stimulus set from {Path(recipe).name} -> {where.stimuli}")
+    with Local() as executor:
+        stimset = build(source, where.stimuli, executor)
+    require_intact(stimset)
+    counterbalance.prepare(stimset, source.recipe.counterbalance, participants)
+    selection_file = where.fragments / "selection.json"
+    selection = _reuse_selection(selection_file, stimset.sha256)
+    if selection is None:
+        say("selecting informative fragments from the training images")
+        # The default sizes suit 512-pixel images; keep them in proportion to these.
+        width = int(stimset.stimuli[0].scene["width"])
+        sizes = tuple(max(8, round(z * width / 512)) for z in FragmentSettings().sizes)
+        informative, controls = select_fragments(stimset, FragmentSettings(sizes=sizes))
+        save_fragments(where.fragments, stimset, informative, controls)
+    selection = load_selection(selection_file)
+    say(f"{participants} simulated participants through the PsychoPy task "
+        f"({parallel} at once)")
+    configs = _participant_configs(where, Path(config), selection_file, participants, seed)
+    _sessions(where, configs, parallel)
+    say("figures of the stimuli (morph and PCA strips)")
+    extra = _stimulus_figures(where, stimset)
+    say("analysing every participant")
+    report = analyze_study(where.data, stimset, selection, where.report, extra=extra)
+    return report
+
+
+def _reuse_selection(path: Path, sha256: str) -> object | None:
+    """The fragments of a previous run, if they were selected from this very set."""
+    from toolkit.inference.informativeness import load_selection
+
+    if not path.is_file():
+        return None
+    try:
+        selection = load_selection(path)
+    except InputError:
+        return None
+    if selection.meta.get("stimulus_set", {}).get("sha256") != sha256:
+        return None
+    return selection
+
+
+def _participant_configs(where: Demo, config: Path, selection: Path, participants: int,
+                         seed: int) -> list[tuple[str, Path, int]]:
+    """(participant, config file, session seed) for each; each observer has its own beta."""
+    from toolkit.experiment.config import Config
+    from toolkit.io import write_text
+    from toolkit.params import toml_text
+
+    base = Config.from_toml(config)
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    betas = rng.uniform(1.0, 6.0, participants)
+    seeds = rng.integers(0, 2**31, participants)
+    folder = where.data / "configs"
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for i in range(participants):
+        participant = f"P{i + 1:02d}"
+        settings = base.to_dict()
+        settings["simulate"] = {**settings["simulate"], "beta": round(float(betas[i]), 3),
+                                "features": str(selection.resolve())}
+        path = folder / f"{participant}.toml"
+        text = toml_text(settings)
+        if not path.is_file() or path.read_text(encoding="utf-8") != text:
+            write_text(path, text)
+        out.append((participant, path, int(seeds[i])))
+    return out
+
+
+def _sessions(where: Demo, configs: list[tuple[str, Path, int]], parallel: int) -> None:
+    from toolkit.experiment.datafile import paths, read_sidecar
+
+    def one(item: tuple[str, Path, int]) -> str:
+        participant, config, seed = item
+        _, sidecar, _ = paths(where.data, participant, 1)
+        command = [sys.executable, "-m", "toolkit.cli.main", "run", "--participant",
+                   participant, "--stimuli", str(where.stimuli), "--data", str(where.data),
+                   "--simulate", "bayes"]
+        if sidecar.is_file():
+            if read_sidecar(sidecar).get("completed"):
+                return f"{participant}: complete (kept)"
+            command.append("--resume")
+        else:
+            command += ["--config", str(config), "--seed", str(seed)]
+        # Each session on its own virtual screen: simulated key presses go to the focused
+        # window, so two sessions must never share a display.
+        env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+        done = subprocess.run(command, env=env, capture_output=True, text=True)
+        if done.returncode != 0:
+            last = (done.stderr.strip().splitlines() or ["no message"])[-1]
+            raise InputError(f"session of {participant} failed (exit {done.returncode}): "
+                             f"{last}")
+        return f"{participant}: {done.stdout.strip()}"
+
+    with ThreadPoolExecutor(parallel) as pool:
+        for line in pool.map(one, configs):
+            say(line)
+
+
+def _stimulus_figures(where: Demo, stimset: object) -> dict[str, Path]:
+    """Contact sheets, the family tree, a morph strip between the categories, a PCA strip."""
+    from toolkit.io import read_mesh
+    from toolkit.shapespace.figures import strip
+    from toolkit.shapespace.morph import series
+    from toolkit.shapespace.pca import fit
+    from toolkit.stimset.manifest import StimulusSet
+
+    assert isinstance(stimset, StimulusSet)
+    where.figures.mkdir(parents=True, exist_ok=True)
+    figures: dict[str, Path] = {f"contact sheet, category {c}": stimset.path(f"sheets/{c}.png")
+                                for c in stimset.categories}
+    tree = stimset.path("lineage/family-tree.png")
+    if tree.is_file():
+        figures["family tree"] = tree
+    first = {c: next(e for e in stimset.exemplars if e.category == c)
+             for c in stimset.categories}
+    meshes = {e.id: read_mesh(stimset.path(e.mesh)) for e in stimset.exemplars}
+    a, b = (meshes[first[c].id] for c in stimset.categories[:2])
+    if a.corresponds(b):
+        path = where.figures / "morph.png"
+        if not path.is_file():
+            t = np.linspace(0.0, 1.0, 7)
+            strip(series(a, b, t), [f"t = {v:.2f}" for v in t], path,
+                  title=f"morph from {first[stimset.categories[0]].id} to "
+                        f"{first[stimset.categories[1]].id}")
+        figures["morph strip"] = path
+    corresponding = [m for m in meshes.values() if m.corresponds(a)]
+    if len(corresponding) >= 3:
+        path = where.figures / "pca.png"
+        if not path.is_file():
+            space = fit(corresponding, scale="sd")
+            weights = np.linspace(2.0, -2.0, 7)
+            strip(space.strip(0, weights), [f"{w:+.1f} sd" for w in weights], path,
+                  title=f"PC1 of all {len(corresponding)} exemplars")
+        figures["PCA strip"] = path
+    return figures

@@ -1,0 +1,277 @@
+"""One study's analysis: a stimulus set, its fragments, the experiment's data, the report.
+
+The steps the paper's Protocol 6 takes, over the files the earlier stages wrote:
+
+1. :func:`select_fragments`: candidates cut from the set's training images inside the
+   object masks, scored against every training image, MI-maximising thresholds, greedy
+   selection of ``k`` informative fragments, and matched uninformative controls.
+2. :func:`read_data`: every participant's data file, checked against the set (the sidecar's
+   manifest sha256, the columns, each image's sha256 against the manifest).
+3. :func:`image_features`: each shown image's binary fragment features, by sha256, cached.
+4. :func:`analyze_study`: per-subject exact p(F|C) over the subject's own exposures,
+   Bayes-rule predictions of the test choices, the comparison with behaviour, and the report.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from toolkit.errors import InputError
+from toolkit.inference.informativeness import Selection
+from toolkit.stimset.manifest import StimulusSet
+
+TRAINING, TEST = "training", "test"
+"""The experiment's phase names of exposures (with feedback) and of test trials."""
+
+COLUMNS = ("participant", "session", "block", "phase", "trial", "stimulus", "category",
+           "image", "image_sha256", "response")
+"""Data-file columns the analysis reads."""
+
+
+@dataclass(frozen=True)
+class FragmentSettings:
+    """How fragments are chosen (defaults suit 512-pixel images of one object)."""
+
+    k: int = 8
+    sizes: tuple[int, ...] = (48, 64, 96)
+    candidates: int = 400
+    inside: float = 0.5
+    """Fraction of a candidate that must lie on the object: below 1, fragments may take in
+    the silhouette, which carries much of a shape category's information."""
+    min_std: float = 0.08
+    """Least standard deviation of a candidate's luminance: smooth shading alone matches
+    almost anywhere (NCC near 1), so candidates must hold an edge or a fold."""
+    controls: bool = True
+    control_mi: float = 0.05
+    """The most information (bits) a control fragment may carry on the training images."""
+    window: int | None = None
+    seed: int = 0
+
+
+def training_images(stimset: StimulusSet) -> tuple[list[str], list[np.ndarray],
+                                                     list[np.ndarray], list[str]]:
+    """(stimulus ids, luminance images, object masks, categories) of the training images."""
+    from PIL import Image
+
+    from toolkit.inference.fragments import load_luminance
+
+    chosen = stimset.select(role="train")
+    if not chosen:
+        raise InputError(f"stimulus set {stimset.root} has no training images to cut "
+                         "fragments from")
+    images, masks = [], []
+    for s in chosen:
+        images.append(load_luminance(stimset.path(s.image)))
+        with Image.open(stimset.path(s.mask)) as mask:
+            masks.append(np.asarray(mask.convert("L")) >= 128)
+    return [s.id for s in chosen], images, masks, [s.category for s in chosen]
+
+
+def select_fragments(stimset: StimulusSet, settings: FragmentSettings = FragmentSettings()
+                     ) -> tuple[Selection, Selection | None]:
+    """The ``k`` most informative fragments of the set's training images, and controls.
+
+    Returns
+    -------
+    informative : Selection
+    controls : Selection or None
+        As many uninformative fragments (MI near 0), matched in size; ``None`` when
+        ``settings.controls`` is off.
+    """
+    from toolkit.inference.fragments import ncc_max
+    from toolkit.inference.informativeness import candidates, select_greedy, uninformative
+
+    ids, images, masks, labels = training_images(stimset)
+    rng = np.random.default_rng(np.random.SeedSequence(settings.seed))
+    pool = candidates(images, masks, settings.sizes, settings.candidates, rng, sources=ids,
+                      inside=settings.inside, min_std=settings.min_std)
+    scores = ncc_max(images, pool, window=settings.window, progress="scoring candidates")
+    meta = {"stimulus_set": {"name": stimset.name, "sha256": stimset.sha256},
+            "seed": settings.seed, "categories": list(stimset.categories),
+            "sizes": list(settings.sizes), "candidates": len(pool), "inside": settings.inside,
+            "min_std": settings.min_std,
+            "training_images": len(ids), "window": settings.window}
+    choice = select_greedy(scores, labels, settings.k)
+    informative = Selection.from_choice(pool, choice, "informative", meta)
+    if not settings.controls:
+        return informative, None
+    control = uninformative(scores, labels, settings.k, matched_to=choice.indices.tolist(),
+                            sizes=[p.size for p in pool], rng=rng, max_mi=settings.control_mi)
+    return informative, Selection.from_choice(pool, control, "uninformative", meta)
+
+
+def save_fragments(folder: str | Path, stimset: StimulusSet, informative: Selection,
+                   controls: Selection | None) -> Path:
+    """Write the selection (and ``controls/``) with a figure each; returns the JSON path."""
+    root = Path(folder)
+    sources = {s.id: stimset.path(s.image) for s in stimset.stimuli}
+    path = informative.save(root)
+    _figure(informative, sources, root / "fragments.png")
+    if controls is not None:
+        controls.save(root / "controls")
+        _figure(controls, sources, root / "controls" / "fragments.png")
+    return path
+
+
+def _figure(selection: Selection, sources: Mapping[str, Path], path: Path) -> None:
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    from toolkit.inference.informativeness import plot_fragments
+
+    images = {}
+    for f in selection.fragments:
+        with Image.open(sources[f.source]) as image:
+            images[f.source] = np.asarray(image.convert("RGB"))
+    figure = plot_fragments(selection, images, path)
+    plt.close(figure)
+
+
+# -- data -----------------------------------------------------------------------------------
+
+
+def read_data(folder: str | Path, stimset: StimulusSet) -> pd.DataFrame:
+    """Every session's trials in ``folder``, checked against ``stimset``.
+
+    Raises
+    ------
+    InputError
+        No data files; a data file recorded with another stimulus set; missing columns; an
+        image whose sha256 in the log differs from the set's manifest.
+    """
+    root = Path(folder)
+    if not root.is_dir():
+        raise InputError(f"data folder not found: {root}")
+    files = sorted(root.glob("*_session*.csv"))
+    if not files:
+        raise InputError(f"{root} holds no data files (<participant>_session<N>.csv); "
+                         "expected the experiment's data folder")
+    expected = {s.image: stimset.files[s.image] for s in stimset.stimuli}
+    tables = []
+    for path in files:
+        sidecar = path.with_suffix(".json")
+        if not sidecar.is_file():
+            raise InputError(f"{path}: its sidecar {sidecar.name} is missing; expected the "
+                             "JSON the experiment writes beside each data file")
+        try:
+            record = json.loads(sidecar.read_text(encoding="utf-8"))
+            recorded = record["stimulus_set"]["sha256"]
+        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise InputError(f"{sidecar}: not a session sidecar ({exc})") from None
+        if recorded != stimset.sha256:
+            raise InputError(f"{path} comes from another stimulus set (manifest sha256 "
+                             f"{recorded[:12]}..., expected {stimset.sha256[:12]}... of "
+                             f"{stimset.root})")
+        table = pd.read_csv(path, dtype={"key": str, "response": str, "category": str,
+                                         "participant": str, "image_sha256": str})
+        missing = [c for c in COLUMNS if c not in table.columns]
+        if missing:
+            raise InputError(f"{path}: columns {missing} are missing; expected the "
+                             "experiment's data file columns")
+        shown = table[table["phase"].isin((TRAINING, TEST))]
+        for image, sha in zip(shown["image"], shown["image_sha256"], strict=True):
+            if expected.get(image) != sha:
+                raise InputError(f"{path}: image {image} was logged with sha256 "
+                                 f"{str(sha)[:12]}..., but the set's manifest has "
+                                 f"{str(expected.get(image, 'no such image'))[:12]}...")
+        table["completed"] = bool(record.get("completed"))
+        tables.append(table)
+    return pd.concat(tables, ignore_index=True)
+
+
+def image_features(stimset: StimulusSet, selection: Selection, shas: Sequence[str],
+                   cache: str | Path) -> dict[str, np.ndarray]:
+    """Binary features (F = 1 when the score reaches its threshold) of each image, by sha256.
+
+    Scores are cached in ``cache`` by image sha256 and fragment id, so rerunning an analysis
+    (or analysing more subjects) computes only what is new.
+    """
+    from toolkit.inference.fragments import FeatureCache, binary
+
+    by_sha = {stimset.files[s.image]: stimset.path(s.image) for s in stimset.stimuli}
+    wanted = sorted(set(shas))
+    unknown = [s for s in wanted if s not in by_sha]
+    if unknown:
+        raise InputError(f"image sha256 {unknown[0][:12]}... is not in the stimulus set "
+                         f"{stimset.root}")
+    Path(cache).mkdir(parents=True, exist_ok=True)
+    scores = FeatureCache(cache).scores({s: by_sha[s] for s in wanted}, selection.fragments,
+                                        window=selection.meta.get("window"))
+    values = binary(scores, selection.thresholds)  # rows in the order of ``wanted``
+    return dict(zip(wanted, values, strict=True))
+
+
+def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
+                  out: str | Path, priors: str = "exposure", alpha: float = 0.0,
+                  extra: Mapping[str, Any] | None = None) -> Path:
+    """Analyse every subject in ``data`` and write the report into ``out``.
+
+    ``extra`` figures (name -> PNG path, bytes or matplotlib figure), such as pictures of the
+    stimuli, come first in the report.
+
+    Returns
+    -------
+    pathlib.Path
+        The report's ``index.html``.
+    """
+    import matplotlib.pyplot as plt
+
+    from toolkit.inference.behaviour import analyze
+    from toolkit.inference.report import (
+        plot_agreement,
+        plot_learning_curves,
+        plot_psychometric,
+        write_report,
+    )
+
+    trials = read_data(data, stimset)
+    shown = trials[trials["phase"].isin((TRAINING, TEST))].copy()
+    out = Path(out)
+    features = image_features(stimset, selection, shown["image_sha256"].tolist(),
+                              out / "feature-cache")
+    shown = shown.rename(columns={"response": "choice", "stimulus": "stimulus_id"})
+    shown["choice"] = shown["choice"].fillna("")
+    result = analyze(shown, features, priors=priors, alpha=alpha, train_phase=TRAINING,
+                     test_phase=TEST)
+    pooled = result.subjects[result.subjects["level"] == "pooled"].iloc[0]
+    figures: dict[str, Any] = {
+        **(extra or {}),
+        "model against behaviour": plot_psychometric(result.trials, float(pooled["beta"]),
+                                                     float(pooled["lapse"])),
+        "agreement per subject": plot_agreement(result.subjects),
+        "learning curves": plot_learning_curves(result.learning, block_size=10),
+        "informative fragments": _fragment_png(out, stimset, selection),
+    }
+    likelihoods = pd.concat([lik.to_frame().assign(participant=p)
+                             for p, lik in result.likelihoods.items()], ignore_index=True)
+    tables = {"subjects": result.subjects, "test trials": result.trials,
+              "likelihoods": likelihoods, "learning": result.learning}
+    notes = [f"Stimulus set '{stimset.name}' (manifest sha256 {stimset.sha256[:12]}), "
+             f"{len(selection)} informative fragments, priors '{priors}', alpha {alpha}.",
+             "p(F|C) is counted, for each subject, over exactly the training images that "
+             "subject saw (with the category given as feedback); each test choice is predicted "
+             "by Bayes' rule (naive Bayes over the fragments)."]
+    path = write_report(out, tables, figures, title="Category learning: model and behaviour",
+                        notes=notes)
+    for figure in figures.values():
+        if hasattr(figure, "savefig"):
+            plt.close(figure)
+    return path
+
+
+def _fragment_png(out: Path, stimset: StimulusSet, selection: Selection) -> bytes:
+    import tempfile
+
+    sources = {s.id: stimset.path(s.image) for s in stimset.stimuli}
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out) as tmp:
+        path = Path(tmp) / "fragments.png"
+        _figure(selection, sources, path)
+        return path.read_bytes()
