@@ -3,8 +3,10 @@ import sys
 
 
 def test_import_toolkit_stays_light():
-    code = ("import sys, toolkit, toolkit.morphogenesis, toolkit.io, toolkit.cli.main;"
-            "heavy = [m for m in ('moderngl', 'psychopy', 'pyglet', 'dask', 'matplotlib')"
+    code = ("import sys, toolkit, toolkit.morphogenesis, toolkit.io, toolkit.cli.main,"
+            " toolkit.stimset.build, toolkit.experiment, toolkit.inference.study, toolkit.demo;"
+            "heavy = [m for m in ('moderngl', 'psychopy', 'pyglet', 'dask', 'distributed',"
+            " 'matplotlib', 'cv2')"
             " if m in sys.modules]; print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout

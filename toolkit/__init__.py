@@ -9,6 +9,9 @@ The package tree is the architecture; data flows one way through it::
     corresponding Meshes --morph / pca--> new Meshes            shapespace/
     Mesh --print--> STL at a size + printability report         fabrication/
     Mesh + Scene --render--> Rendering (RGBA image + mask)      rendering/
+    Recipe --build--> StimulusSet (manifest) --> assignments    stimset/
+    StimulusSet + assignment --PsychoPy task--> data files      experiment/
+    data + images --fragments/bayes--> p(F|C) --> report        inference/
 
 Subpackages and modules
 -----------------------
@@ -31,6 +34,18 @@ fabrication
 rendering
     Trial images on moderngl: view, size in pixels or degrees, lights, textures, backgrounds,
     camouflage scenes, object masks.
+stimset
+    Stimulus sets: recipes, deterministic resumable builds on local workers or a Dask
+    cluster, ``manifest.json`` with every file's sha256, counterbalanced assignments.
+experiment
+    The PsychoPy category-learning task: trial schedules, crash-safe data files with exact
+    exposure logs, resume, the keyboard and simulated observers.
+inference
+    Informative fragments (NCC, mutual information, greedy selection), exact per-subject
+    p(F|C) and Bayes-rule predictions, comparison with behaviour, the HTML report; ``study``
+    runs them over a study's files.
+demo
+    The main job end to end on the built-in demo (``embryo demo``, ``make run``).
 params
     Frozen, validated parameter objects that round-trip through dicts (genotypes, scenes).
 io

@@ -1,0 +1,39 @@
+"""Parameter objects written back as TOML read back equal."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from toolkit.experiment.config import Config
+from toolkit.params import toml_text, tomllib  # tomllib, or tomli on Python 3.10
+from toolkit.stimset.recipe import Source
+
+
+def test_a_config_round_trips_through_toml():
+    config = Config()
+    text = toml_text(config.to_dict())
+    assert Config.from_dict(tomllib.loads(text)) == config
+    assert "[text]" in text and "[simulate]" in text
+
+
+def test_strings_with_quotes_newlines_and_unicode_survive():
+    data = {"a": 'say "hi"\nthen \\ go', "b": "café ✓", "c": [1, 2.5, True], "d": {"e": {}}}
+    assert tomllib.loads(toml_text(data)) == data
+
+
+def test_nested_tables_and_special_floats():
+    data = {"x": 1, "t": {"u": {"v": math.inf}, "w": [0.1, -2.0]}}
+    back = tomllib.loads(toml_text(data))
+    assert back["t"]["u"]["v"] == math.inf and back["t"]["w"] == [0.1, -2.0]
+
+
+def test_what_has_no_toml_form_is_refused():
+    with pytest.raises(TypeError, match="c: NoneType"):
+        toml_text({"c": None})
+
+
+def test_a_recipe_section_round_trips():
+    source = Source(name="K", exemplars=10, train=6)
+    assert Source.from_dict(tomllib.loads(toml_text(source.to_dict()))) == source
