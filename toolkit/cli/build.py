@@ -32,7 +32,9 @@ def run(args: argparse.Namespace) -> int:
     executor = Dask(args.scheduler) if args.scheduler else Local(args.workers)
     with executor:
         stimset = build(source, args.out, executor)
+        ran_on = executor.describe()
     counts = ", ".join(f"{c}: {len(stimset.select(c))}" for c in stimset.categories)
     print(f"{args.out}: stimulus set '{stimset.name}' (seed {stimset.seed}), "
-          f"{len(stimset.stimuli)} images ({counts}); manifest sha256 {stimset.sha256[:12]}")
+          f"{len(stimset.stimuli)} images ({counts}) on {ran_on}; manifest sha256 "
+          f"{stimset.sha256[:12]}")
     return 0

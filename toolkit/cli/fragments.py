@@ -50,6 +50,10 @@ def run(args: argparse.Namespace) -> int:
     if args.k < 1 or args.candidates < args.k:
         raise InputError(f"--k {args.k} with --candidates {args.candidates}; expected "
                          "1 <= k <= candidates")
+    if args.out.suffix == ".json" and args.out.name != "selection.json":
+        raise InputError(f"--out {args.out}; expected a folder, or a path ending in "
+                         "selection.json (the selection is written as FOLDER/selection.json "
+                         "beside its fragment PNGs)")
     out = args.out.parent if args.out.suffix == ".json" else args.out
     stimset = load_set(args.stimuli)
     require_intact(stimset)

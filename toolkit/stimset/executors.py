@@ -21,6 +21,9 @@ from toolkit.progress import Progress
 T = TypeVar("T")
 R = TypeVar("R")
 
+CHUNKS_PER_WORKER = 4
+"""Dask tasks per worker for one map: enough to balance the load, few enough to be cheap."""
+
 
 class Local:
     """``workers`` spawned processes on this machine (1: run in this process)."""
@@ -97,16 +100,24 @@ class Dask:
         return f"Dask cluster at {address} ({self.workers} workers)"
 
     def imap(self, fn: Callable[[T], R], items: Sequence[T], label: str) -> Iterator[R]:
+        """``fn`` over ``items`` on the cluster, yielding each result (in order) when ready.
+
+        Items travel in chunks, a few per worker, so that Dask's cost per task (scheduling,
+        transfers: about 10 ms) is paid a few times per worker rather than once per item.
+        """
         threads = max(1, default_jobs() // self.workers)
+        size = max(1, -(-len(items) // (CHUNKS_PER_WORKER * self.workers)))
+        chunks = [list(items[i:i + size]) for i in range(0, len(items), size)]
         # Tasks carry meshes: send them to the workers directly, not inside the task graph.
-        data = self.client.scatter(list(items))
-        futures = self.client.map(_on_worker, [fn] * len(items), data,
-                                  [threads] * len(items), pure=False)
+        data = self.client.scatter(chunks)
+        futures = self.client.map(_on_worker, [fn] * len(chunks), data,
+                                  [threads] * len(chunks), pure=False)
         try:
             with Progress(len(items), label) as bar:
                 for future in futures:
-                    yield future.result()
-                    bar.advance()
+                    for result in future.result():
+                        yield result
+                        bar.advance()
         finally:
             self.client.cancel(futures + data)
 
@@ -125,10 +136,10 @@ class Dask:
         self.close()
 
 
-def _on_worker(fn: Callable[[T], R], item: T, threads: int) -> R:
+def _on_worker(fn: Callable[[T], R], chunk: list[T], threads: int) -> list[R]:
     # Before this worker's first GL context: llvmpipe's threads would only contend.
     os.environ.setdefault("LP_NUM_THREADS", str(threads))
-    return fn(item)
+    return [fn(item) for item in chunk]
 
 
 Executor = Local | Dask
