@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from toolkit import __version__
 from toolkit.cli import (
@@ -53,19 +53,23 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     args = parser().parse_args(argv)
+    return guarded(f"embryo {args.command}", lambda: int(args.run(args)))
+
+
+def guarded(prog: str, call: Callable[[], int]) -> int:
+    """``call()``, with bad input reported as one line on stderr and exit status 2."""
     try:
-        return int(args.run(args))
+        return call()
     except ToolkitError as exc:
-        print(f"embryo {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
         target = f": {exc.filename}" if getattr(exc, "filename", None) else ""
-        print(f"embryo {args.command}: error: {exc.strerror or exc}{target}", file=sys.stderr)
+        print(f"{prog}: error: {exc.strerror or exc}{target}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"embryo {args.command}: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
-
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -12,8 +12,6 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from toolkit.errors import ToolkitError
-
 DESCRIPTION = (
     "Run one session of the category-learning experiment on the stimulus set STIMULI: "
     "instructions, training blocks with feedback, test blocks without, and an end screen. "
@@ -103,15 +101,6 @@ def main(argv: Sequence[str] | None = None, *, prog: str, config: Path | None = 
     add_arguments(p, config=config, data=data)
     args = p.parse_args(argv)
     args.rerun = list(rerun) if rerun else None
-    try:
-        return run(args)
-    except ToolkitError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        target = f": {exc.filename}" if getattr(exc, "filename", None) else ""
-        print(f"{prog}: error: {exc.strerror or exc}{target}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
+    from toolkit.cli.main import guarded
+
+    return guarded(prog, lambda: run(args))

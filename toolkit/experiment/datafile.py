@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from toolkit.errors import InputError
+from toolkit.io.jsonfile import read_json
 
 FORMAT = "embryo-session/1"
 """The sidecar format."""
@@ -216,16 +217,9 @@ def write_sidecar(path: str | Path, record: Mapping[str, Any]) -> Path:
 
 def read_sidecar(path: str | Path) -> dict[str, Any]:
     """A session's sidecar; a missing or malformed one raises :class:`DataError`."""
-    path = Path(path)
-    if not path.is_file():
+    if not Path(path).is_file():
         raise DataError(f"session record not found: {path}; nothing to resume")
-    try:
-        record = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DataError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(record, dict) or record.get("format") != FORMAT:
-        raise DataError(f"{path}: not a session record; expected format {FORMAT!r}")
-    return record
+    return read_json(path, "session record", FORMAT, DataError)
 
 
 class Log:

@@ -26,6 +26,7 @@ import numpy as np
 from toolkit.errors import InputError
 from toolkit.inference.fragments import PIXEL_LEVELS, Fragment, _size
 from toolkit.io.atomic import write_bytes, write_text
+from toolkit.io.jsonfile import read_json
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -495,14 +496,7 @@ def load_selection(path: str | os.PathLike[str]) -> Selection:
     """
     p = Path(path)
     file = p / SELECTION_FILE if p.is_dir() else p
-    if not file.is_file():
-        raise InputError(f"fragment selection file not found: {file}")
-    try:
-        record = json.loads(file.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{file}: not valid JSON ({exc}); expected a fragment selection") from None
-    if not isinstance(record, dict) or record.get("format") != FORMAT:
-        raise InputError(f"{file}: not a fragment selection; expected \"format\": \"{FORMAT}\"")
+    record = read_json(file, "fragment selection", FORMAT)
     if record.get("version") != VERSION:
         raise InputError(f"{file}: selection version {record.get('version')!r}; expected "
                          f"{VERSION}")
