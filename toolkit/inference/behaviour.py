@@ -221,20 +221,7 @@ class _Link:
         g_lo, g_hi = slope(lo, False)[0], slope(hi, False)[0]
         lam = np.where(g_lo <= 0, 0.0, np.where(g_hi >= 0, LAPSE_MAX, 0.05))
         active = (g_lo > 0) & (g_hi < 0)
-        for _ in range(60):
-            if not active.any():
-                break
-            g, h = slope(lam)
-            lo = np.where(active & (g > 0), lam, lo)
-            hi = np.where(active & (g <= 0), lam, hi)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                step = np.where(h < 0, g / h, np.nan)
-            # Converged when the Newton step is negligible (it may then land on the bracket's
-            # end, which must not trigger a bisection).
-            active &= ~(np.abs(step) <= 1e-12)
-            new = lam - step
-            new = np.where((new > lo) & (new < hi), new, 0.5 * (lo + hi))
-            lam = np.where(active, new, lam)
+        lam = _newton_zero(slope, lam, lo, hi, active, rounds=60, tolerance=1e-12)
         return lam, self.loglik(s, lam)
 
     def profile_beta(self, beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -267,23 +254,37 @@ class _Link:
         # low end's sign is trusted; beta_max itself is compared at the end.
         g_lo = slope(lo)[0]
         u = np.where(g_lo <= 0, lo, math.log(min(max(start, 1e-3), beta_max)))
-        active = g_lo > 0
-        for _ in range(100):
-            if not active.any():
-                break
-            g, h = slope(u)
-            lo = np.where(active & (g > 0), u, lo)
-            hi = np.where(active & (g <= 0), u, hi)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                step = np.where(h < 0, g / h, np.nan)
-            active &= ~(np.abs(step) <= 1e-10)
-            new = u - step
-            new = np.where((new > lo) & (new < hi), new, 0.5 * (lo + hi))
-            u = np.where(active, new, u)
+        u = _newton_zero(slope, u, lo, hi, g_lo > 0, rounds=100, tolerance=1e-10)
         beta = np.where(g_lo <= 0, 0.0, np.exp(u))
         ll = self.loglik(self.soft(beta)[0], lam)
         at_max = self.loglik(self.soft(np.full(k, beta_max))[0], lam)
         return np.maximum(ll, at_max), np.where(at_max > ll, beta_max, beta)
+
+
+def _newton_zero(slope: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], x: np.ndarray,
+                 lo: np.ndarray, hi: np.ndarray, active: np.ndarray, rounds: int,
+                 tolerance: float) -> np.ndarray:
+    """Zeros of decreasing functions in brackets ``[lo, hi]``, all rows together.
+
+    ``slope(x)`` gives each row's value and derivative; Newton steps, replaced by bisection
+    where they would leave the bracket. Only ``active`` rows move.
+    """
+    lo, hi, active = lo.copy(), hi.copy(), active.copy()
+    for _ in range(rounds):
+        if not active.any():
+            break
+        g, h = slope(x)
+        lo = np.where(active & (g > 0), x, lo)
+        hi = np.where(active & (g <= 0), x, hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(h < 0, g / h, np.nan)
+        # Converged when the Newton step is negligible (it may then land on the bracket's
+        # end, which must not trigger a bisection).
+        active &= ~(np.abs(step) <= tolerance)
+        new = x - step
+        new = np.where((new > lo) & (new < hi), new, 0.5 * (lo + hi))
+        x = np.where(active, new, x)
+    return x
 
 
 def _crossing(gap: Callable[[np.ndarray], np.ndarray], a: float, b: float, rising: bool,
