@@ -141,7 +141,8 @@ def _claim(out: Path, identity: dict[str, Any]) -> StimulusSet | None:
     elif state.is_file():
         if _normal(json.loads(state.read_text(encoding="utf-8"))) != wanted:
             raise BuildError(f"{out} holds an unfinished build of a different recipe or seed; "
-                             "expected an empty folder or the same recipe and seed")
+                             "expected the same recipe and seed (to finish it), or an empty "
+                             "folder (remove this one to start again)")
     elif out.is_dir() and any(out.iterdir()):
         raise BuildError(f"{out} is not empty and holds no stimulus set; expected an empty "
                          "or new folder")
