@@ -1,11 +1,16 @@
 """Building a stimulus set: 1 local worker, 2 local workers, and a 2-worker Dask cluster.
 
 Builds the same recipe (default: the demo, ``stimuli/recipes/demo.toml``: a 75-specimen
-lineage and 100 images of 512 x 512) from scratch into fresh folders, each configuration in
-a fresh process, one after the other in one run. It prints images per second of the whole
-build and of its rendering stage, the speed-up from 1 to 2 workers (goal: at least 1.8) and
-the Dask path against the local one (goal: within 10 %), and checks that all the sets are
-byte-identical.
+lineage and 120 images of 512 x 512) from scratch into fresh folders, each configuration in
+a fresh process, one after the other in one run. The Dask cluster is started as a lab runs
+one: a ``dask scheduler`` process and a ``dask worker --nworkers 2 --nthreads 1`` process
+(tests/stimset uses an in-process ``LocalCluster``, whose scheduler shares the building
+process's interpreter). Dask workers run tasks in a thread beside their event loop and set
+``MALLOC_TRIM_THRESHOLD_=65536``; measured inside the task, a render there takes 10-15 %
+longer than in a plain worker process (about 5 % of it from the malloc setting). It prints images
+per second of the whole build and of its rendering stage, the speed-up from 1 to 2 workers
+(goal: at least 1.8) and the Dask path against the local one (goal: within 10 %), and checks
+that all the sets are byte-identical.
 
 On a CPU-only machine a single worker is not single-threaded: llvmpipe (software OpenGL)
 rasterizes on every core. So "1 worker" is shown twice: as a user gets it, and held to one
@@ -25,6 +30,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 CONFIGS = {
@@ -42,6 +49,36 @@ def digest(folder: Path) -> str:
             h.update(p.relative_to(folder).as_posix().encode())
             h.update(p.read_bytes())
     return h.hexdigest()
+
+
+@contextmanager
+def cluster(workers: int) -> Iterator[str]:
+    """A Dask cluster as a lab runs one: ``dask scheduler`` and ``dask worker`` processes."""
+    dask = str(Path(sys.executable).with_name("dask"))
+    with tempfile.TemporaryDirectory() as tmp:
+        file = Path(tmp) / "scheduler.json"
+        scheduler = subprocess.Popen([dask, "scheduler", "--scheduler-file", str(file),
+                                      "--port", "0", "--dashboard-address", ":0"],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        worker = None
+        try:
+            while not file.exists():
+                time.sleep(0.1)
+            worker = subprocess.Popen([dask, "worker", "--scheduler-file", str(file),
+                                       "--nworkers", str(workers), "--nthreads", "1",
+                                       "--no-dashboard"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            from distributed import Client
+
+            address = json.loads(file.read_text())["address"]
+            with Client(address) as client:
+                client.wait_for_workers(workers, timeout=60)
+            yield address
+        finally:
+            for process in (worker, scheduler):
+                if process is not None:
+                    process.terminate()
+                    process.wait()
 
 
 def measure(recipe: Path, out: Path, kind: str, workers: int) -> dict[str, float]:
@@ -66,11 +103,7 @@ def measure(recipe: Path, out: Path, kind: str, workers: int) -> dict[str, float
             stimset = build_module.build(read_recipe(recipe), out, executor)
             total = time.perf_counter() - start
     else:
-        from distributed import Client, LocalCluster
-
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster, Client(cluster) as client, \
-                Dask(client) as executor:
+        with cluster(workers) as address, Dask(address) as executor:
             start = time.perf_counter()
             stimset = build_module.build(read_recipe(recipe), out, executor)
             total = time.perf_counter() - start
