@@ -19,7 +19,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -147,59 +146,82 @@ def _reuse_selection(path: Path, sha256: str) -> object | None:
 
 def _participant_configs(where: Demo, config: Path, selection: Path, participants: int,
                          seed: int) -> list[tuple[str, Path, int]]:
-    """(participant, config file, session seed) for each; each observer has its own beta."""
+    """(participant, config file, session seed) for each; each observer has its own beta.
+
+    Participant ``i`` draws its beta and session seed from ``SeedSequence(seed, (i,))``, so
+    they do not depend on how many participants there are.
+    """
     from toolkit.experiment.config import Config
     from toolkit.io import write_text
     from toolkit.params import toml_text
 
     base = Config.from_toml(config)
-    rng = np.random.default_rng(np.random.SeedSequence(seed))
-    betas = rng.uniform(1.0, 6.0, participants)
-    seeds = rng.integers(0, 2**31, participants)
     folder = where.data / "configs"
     folder.mkdir(parents=True, exist_ok=True)
     out = []
     for i in range(participants):
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,)))
+        beta, session_seed = float(rng.uniform(1.0, 6.0)), int(rng.integers(0, 2**31))
         participant = f"P{i + 1:02d}"
         settings = base.to_dict()
-        settings["simulate"] = {**settings["simulate"], "beta": round(float(betas[i]), 3),
+        settings["simulate"] = {**settings["simulate"], "beta": round(beta, 3),
                                 "features": str(selection.resolve())}
         path = folder / f"{participant}.toml"
         text = toml_text(settings)
         if not path.is_file() or path.read_text(encoding="utf-8") != text:
             write_text(path, text)
-        out.append((participant, path, int(seeds[i])))
+        out.append((participant, path, session_seed))
     return out
 
 
 def _sessions(where: Demo, configs: list[tuple[str, Path, int]], parallel: int) -> None:
+    """Run the sessions, ``parallel`` at once, starting them in participant order.
+
+    Each session is started only once the one before it has taken its counterbalanced slot
+    (its sidecar exists), so participant ``i`` always gets slot ``i``: the demo's data do
+    not depend on which process happens to be quicker.
+    """
+    import time
+
     from toolkit.experiment.datafile import paths, read_sidecar
 
-    def one(item: tuple[str, Path, int]) -> str:
-        participant, config, seed = item
+    logs = where.data / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    running: list[tuple[str, subprocess.Popen[bytes], Path]] = []
+
+    def finish(participant: str, process: subprocess.Popen[bytes], log: Path) -> None:
+        status = process.wait()
+        lines = log.read_text(encoding="utf-8", errors="replace").strip().splitlines()
+        if status != 0:
+            raise InputError(f"session of {participant} failed (exit {status}): "
+                             f"{lines[-1] if lines else 'no message'} (see {log})")
+        say(f"{participant}: {lines[-1] if lines else 'done'}")
+
+    for participant, config, seed in configs:
         _, sidecar, _ = paths(where.data, participant, 1)
         command = [sys.executable, "-m", "toolkit.cli.main", "run", "--participant",
                    participant, "--stimuli", str(where.stimuli), "--data", str(where.data),
                    "--simulate", "bayes"]
         if sidecar.is_file():
             if read_sidecar(sidecar).get("completed"):
-                return f"{participant}: complete (kept)"
+                say(f"{participant}: complete (kept)")
+                continue
             command.append("--resume")
         else:
             command += ["--config", str(config), "--seed", str(seed)]
+        while len(running) >= parallel:
+            finish(*running.pop(0))
+        log = logs / f"{participant}.txt"
         # Each session on its own virtual screen: simulated key presses go to the focused
         # window, so two sessions must never share a display.
         env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
-        done = subprocess.run(command, env=env, capture_output=True, text=True)
-        if done.returncode != 0:
-            last = (done.stderr.strip().splitlines() or ["no message"])[-1]
-            raise InputError(f"session of {participant} failed (exit {done.returncode}): "
-                             f"{last}")
-        return f"{participant}: {done.stdout.strip()}"
-
-    with ThreadPoolExecutor(parallel) as pool:
-        for line in pool.map(one, configs):
-            say(line)
+        with open(log, "wb") as sink:
+            process = subprocess.Popen(command, env=env, stdout=sink, stderr=subprocess.STDOUT)
+        running.append((participant, process, log))
+        while not sidecar.is_file() and process.poll() is None:
+            time.sleep(0.05)
+    for item in running:
+        finish(*item)
 
 
 def _stimulus_figures(where: Demo, stimset: object) -> dict[str, Path]:

@@ -79,9 +79,10 @@ def test_the_demo_writes_every_part(demo):
     # every training image once: 6 exemplars x 2 views x 2 categories = 24 exposures
     assert (subjects["n_train"] == [24, 24, 48]).all()
     assert (subjects["n_test"] == [4, 4, 8]).all()
-    for p in ("P01", "P02"):
+    for slot, p in enumerate(("P01", "P02")):
         sidecar = json.loads((demo / "data" / f"{p}_session1.json").read_text())
         assert sidecar["completed"] is True
+        assert sidecar["slot"] == slot  # participants take slots in order, not by speed
     page = (demo / "report" / "index.html").read_text()
     for name in ("contact-sheet-category-K.png", "family-tree.png", "morph-strip.png",
                  "PCA-strip.png", "model-against-behaviour.png", "agreement-per-subject.png",
@@ -130,6 +131,11 @@ def test_analysis_refuses_bad_data(demo, tmp_path):
     assert analyze().returncode == 0
     csv = data / "P01_session1.csv"
     original = csv.read_text()
+    before = pd.read_csv(tmp_path / "r" / "subjects.csv")
+    # a last line cut short by a kill is not a trial
+    csv.write_text(original + "P01,1,1,2,test,9,K-0")
+    assert analyze().returncode == 0
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "r" / "subjects.csv"), before)
     rows = original.splitlines()
     sha = rows[1].split(",")[9]
     csv.write_text(original.replace(sha, "0" * 64, 1))

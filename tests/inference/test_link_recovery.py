@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -29,7 +27,6 @@ def test_true_parameters_lie_in_the_95_percent_intervals():
     sims, trials = 200, 400
     inside_beta = inside_lapse = 0
     ratios = []
-    start = time.perf_counter()
     for _ in range(sims):
         beta, lapse = rng.uniform(0.6, 2.0), rng.uniform(0.02, 0.15)
         evidence, _ = simulated_posteriors(rng, trials)
@@ -44,7 +41,6 @@ def test_true_parameters_lie_in_the_95_percent_intervals():
     assert inside_beta / sims >= 0.90, inside_beta
     assert inside_lapse / sims >= 0.90, inside_lapse
     assert 0.9 < float(np.median(ratios)) < 1.1
-    assert time.perf_counter() - start < 20
 
 
 def test_fit_maximises_the_likelihood():

@@ -252,3 +252,17 @@ def test_the_demo_recipe_is_valid():
     source = read_recipe(Path(__file__).parents[2] / "stimuli" / "recipes" / "demo.toml")
     assert [c.exemplars for c in source.recipe.categories] == [30, 30]
     assert all(c.train < c.exemplars for c in source.recipe.categories)
+
+
+def test_a_malformed_manifest_is_one_clear_line(reference, tmp_path):
+    _, files = reference
+    out = tmp_path / "set"
+    for name, data in files.items():
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_bytes(data)
+    manifest = json.loads(files["manifest.json"])
+    manifest["seed"] = "x"
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    result = run_embryo("verify", str(out))
+    assert result.returncode == 2 and "malformed record" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1

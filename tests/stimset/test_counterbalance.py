@@ -138,3 +138,27 @@ def test_embryo_assign_writes_balanced_slots(tmp_path):
     (stimset.root / "images" / "K-00-v0.png").write_bytes(b"tampered")
     refused = run_embryo("assign", str(stimset.root), "--participants", "2")
     assert refused.returncode == 2 and "does not match its manifest" in refused.stderr
+
+
+def test_a_partial_cycle_is_still_close_to_balanced(tmp_path):
+    stimset = make_set(tmp_path, "ABC", train=4, test=1)
+    design = cb.Design(keys=("a", "s", "d"), blocks=2)
+    first = [cb.assignment(stimset, design, slot) for slot in range(6)]
+    assert len({tuple(a.keys.values()) for a in first}) == 6
+    assert Counter(a.block_order for a in first) == {(0, 1): 3, (1, 0): 3}
+    assert cb.williams(1) == [(0,)]
+
+
+def test_sessions_use_the_recipe_design_without_embryo_assign(tmp_path):
+    import json
+
+    stimset = make_set(tmp_path, "ABC", train=4, test=1)
+    manifest = json.loads((stimset.root / "manifest.json").read_text())
+    manifest["recipe"] = {"set": {"counterbalance": {"keys": ["a", "s", "d"], "blocks": 2}}}
+    (stimset.root / "manifest.json").write_text(json.dumps(manifest))
+    from toolkit.stimset.manifest import load_set
+
+    stimset = load_set(stimset.root)
+    chosen = cb.claim(stimset, "P01")
+    assert sorted(chosen.keys.values()) == ["a", "d", "s"]
+    assert cb.load_design(stimset) == cb.Design(keys=("a", "s", "d"), blocks=2)

@@ -28,8 +28,7 @@ def run(args: argparse.Namespace) -> int:
 
     stimset = load_set(args.folder)
     require_intact(stimset)
-    design = cb.Design.from_dict(stimset.recipe.get("set", {}).get("counterbalance", {}),
-                                 "counterbalance")
+    design = cb.recipe_design(stimset)
     changes = {}
     if args.keys is not None:
         changes["keys"] = tuple(k.strip() for k in args.keys.split(","))

@@ -20,8 +20,10 @@ Observers (``--simulate NAME``):
     lapses (probability ``lapse`` of a uniformly random answer).
 
 Each decision draws from its own stream ``SeedSequence(seed, spawn_key=(1, block, trial))``,
-so a decision never depends on timing or on how often the session was resumed, and a data
-file can be replayed through a fresh observer (:meth:`SimulatedObserver.decide`).
+so a decision never depends on timing, and a data file can be replayed through a fresh
+observer (:meth:`SimulatedObserver.decide`). A resumed observer first learns from every
+trial already on disk; with ``session.resume_at = "block"`` the unfinished block is then
+shown, and learnt from, again, as a person would see it twice.
 """
 
 from __future__ import annotations

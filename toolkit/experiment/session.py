@@ -93,9 +93,21 @@ def load_images(trials: Sequence[design.Trial], stimset: StimulusSet,
             raise InputError(f"image {path} changed since the session was set up (sha256 "
                              f"{digest[:12]}..., expected {t['image_sha256'][:12]}...)")
         with Image.open(io.BytesIO(data)) as img:
-            mode = "RGBA" if ("A" in img.getbands() or "transparency" in img.info) else "RGB"
-            images[key] = img.convert(mode)
+            images[key] = _displayable(img)
     return images
+
+
+def _displayable(img: Any) -> Any:
+    """``img`` as 8-bit RGB(A). 16-bit greyscale (the fragment PNGs ``embryo fragments``
+    writes) is scaled down: PIL's own conversion would clip it to white."""
+    from PIL import Image
+
+    if img.mode in ("I;16", "I;16B", "I;16L", "I"):
+        levels = np.asarray(img, dtype=np.uint32)
+        top = 65535 if img.mode.startswith("I;16") or levels.max() > 255 else 255
+        return Image.fromarray((levels * 255 // top).astype(np.uint8)).convert("RGB")
+    mode = "RGBA" if ("A" in img.getbands() or "transparency" in img.info) else "RGB"
+    return img.convert(mode)
 
 
 def _fragments(cfg: Config, stimset: StimulusSet) -> tuple[Path | None,
@@ -118,7 +130,7 @@ def _slot(stimset: StimulusSet, participant: str, session: int, cfg: Config) -> 
         return chosen
     if participant in taken:
         counterbalance.claim(stimset, participant)  # refuses the reused id, naming its slot
-    plan = counterbalance.load_design(stimset) or counterbalance.Design()
+    plan = counterbalance.load_design(stimset) or counterbalance.recipe_design(stimset)
     design.check_assignment(stimset, counterbalance.assignment(stimset, plan, len(taken)), cfg)
     probe(cfg)
     chosen = counterbalance.claim(stimset, participant)
@@ -203,6 +215,11 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
     rows: list[dict[str, str]] = []
     if resume:
         record = datafile.read_sidecar(json_path)
+        missing = [k for k in ("config", "seeds", "stimulus_set", "assignment", "schedule",
+                               "parts") if k not in record]
+        if missing:
+            raise datafile.DataError(f"{json_path}: entries {missing} are missing; expected "
+                                     "a session record written by this toolkit")
         if record.get("completed"):
             raise datafile.DataError(f"session {session} of participant '{participant}' is "
                                      f"already complete ({json_path}); nothing to resume")
@@ -266,18 +283,39 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
         datafile.write_sidecar(json_path, record)  # first: with it, --resume always works
         out = datafile.DataFile.create(csv_path)
 
-    for row in rows:  # a resumed observer has learnt from what it already saw
-        responder.learn({"phase": row["phase"], "stimulus": row["stimulus"],
-                         "category": row["category"]})
-    part_record: dict[str, Any] = {
-        "part": part, "started": _iso(), "ended": None, "ended_by": None,
-        "first_trial": point.position + 1, "trials": 0, "responder": responder.describe(),
-        "software": software(), "screen": None, "timing": None}
-    record["parts"].append(part_record)
-    datafile.write_sidecar(json_path, record)
+    try:
+        for row in rows:  # a resumed observer has learnt from what it already saw
+            responder.learn({"phase": row["phase"], "stimulus": row["stimulus"],
+                             "category": row["category"]})
+        part_record: dict[str, Any] = {
+            "part": part, "started": _iso(), "ended": None, "ended_by": None,
+            "first_trial": point.position + 1, "trials": 0,
+            "responder": responder.describe(), "software": software(), "screen": None,
+            "timing": None}
+        record["parts"].append(part_record)
+        datafile.write_sidecar(json_path, record)
+    except BaseException:
+        out.close()  # and its lock: the session can be resumed
+        raise
     return _present(participant, session, part, stimset, chosen, cfg, point, rows,
                     fragment_root, responder, record, part_record, out, csv_path,
                     json_path, log_path, screenshots)
+
+
+def _reference_size(trials: Sequence[design.Trial], images: Mapping[tuple[str, str], Any],
+                    stimset: StimulusSet) -> int:
+    """Largest side of the set's trial images, which fragments are scaled against: from the
+    whole schedule, so a session resumed in its fragment block scales them as before."""
+    from PIL import Image
+
+    for (source, _), img in images.items():
+        if source == "set":
+            return int(max(img.size))
+    for t in trials:
+        if t["source"] == "set":
+            with Image.open(stimset.path(t["image"])) as img:
+                return int(max(img.size))
+    return 1
 
 
 def _fresh_seed() -> int:
@@ -352,8 +390,7 @@ def _present(participant: str, session: int, part: int, stimset: StimulusSet,
     try:
         remaining = trials[point.position:]
         images = load_images(remaining, stimset, fragment_root)
-        set_images = [img for (source, _), img in images.items() if source == "set"]
-        reference = max(set_images[0].size) if set_images else 1
+        reference = _reference_size(trials, images, stimset)
         task.open()
         part_record["screen"] = task.screen()
         part_record["responder"] = responder.describe()

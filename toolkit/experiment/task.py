@@ -26,6 +26,7 @@ once a display exists (``Keyboard()`` with ptb and no display kills the interpre
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import platform
@@ -443,8 +444,12 @@ class Task:
         self.capture.mkdir(parents=True, exist_ok=True)
         image = self.win.getMovieFrame(buffer="back")
         self.win.movieFrames.clear()
-        image.save(self.capture / f"onset-b{trial['block']:02d}-t{trial['trial']:03d}.png",
-                   format="PNG", compress_level=1)
+        from toolkit.io import write_bytes
+
+        buffer = io.BytesIO()  # written whole under its name, or not at all
+        image.save(buffer, format="PNG", compress_level=1)
+        write_bytes(self.capture / f"onset-b{trial['block']:02d}-t{trial['trial']:03d}.png",
+                    buffer.getvalue())
 
     # -- facts for the sidecar -----------------------------------------------------------
 

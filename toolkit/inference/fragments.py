@@ -584,11 +584,15 @@ class _NoProgress:
 # --------------------------------------------------------------------------- cache
 
 
-def _cache_key(fragment: Fragment, window: int | None) -> str:
-    """What a score depends on: the pixels, and with a window also the origin."""
-    if window is None:
-        return fragment.id
-    return f"{fragment.id}@{fragment.origin[0]},{fragment.origin[1]}w{window}"
+def _cache_key(fragment: Fragment, window: int | None, background: float = 0.5) -> str:
+    """What a score depends on: the pixels, with a window also the origin, and the grey a
+    transparent image is composited over (when it is not the default)."""
+    key = fragment.id
+    if window is not None:
+        key += f"@{fragment.origin[0]},{fragment.origin[1]}w{window}"
+    if background != 0.5:
+        key += f"bg{background!r}"
+    return key
 
 
 class FeatureCache:
@@ -652,7 +656,7 @@ class FeatureCache:
             Rows in the order of ``images``.
         """
         shas = list(images)
-        keys = [_cache_key(f, window) for f in fragments]
+        keys = [_cache_key(f, window, background) for f in fragments]
         known = [self.read(s) for s in shas]
         out = np.zeros((len(shas), len(keys)))
         groups: dict[tuple[int, ...], list[int]] = {}

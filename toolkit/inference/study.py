@@ -154,7 +154,7 @@ def read_data(folder: str | Path, stimset: StimulusSet) -> pd.DataFrame:
         raise InputError(f"{root} holds no data files (<participant>_session<N>.csv); "
                          "expected the experiment's data folder")
     expected = {s.image: stimset.files[s.image] for s in stimset.stimuli}
-    tables = []
+    sessions = []
     for path in files:
         sidecar = path.with_suffix(".json")
         if not sidecar.is_file():
@@ -163,27 +163,50 @@ def read_data(folder: str | Path, stimset: StimulusSet) -> pd.DataFrame:
         try:
             record = json.loads(sidecar.read_text(encoding="utf-8"))
             recorded = record["stimulus_set"]["sha256"]
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            key = (str(record["participant"]), int(record["session"]))
+        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError,
+                ValueError) as exc:
             raise InputError(f"{sidecar}: not a session sidecar ({exc})") from None
         if recorded != stimset.sha256:
             raise InputError(f"{path} comes from another stimulus set (manifest sha256 "
                              f"{recorded[:12]}..., expected {stimset.sha256[:12]}... of "
                              f"{stimset.root})")
-        table = pd.read_csv(path, dtype={"key": str, "response": str, "category": str,
-                                         "participant": str, "image_sha256": str})
-        missing = [c for c in COLUMNS if c not in table.columns]
-        if missing:
-            raise InputError(f"{path}: columns {missing} are missing; expected the "
-                             "experiment's data file columns")
+        sessions.append((key, path, bool(record.get("completed"))))
+    tables = []
+    # In each participant's order of sessions (session10 sorts after session2), so that
+    # trial-by-trial learning follows the order of exposure.
+    for (participant, session), path, completed in sorted(sessions):
+        table = _read_session(path, participant, session)
         shown = table[table["phase"].isin((TRAINING, TEST))]
         for image, sha in zip(shown["image"], shown["image_sha256"], strict=True):
             if expected.get(image) != sha:
                 raise InputError(f"{path}: image {image} was logged with sha256 "
                                  f"{str(sha)[:12]}..., but the set's manifest has "
                                  f"{str(expected.get(image, 'no such image'))[:12]}...")
-        table["completed"] = bool(record.get("completed"))
+        table["completed"] = completed
         tables.append(table)
     return pd.concat(tables, ignore_index=True)
+
+
+def _read_session(path: Path, participant: str, session: int) -> pd.DataFrame:
+    """One data file as a table (a last line cut short by a kill is left out)."""
+    from toolkit.experiment.datafile import COLUMNS as WRITTEN
+    from toolkit.experiment.datafile import read_rows
+
+    if path.stat().st_size == 0:  # killed before its header: no trials
+        return pd.DataFrame(columns=list(WRITTEN))
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        header = fh.readline().strip().split(",")
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise InputError(f"{path}: columns {missing} are missing; expected the "
+                         "experiment's data file columns")
+    table = pd.DataFrame(read_rows(path, participant, session), columns=list(WRITTEN))
+    for column in ("session", "part", "block", "trial"):
+        table[column] = table[column].astype(int)
+    table["rt"] = pd.to_numeric(table["rt"])
+    table["correct"] = table["correct"].map({"True": True, "False": False, "": None})
+    return table
 
 
 def image_features(stimset: StimulusSet, selection: Selection, shas: Sequence[str],
@@ -241,6 +264,9 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     result = analyze(shown, features, priors=priors, alpha=alpha, train_phase=TRAINING,
                      test_phase=TEST)
     pooled = result.subjects[result.subjects["level"] == "pooled"].iloc[0]
+    if not np.isfinite(pooled.get("beta", np.nan)):
+        raise InputError(f"no test trial in {data} has a response; expected choices to "
+                         "compare with the model")
     figures: dict[str, Any] = {
         **(extra or {}),
         "model against behaviour": plot_psychometric(result.trials, float(pooled["beta"]),

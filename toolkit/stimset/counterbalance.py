@@ -13,13 +13,14 @@ Each participant takes the next *slot*. A slot decides
 - the order of the trials within each block and of the test trials: shuffled from
   ``SeedSequence(seed, spawn_key=(slot,))``.
 
-Slot ``s`` takes key mapping ``s mod M`` and block order ``(s div M) mod R``: over every run
-of ``M * R`` consecutive participants each combination of mapping and order occurs exactly
-once, and over any number of participants each mapping and each order occurs equally often
-up to one. Assignments are deterministic from the set, the design and the slot, and are kept
-in ``<set>/assignments/``: ``design.json`` (the design), ``slot-NNN.json`` (one per slot),
-and ``registry.json`` (which participant took which slot), so that the next participant
-takes the next balanced slot and no id is used twice.
+Slot ``s`` takes key mapping ``s mod M`` and block order ``(s mod M + s div M) mod R``: over
+every ``M * R`` participants from slot 0 each combination of mapping and order occurs exactly
+once, and the mappings take turns and so do the orders, so a study stopped part-way through
+a cycle is still close to balanced in both. Assignments are deterministic from the set, the
+design and the slot, and are kept in ``<set>/assignments/``: ``design.json`` (the design:
+the recipe's ``[counterbalance]`` table unless ``embryo assign`` chose another),
+``slot-NNN.json`` (one per slot), and ``registry.json`` (which participant took which
+slot), so that the next participant takes the next balanced slot and no id is used twice.
 """
 
 from __future__ import annotations
@@ -138,7 +139,7 @@ def williams(n: int) -> list[tuple[int, ...]]:
     for j in range(1, n):
         first.append((j + 1) // 2 if j % 2 else n - j // 2)
     rows = [tuple((x + r) % n for x in first) for r in range(n)]
-    if n % 2:
+    if n % 2 and n > 1:
         rows += [tuple(reversed(row)) for row in rows]
     return rows
 
@@ -164,7 +165,7 @@ def assignment(stimset: StimulusSet, design: Design, slot: int) -> Assignment:
     mappings = key_mappings(stimset.categories, design.keys)
     orders = williams(design.blocks)
     mapping = mappings[slot % len(mappings)]
-    order = orders[(slot // len(mappings)) % len(orders)]
+    order = orders[(slot % len(mappings) + slot // len(mappings)) % len(orders)]
     rng = np.random.default_rng(np.random.SeedSequence(design.seed, spawn_key=(slot,)))
     dealt = deal(stimset, design.blocks)
     training = tuple(tuple(dealt[b][i] for i in rng.permutation(len(dealt[b]))) for b in order)
@@ -196,13 +197,14 @@ def prepare(stimset: StimulusSet, design: Design, participants: int) -> list[Pat
         raise AssignmentError(f"participants {participants}; expected at least 1")
     where = folder(stimset)
     where.mkdir(exist_ok=True)
-    existing = load_design(stimset)
-    if existing is not None and existing != design:
-        raise AssignmentError(f"{where} already holds a different design "
-                              f"({json.dumps(existing.to_dict())}); expected "
-                              f"{json.dumps(design.to_dict())} or a new stimulus set")
-    if existing is None:
-        write_text(where / "design.json", _design_text(stimset, design))
+    with _locked(where):
+        existing = load_design(stimset)
+        if existing is not None and existing != design:
+            raise AssignmentError(f"{where} already holds a different design "
+                                  f"({json.dumps(existing.to_dict())}); expected "
+                                  f"{json.dumps(design.to_dict())} or a new stimulus set")
+        if existing is None:
+            write_text(where / "design.json", _design_text(stimset, design))
     paths = []
     for slot in range(participants):
         path = where / f"slot-{slot:03d}.json"
@@ -216,6 +218,15 @@ def prepare(stimset: StimulusSet, design: Design, participants: int) -> list[Pat
 def _design_text(stimset: StimulusSet, design: Design) -> str:
     return json.dumps({"format": FORMAT, "manifest_sha256": stimset.sha256,
                        "design": design.to_dict()}, indent=1) + "\n"
+
+
+def recipe_design(stimset: StimulusSet) -> Design:
+    """The design the set's recipe asks for (its ``[counterbalance]`` table)."""
+    table = stimset.recipe.get("set", {}).get("counterbalance", {})
+    try:
+        return Design.from_dict(table, "counterbalance")
+    except InputError as exc:
+        raise AssignmentError(f"{stimset.root / 'manifest.json'}: {exc}") from None
 
 
 def load_design(stimset: StimulusSet) -> Design | None:
@@ -271,7 +282,7 @@ def _locked(where: Path, timeout: float = 10.0) -> Iterator[None]:
 def claim(stimset: StimulusSet, participant: str) -> Assignment:
     """Give ``participant`` the next free slot and record it; a reused id is refused.
 
-    Uses the set's design (``embryo assign`` writes it; without one, :class:`Design` ()).
+    Uses the set's design (``embryo assign`` writes it; without one, the recipe's).
     """
     from toolkit.io import write_text
 
@@ -283,7 +294,7 @@ def claim(stimset: StimulusSet, participant: str) -> Assignment:
     with _locked(where):
         design = load_design(stimset)
         if design is None:
-            design = Design()
+            design = recipe_design(stimset)
             write_text(where / "design.json", _design_text(stimset, design))
         taken = registry(stimset)
         if participant in taken:
@@ -306,7 +317,7 @@ def assigned(stimset: StimulusSet, participant: str) -> Assignment:
     if participant not in taken:
         raise AssignmentError(f"participant '{participant}' has no slot in "
                               f"{folder(stimset)}; nothing to resume")
-    design = load_design(stimset) or Design()
+    design = load_design(stimset) or recipe_design(stimset)
     chosen = assignment(stimset, design, taken[participant])
     return Assignment(chosen.slot, participant, chosen.keys, chosen.block_order,
                       chosen.training, chosen.test, chosen.manifest_sha256, design)

@@ -215,7 +215,7 @@ def load_set(folder: str | Path) -> StimulusSet:
             files=dict(record["files"]), sha256=hashlib.sha256(data).hexdigest())
     except KeyError as exc:
         raise ManifestError(f"{path}: entry {exc} is missing") from None
-    except TypeError as exc:
+    except (TypeError, ValueError, AttributeError) as exc:
         raise ManifestError(f"{path}: malformed record ({exc})") from None
     for s in stimuli:
         if s.category not in stimset.categories or s.role not in ROLES:
