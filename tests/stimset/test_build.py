@@ -22,6 +22,13 @@ from toolkit.stimset.manifest import load_set, verify
 from toolkit.stimset.recipe import RecipeError, read_recipe
 
 
+def unpack(files: dict[str, bytes], folder: Path) -> None:
+    """Write a :func:`snapshot` back into ``folder``."""
+    for name, data in files.items():
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_bytes(data)
+
+
 def snapshot(folder: Path) -> dict[str, bytes]:
     """Every file of a folder by relative path (the whole set, byte for byte)."""
     return {p.relative_to(folder).as_posix(): p.read_bytes()
@@ -87,10 +94,7 @@ def test_same_set_with_two_workers_and_on_dask(reference, tmp_path):
 def test_rebuild_of_a_finished_set_changes_nothing(reference, tmp_path):
     recipe, files = reference
     out = tmp_path / "set"
-    out.mkdir()
-    for name, data in files.items():
-        (out / name).parent.mkdir(parents=True, exist_ok=True)
-        (out / name).write_bytes(data)
+    unpack(files, out)
     (out / "images" / "K-00-v0.png").unlink()
     with Local(1) as executor:
         build(read_recipe(recipe), out, executor)
@@ -100,9 +104,7 @@ def test_rebuild_of_a_finished_set_changes_nothing(reference, tmp_path):
 def test_verify_names_a_changed_and_a_missing_file(reference, tmp_path):
     _, files = reference
     out = tmp_path / "set"
-    for name, data in files.items():
-        (out / name).parent.mkdir(parents=True, exist_ok=True)
-        (out / name).write_bytes(data)
+    unpack(files, out)
     status, _, _ = run_embryo("verify", str(out)).returncode, None, None
     assert status == 0
     stimuli = json.loads(files["manifest.json"])["stimuli"]
@@ -223,9 +225,7 @@ def test_an_impossible_distribution_target_is_refused(tmp_path):
 def test_a_folder_holding_another_set_is_refused(reference, tmp_path):
     recipe, files = reference
     out = tmp_path / "set"
-    for name, data in files.items():
-        (out / name).parent.mkdir(parents=True, exist_ok=True)
-        (out / name).write_bytes(data)
+    unpack(files, out)
     result = run_embryo("build", str(recipe), "--out", str(out), "--seed", "8")
     assert result.returncode == 2
     assert "holds a different stimulus set" in result.stderr
@@ -257,9 +257,7 @@ def test_the_demo_recipe_is_valid():
 def test_a_malformed_manifest_is_one_clear_line(reference, tmp_path):
     _, files = reference
     out = tmp_path / "set"
-    for name, data in files.items():
-        (out / name).parent.mkdir(parents=True, exist_ok=True)
-        (out / name).write_bytes(data)
+    unpack(files, out)
     manifest = json.loads(files["manifest.json"])
     manifest["seed"] = "x"
     (out / "manifest.json").write_text(json.dumps(manifest))
