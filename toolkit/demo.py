@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -33,29 +33,18 @@ DEMO_CONFIG = ROOT / "experiments" / "category_learning" / "demo.toml"
 
 @dataclass(frozen=True)
 class Demo:
-    """Where the demo's parts go, under ``out``."""
+    """Where the demo's parts go: folders of these names under ``out``."""
 
     out: Path
+    stimuli: Path
+    fragments: Path
+    data: Path
+    figures: Path
+    report: Path
 
-    @property
-    def stimuli(self) -> Path:
-        return self.out / "stimuli"
-
-    @property
-    def fragments(self) -> Path:
-        return self.out / "fragments"
-
-    @property
-    def data(self) -> Path:
-        return self.out / "data"
-
-    @property
-    def report(self) -> Path:
-        return self.out / "report"
-
-    @property
-    def figures(self) -> Path:
-        return self.out / "figures"
+    @classmethod
+    def under(cls, out: Path) -> Demo:
+        return cls(out, *(out / f.name for f in fields(cls)[1:]))
 
 
 def say(message: str) -> None:
@@ -100,7 +89,7 @@ def run_demo(out: str | Path = "out/demo", recipe: str | Path = DEMO_RECIPE,
     if participants < 1 or parallel < 1:
         raise InputError(f"{participants} participants, {parallel} at once; expected at "
                          "least 1 of each")
-    where = Demo(Path(out))
+    where = Demo.under(Path(out))
     where.out.mkdir(parents=True, exist_ok=True)
     source = read_recipe(recipe)
     say(f"stimulus set from {Path(recipe).name} -> {where.stimuli}")

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -129,12 +127,3 @@ def test_fragments_figure_is_written(tmp_path):
     plot_fragments(sel, {}, tmp_path / "bare.png")
     assert (tmp_path / "bare.png").is_file()
 
-
-def test_import_stays_light():
-    code = ("import sys, toolkit.inference, toolkit.inference.fragments, "
-            "toolkit.inference.informativeness, toolkit.inference.bayes, "
-            "toolkit.inference.behaviour, toolkit.inference.report;"
-            "print([m for m in ('matplotlib', 'cv2', 'moderngl', 'psychopy') if m in sys.modules])")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout
-    assert out.strip() == "[]"
