@@ -85,3 +85,14 @@ def test_bad_files_are_input_errors_and_nothing_is_written(embryo_obj, tmp_path)
     (tmp_path / "file").write_text("x")
     with pytest.raises(InputError, match="is a file"):
         run(str(embryo_obj), "--out", str(tmp_path / "file"))
+
+
+def test_print_refuses_to_overwrite_its_input_mesh_and_genotype_record(cli, tmp_path):
+    from toolkit.io import write_mesh
+    from toolkit.mesh import icosahedron
+
+    mesh = write_mesh(icosahedron(), tmp_path / "e.obj", {"genotype": {"g": 1}})
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    status, _, err = cli("print", str(mesh), "--out", str(tmp_path))
+    assert status == 2 and "would overwrite the input" in err and "e." in err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before

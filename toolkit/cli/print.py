@@ -38,8 +38,6 @@ def _validate(args: argparse.Namespace) -> None:
         raise InputError(f"--smooth {args.smooth}; expected an iteration count >= 0")
     if not (math.isfinite(args.min_wall_mm) and args.min_wall_mm >= 0):
         raise InputError(f"--min-wall-mm {args.min_wall_mm}; expected a number >= 0")
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError(f"--out {args.out} is a file; expected a folder")
     stems: dict[str, Path] = {}
     for path in args.meshes:
         if path.stem in stems:
@@ -52,30 +50,33 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.fabrication.printability import report
     from toolkit.fabrication.size import scale_to
     from toolkit.fabrication.smoothing import smooth
-    from toolkit.io import read_mesh, sha256_of, write_mesh, write_sidecar
+    from toolkit.io import read_mesh, sha256_of, staged, write_mesh, write_sidecar
     from toolkit.io.stl import write_stl
 
     _validate(args)
     # Read everything first, so that a bad file stops the run before anything is written.
     meshes = [(path, read_mesh(path)) for path in args.meshes]
-    args.out.mkdir(parents=True, exist_ok=True)
-    printable = True
-    for path, mesh in meshes:
-        if args.smooth:
-            mesh = smooth(mesh, args.smooth, preserve_volume=True)
-        mesh = scale_to(mesh, args.size_mm)
-        stl = write_stl(mesh, args.out / f"{path.stem}.stl", name=f"embryo-toolkit {path.stem}")
-        obj = write_mesh(mesh, args.out / f"{path.stem}.obj")
-        result = report(mesh, min_wall_mm=args.min_wall_mm)
-        write_sidecar(stl, {
-            "source": str(path), "obj": obj.name, "obj_sha256": sha256_of(obj),
-            "settings": {"size_mm": args.size_mm, "smooth_iterations": args.smooth,
-                         "preserve_volume": True, "min_wall_mm": args.min_wall_mm},
-            "faces": len(mesh.faces), "report": result.to_dict(),
-        })
-        ext = " x ".join(f"{x:.1f}" for x in result.extent_mm)
-        verdict = "printable" if result.printable else "NOT printable: " + "; ".join(
-            result.problems())
-        print(f"{stl}: {ext} mm, thinnest wall {result.thinnest_mm:.2f} mm: {verdict}")
-        printable &= result.printable
+    printable, lines = True, []
+    with staged(args.out, inputs=args.meshes) as stage:
+        for path, mesh in meshes:
+            if args.smooth:
+                mesh = smooth(mesh, args.smooth, preserve_volume=True)
+            mesh = scale_to(mesh, args.size_mm)
+            stl = write_stl(mesh, stage / f"{path.stem}.stl",
+                            name=f"embryo-toolkit {path.stem}")
+            obj = write_mesh(mesh, stage / f"{path.stem}.obj")
+            result = report(mesh, min_wall_mm=args.min_wall_mm)
+            write_sidecar(stl, {
+                "source": str(path), "obj": obj.name, "obj_sha256": sha256_of(obj),
+                "settings": {"size_mm": args.size_mm, "smooth_iterations": args.smooth,
+                             "preserve_volume": True, "min_wall_mm": args.min_wall_mm},
+                "faces": len(mesh.faces), "report": result.to_dict(),
+            })
+            ext = " x ".join(f"{x:.1f}" for x in result.extent_mm)
+            verdict = "printable" if result.printable else "NOT printable: " + "; ".join(
+                result.problems())
+            lines.append(f"{args.out / stl.name}: {ext} mm, thinnest wall "
+                         f"{result.thinnest_mm:.2f} mm: {verdict}")
+            printable &= result.printable
+    print("\n".join(lines))
     return 0 if printable else 1
