@@ -110,3 +110,19 @@ def test_triangles_sharing_a_vertex_can_still_cross():
 @pytest.mark.parametrize("subdivisions", [1, 4])
 def test_smooth_spheres_never_self_intersect(subdivisions):
     assert len(self_intersections(_sphere(subdivisions))) == 0
+
+
+def test_an_open_mesh_whose_faces_agree_is_not_called_inconsistently_wound():
+    from toolkit.fabrication.printability import report as print_report
+
+    ico = icosahedron()
+    open_mesh = Mesh(ico.vertices, ico.faces[1:])
+    report = check(open_mesh)
+    assert report.consistently_wound and not report.closed
+    assert "inconsistently wound faces" not in report.problems()
+    assert not any("inward" in p for p in report.problems())
+    printed = print_report(open_mesh)
+    assert "inconsistently wound faces" not in printed.problems()
+    flipped = open_mesh.faces.copy()
+    flipped[0] = flipped[0, ::-1]
+    assert not check(Mesh(ico.vertices, flipped)).consistently_wound

@@ -56,7 +56,7 @@ class MeshReport:
             out.append("not a 2-manifold (an edge or vertex is shared by separate sheets)")
         if not self.consistently_wound:
             out.append("inconsistently wound faces")
-        elif not self.outward:
+        elif self.closed and not self.outward:
             out.append("faces wound inward (negative volume)")
         if self.components != 1:
             out.append(f"{self.components} separate pieces")
@@ -101,11 +101,15 @@ def check(mesh: Mesh, self_intersection: bool = True) -> MeshReport:
     half = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     directed = half[:, 0] * n + half[:, 1]
     undirected = np.minimum(half[:, 0], half[:, 1]) * n + np.maximum(half[:, 0], half[:, 1])
-    _, edge_count = np.unique(undirected, return_counts=True)
+    _, edge_of, edge_count = np.unique(undirected, return_inverse=True, return_counts=True)
     closed = bool(m > 0 and np.all(edge_count == 2))
     _, directed_count = np.unique(directed, return_counts=True)
     reverse = half[:, 1] * n + half[:, 0]
-    wound = bool(closed and np.all(directed_count == 1) and np.all(np.isin(reverse, directed)))
+    # Consistent: no half-edge twice, and the two faces of every shared edge traverse it in
+    # opposite directions (an open mesh's boundary edges have one face, so no partner).
+    shared = edge_count[edge_of] == 2
+    wound = bool(m > 0 and np.all(directed_count == 1)
+                 and np.all(np.isin(reverse[shared], directed)))
     used = np.unique(f)
     components = int(connected_components(_face_graph(f, undirected), directed=False)[0]) if m \
         else 0
@@ -121,7 +125,7 @@ def check(mesh: Mesh, self_intersection: bool = True) -> MeshReport:
     crossings = len(self_intersections(mesh)) if self_intersection and m else None
     return MeshReport(
         faces=m, vertices=n, closed=closed, manifold=bool(manifold),
-        consistently_wound=wound, outward=bool(wound and mesh.volume > 0),
+        consistently_wound=wound, outward=bool(closed and wound and mesh.volume > 0),
         components=components, euler_characteristic=euler, genus=genus,
         degenerate_faces=degenerate, sliver_faces=slivers, min_angle=round(min_angle, 4),
         self_intersections=crossings,
