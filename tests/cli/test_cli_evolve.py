@@ -96,3 +96,33 @@ def test_select_writes_the_extended_lineage_selection_and_figure(cli, lineage_di
     status, _, err = cli("select", str(lineage_dir), "--category", "Q", "--count", "3",
                          "--out", str(tmp_path / "s2"))
     assert status == 2 and "category 'Q' is not in the lineage" in err
+
+
+def test_select_of_three_or_fewer_members_reports_without_a_bimodality_coefficient(
+        cli, lineage_dir, tmp_path):
+    status, out, err = cli("select", str(lineage_dir), "--category", "K", "--count", "3",
+                           "--tolerance", "1", "--jobs", "1", "--out", str(tmp_path / "sel"))
+    assert status == 0, err
+    assert "bimodality coefficient n/a" in out
+    report = json.loads((tmp_path / "sel" / "selection.json").read_text())
+    assert report["selected_statistics"]["bimodality_coefficient"] is None
+
+
+@pytest.mark.parametrize("command", ["select", "similarity"])
+def test_a_binary_lineage_file_is_refused_in_one_line(cli, tmp_path, command):
+    (tmp_path / "lin").mkdir()
+    (tmp_path / "lin" / "lineage.json").write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe\x00")
+    extra = ["--category", "K", "--count", "3"] if command == "select" else []
+    status, _, err = cli(command, str(tmp_path / "lin"), *extra, "--out", str(tmp_path / "o"))
+    assert status == 2 and "not valid JSON" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_select_and_similarity_never_write_into_their_input_lineage(cli, lineage_dir):
+    before = {p: p.read_bytes() for p in lineage_dir.rglob("*") if p.is_file()}
+    status, _, err = cli("similarity", str(lineage_dir), "--out", str(lineage_dir / "meshes"))
+    assert status == 0, err  # new names beside the inputs are fine
+    status, _, err = cli("select", str(lineage_dir), "--category", "K", "--count", "3",
+                         "--tolerance", "1", "--jobs", "1", "--out", str(lineage_dir))
+    assert status == 2 and "would overwrite the input" in err
+    assert all(p.read_bytes() == data for p, data in before.items())

@@ -24,6 +24,7 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from toolkit.errors import InputError
+    from toolkit.io import folder_out, staged
     from toolkit.phylogenesis.lineage import Recipe, evolve, save
 
     recipe = Recipe.from_toml(args.recipe)
@@ -31,15 +32,15 @@ def run(args: argparse.Namespace) -> int:
         if not 0 <= args.seed < 2**32:
             raise InputError(f"--seed {args.seed}; expected 0..{2**32 - 1}")
         recipe = replace(recipe, seed=args.seed)
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError(f"--out {args.out} is a file; expected a folder")
+    folder_out(args.out)
     lineage = evolve(recipe, jobs=args.jobs)
-    path = save(lineage, args.out)
-    if not args.no_figure:
-        from toolkit.phylogenesis.familytree import family_tree
+    with staged(args.out, inputs=[args.recipe]) as stage:
+        save(lineage, stage)
+        if not args.no_figure:
+            from toolkit.phylogenesis.familytree import family_tree
 
-        family_tree(lineage, args.out / "family-tree.png",
-                    title=f"{args.recipe.name}, seed {recipe.seed}")
+            family_tree(lineage, stage / "family-tree.png",
+                        title=f"{args.recipe.name}, seed {recipe.seed}")
     sizes = ", ".join(f"{k}: {len(v)}" for k, v in lineage.categories.items())
-    print(f"{path}: {len(lineage.specimens)} specimens; categories {sizes}")
+    print(f"{args.out / 'lineage.json'}: {len(lineage.specimens)} specimens; categories {sizes}")
     return 0

@@ -51,47 +51,52 @@ def _target(args: argparse.Namespace) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
+    from toolkit.cli.inputs import lineage_inputs, load_lineage
     from toolkit.errors import InputError
-    from toolkit.io import write_text
+    from toolkit.io import folder_out, staged, write_text
     from toolkit.phylogenesis.distribution import select_members
-    from toolkit.phylogenesis.lineage import Recipe, evolve, load, save
+    from toolkit.phylogenesis.lineage import Recipe, evolve, save
     from toolkit.phylogenesis.selection import bimodality_coefficient, mid_dip, plot_distribution
 
     if not 0.0 < args.tolerance <= 1.0:
         raise InputError(f"--tolerance {args.tolerance}; expected a value in (0, 1]")
+    if args.count < 1:
+        raise InputError(f"--count {args.count}; expected at least 1")
+    folder_out(args.out)
     target = _target(args)
-    data, _ = load(args.lineage)
+    data, _ = load_lineage(args.lineage)
     recipe = Recipe.from_dict(data["recipe"])
     lineage = evolve(recipe, jobs=args.jobs)
     stored = {r["id"]: r["sha256"] for r in data["specimens"]}
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError(f"--out {args.out} is a file; expected a folder")
     chosen = select_members(lineage, args.category, args.feature, target, args.count,
                             tolerance=args.tolerance, jobs=args.jobs)
-    path = save(chosen.lineage, args.out)
-    regrown = {r["id"]: r["sha256"] for r in json.loads(path.read_text())["specimens"]}
-    differs = [i for i, h in stored.items() if regrown.get(i) != h]
-    if differs:
-        raise InputError(f"{args.lineage}: regrowing its recipe gave a different specimen "
-                         f"{differs[0]} (was it made by another toolkit version?); expected "
-                         "the same meshes")
-    before, after = chosen.values, chosen.values[chosen.selection.indices]
-    plot_distribution(before, after, args.feature, args.out / "distribution.png", target)
-    report = {
-        "category": args.category, "feature": args.feature, "target": target.to_dict(),
-        "count": args.count, "pool": len(chosen.pool), "grown": chosen.grown,
-        "ks_distance": round(float(chosen.selection.distance), 6),
-        "members": chosen.members,
-        "values": {m: round(float(v), 9) for m, v in zip(chosen.pool, chosen.values,
-                                                           strict=True)},
-        "pool_statistics": _stats(before, bimodality_coefficient, mid_dip),
-        "selected_statistics": _stats(after, bimodality_coefficient, mid_dip),
-    }
-    write_text(args.out / "selection.json", json.dumps(report, indent=2, sort_keys=True) + "\n")
+    with staged(args.out, inputs=lineage_inputs(args.lineage, data)) as stage:
+        path = save(chosen.lineage, stage)
+        regrown = {r["id"]: r["sha256"] for r in json.loads(path.read_text())["specimens"]}
+        differs = [i for i, h in stored.items() if regrown.get(i) != h]
+        if differs:
+            raise InputError(f"{args.lineage}: regrowing its recipe gave a different specimen "
+                             f"{differs[0]} (was it made by another toolkit version?); "
+                             "expected the same meshes")
+        before, after = chosen.values, chosen.values[chosen.selection.indices]
+        plot_distribution(before, after, args.feature, stage / "distribution.png", target)
+        report = {
+            "category": args.category, "feature": args.feature, "target": target.to_dict(),
+            "count": args.count, "pool": len(chosen.pool), "grown": chosen.grown,
+            "ks_distance": round(float(chosen.selection.distance), 6),
+            "members": chosen.members,
+            "values": {m: round(float(v), 9) for m, v in zip(chosen.pool, chosen.values,
+                                                               strict=True)},
+            "pool_statistics": _stats(before, bimodality_coefficient, mid_dip),
+            "selected_statistics": _stats(after, bimodality_coefficient, mid_dip),
+        }
+        write_text(stage / "selection.json",
+                   json.dumps(report, indent=2, sort_keys=True) + "\n")
     s = report["selected_statistics"]
+    bc = s["bimodality_coefficient"]
     print(f"{args.out}/selection.json: {args.count} of {len(chosen.pool)} ({chosen.grown} "
           f"grown); KS {report['ks_distance']:.3f}; mid-dip {s['mid_dip']:.2f}, bimodality "
-          f"coefficient {s['bimodality_coefficient']:.2f}")
+          f"coefficient {'n/a (4 or more members needed)' if bc is None else f'{bc:.2f}'}")
     return 0
 
 

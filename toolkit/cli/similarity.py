@@ -25,25 +25,26 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from toolkit.cli.inputs import lineage_inputs, load_lineage
     from toolkit.errors import InputError
-    from toolkit.io import write_text
+    from toolkit.io import folder_out, staged, write_text
     from toolkit.phylogenesis.compare import compare
-    from toolkit.phylogenesis.lineage import load
 
-    data, meshes = load(args.lineage)
+    folder_out(args.out)
+    data, meshes = load_lineage(args.lineage)
     categories = data.get("categories") or {}
     if not categories or sum(len(v) for v in categories.values()) < 2:
         raise InputError(f"{args.lineage}: the lineage has fewer than two category members; "
                          "expected categories to compare")
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError(f"--out {args.out} is a file; expected a folder")
-    args.out.mkdir(parents=True, exist_ok=True)
     records = data["specimens"]
-    report = compare([r["id"] for r in records], meshes,
-                     {r["id"]: r["parent"] for r in records}, categories, method=args.method,
-                     linkage_method=args.linkage, dendrogram=args.out / "dendrogram.png",
-                     title=f"{args.lineage}: {args.linkage} linkage")
-    write_text(args.out / "similarity.json", json.dumps(report, indent=2, sort_keys=True) + "\n")
+    with staged(args.out, inputs=lineage_inputs(args.lineage, data)) as stage:
+        report = compare([r["id"] for r in records], meshes,
+                         {r["id"]: r["parent"] for r in records}, categories,
+                         method=args.method, linkage_method=args.linkage,
+                         dendrogram=stage / "dendrogram.png",
+                         title=f"{args.lineage}: {args.linkage} linkage")
+        write_text(stage / "similarity.json",
+                   json.dumps(report, indent=2, sort_keys=True) + "\n")
     pairs = "; ".join(f"{k}: merge at {v['merge_height']:.3f}" for k, v in report["pairs"].items())
     print(f"{args.out}/similarity.json: {pairs}; genealogy correlation "
           f"{report['genealogy_correlation']:.3f}")
