@@ -31,3 +31,22 @@ def test_morph_refuses_meshes_that_do_not_correspond(cli, tmp_path):
     status, _, err = cli("morph", str(a), str(b), "--out", str(tmp_path / "m"))
     assert status == 2 and "faces differ" in err and "embryo evolve" in err
     assert not (tmp_path / "m").exists()
+
+
+def test_morph_region_nan_is_refused_leaving_no_folder(cli, tmp_path):
+    a = write_mesh(icosahedron(), tmp_path / "a.obj")
+    b = write_mesh(icosahedron().with_vertices(icosahedron().vertices * 1.1), tmp_path / "b.obj")
+    for region in (["nan", "0", "0", "1"], ["0", "0", "0", "nan"], ["0", "0", "0", "inf"]):
+        status, _, err = cli("morph", str(a), str(b), "--region", *region,
+                             "--out", str(tmp_path / "m"))
+        assert status == 2 and "region" in err and len(err.splitlines()) == 1
+        assert not (tmp_path / "m").exists()
+
+
+def test_morph_refuses_to_write_over_its_inputs(cli, tmp_path):
+    a = write_mesh(icosahedron(), tmp_path / "morph-000.obj")
+    b = write_mesh(icosahedron().with_vertices(icosahedron().vertices * 1.1), tmp_path / "b.obj")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    status, _, err = cli("morph", str(a), str(b), "--steps", "3", "--out", str(tmp_path))
+    assert status == 2 and "would overwrite the input" in err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before

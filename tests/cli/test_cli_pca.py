@@ -73,3 +73,34 @@ def test_print_through_the_command_line(cli, tmp_path):
     assert (tmp_path / "p" / "e.stl").is_file() and "printable" in out
     status, _, err = cli("print", str(tmp_path / "missing.obj"), "--out", str(tmp_path / "q"))
     assert status == 2 and "missing.obj" in err
+
+
+@pytest.fixture
+def space(cli, tmp_path, meshes):
+    path = tmp_path / "space.npz"
+    assert cli("pca", "fit", *map(str, meshes), "--out", str(path))[0] == 0
+    return path
+
+
+@pytest.mark.parametrize("options", [
+    ["--strip", "0"], ["--strip", "999"], ["--strip", "1", "--weights", "nan"],
+    ["--strip", "1", "--weights", "1e300"], ["--grid", "1", "99"], ["--count", "0"],
+    ["--count", "3", "--spread", "-1"], ["--count", "3", "--spread", "nan"],
+])
+def test_pca_sample_refusals_leave_no_folder(cli, tmp_path, space, options):
+    status, _, err = cli("pca", "sample", str(space), *options, "--out", str(tmp_path / "o"))
+    assert status == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_pca_fit_and_sample_refuse_to_write_over_their_inputs(cli, tmp_path, meshes, space):
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    status, _, err = cli("pca", "fit", *map(str, meshes), "--out", str(tmp_path / "m0.npz"))
+    assert status == 0, err  # m0.npz, m0.json, m0-mean.obj: m0.json is m0.obj's sidecar name
+    (tmp_path / "m0.npz").unlink(), (tmp_path / "m0.json").unlink()
+    (tmp_path / "m0-mean.obj").unlink(), (tmp_path / "m0-mean.json").unlink()
+    write_mesh(read_mesh(meshes[1]), meshes[1], {"genotype": "record"})
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    status, _, err = cli("pca", "fit", *map(str, meshes), "--out", str(tmp_path / "m1.npz"))
+    assert status == 2 and "would overwrite the input" in err and "m1.json" in err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before

@@ -29,7 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from toolkit.errors import InputError
-    from toolkit.io import read_mesh, sha256_of, write_mesh
+    from toolkit.io import folder_out, read_mesh, sha256_of, staged, write_mesh
     from toolkit.shapespace import morph
 
     a, b = read_mesh(args.a), read_mesh(args.b)
@@ -49,22 +49,22 @@ def run(args: argparse.Namespace) -> int:
     if args.region is not None:
         *centre, radius = args.region
         weights = morph.region(a, centre, radius)
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError(f"--out {args.out} is a file; expected a folder")
-    args.out.mkdir(parents=True, exist_ok=True)
+    folder_out(args.out)
     meshes = []
     sources = {"a": str(args.a), "a_sha256": sha256_of(args.a), "b": str(args.b),
                "b_sha256": sha256_of(args.b), "spacing": how,
                "region": list(args.region) if args.region else None}
-    for i, value in enumerate(t):
-        mesh, normals = morph.interpolate(a, b, value if weights is None else value * weights)
-        write_mesh(mesh, args.out / f"morph-{i:03d}.obj", {**sources, "t": float(value)},
-                   vertex_normals=normals)
-        meshes.append(mesh)
-    if not args.no_strip:
-        from toolkit.shapespace.figures import strip
+    with staged(args.out, inputs=[args.a, args.b]) as stage:
+        for i, value in enumerate(t):
+            mesh, normals = morph.interpolate(a, b,
+                                              value if weights is None else value * weights)
+            write_mesh(mesh, stage / f"morph-{i:03d}.obj", {**sources, "t": float(value)},
+                       vertex_normals=normals)
+            meshes.append(mesh)
+        if not args.no_strip:
+            from toolkit.shapespace.figures import strip
 
-        strip(meshes, [f"t = {v:.2f}" for v in t], args.out / "strip.png",
-              title=f"morph {args.a.name} -> {args.b.name} ({how})")
+            strip(meshes, [f"t = {v:.2f}" for v in t], stage / "strip.png",
+                  title=f"morph {args.a.name} -> {args.b.name} ({how})")
     print(f"{args.out}: {len(meshes)} morphs ({how})")
     return 0

@@ -45,14 +45,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sample.set_defaults(run=run_sample)
 
 
-def _meshes(args: argparse.Namespace) -> tuple[list[str], list[Any]]:
+def _meshes(args: argparse.Namespace) -> tuple[list[str], list[Any], list[Path]]:
+    """The objects' names, their meshes, and the files they were read from."""
     from toolkit.errors import InputError
     from toolkit.io import read_mesh
 
     if args.lineage is not None:
-        from toolkit.phylogenesis.lineage import load
+        from toolkit.cli.inputs import lineage_inputs, load_lineage
 
-        data, meshes = load(args.lineage)
+        data, meshes = load_lineage(args.lineage)
         categories = data.get("categories") or {}
         names = args.category or list(categories)
         unknown = [n for n in names if n not in categories]
@@ -60,80 +61,110 @@ def _meshes(args: argparse.Namespace) -> tuple[list[str], list[Any]]:
             raise InputError(f"category '{unknown[0]}' is not in {args.lineage}; expected one "
                              f"of {', '.join(categories)}")
         ids = list(dict.fromkeys(m for n in names for m in categories[n]))
-        return ids, [meshes[i] for i in ids]
+        return ids, [meshes[i] for i in ids], lineage_inputs(args.lineage, data)
     if len(args.meshes) < 2:
         raise InputError("a shape space needs at least 2 corresponding meshes (give MESH "
                          "files or --lineage)")
-    return [str(p) for p in args.meshes], [read_mesh(p) for p in args.meshes]
+    return ([str(p) for p in args.meshes], [read_mesh(p) for p in args.meshes],
+            list(args.meshes))
 
 
 def run_fit(args: argparse.Namespace) -> int:
-    from toolkit.io import write_mesh, write_text
+    from toolkit.errors import InputError
+    from toolkit.io import staged, write_mesh, write_text
     from toolkit.shapespace.pca import fit
 
-    ids, meshes = _meshes(args)
+    if args.out.suffix != ".npz":
+        raise InputError(f"--out {args.out}; expected a file name ending in .npz")
+    if args.out.is_dir():
+        raise InputError(f"--out {args.out} is a folder; expected a .npz file to write")
+    ids, meshes, inputs = _meshes(args)
     space = fit(meshes, scale=args.scale)
-    path = space.save(args.out)
     ratio = space.explained_variance_ratio
-    summary = {"space": path.name, "objects": ids, "scale": space.scale,
+    summary = {"space": args.out.name, "objects": ids, "scale": space.scale,
                "components": len(space.eigenvalues),
                "eigenvalues": [float(x) for x in space.eigenvalues],
                "explained_variance_ratio": [round(float(x), 9) for x in ratio]}
-    write_text(path.with_suffix(".json"), json.dumps(summary, indent=2) + "\n")
-    write_mesh(space.mean_mesh(), path.with_name(path.stem + "-mean.obj"),
-               {"space": path.name, "what": "average object"},
-               vertex_normals=space.mean_normals)
+    with staged(args.out.parent, inputs=inputs) as stage:
+        path = space.save(stage / args.out.name)
+        write_text(path.with_suffix(".json"), json.dumps(summary, indent=2) + "\n")
+        write_mesh(space.mean_mesh(), path.with_name(path.stem + "-mean.obj"),
+                   {"space": path.name, "what": "average object"},
+                   vertex_normals=space.mean_normals)
     top = ", ".join(f"PC{i + 1} {100 * r:.0f}%" for i, r in enumerate(ratio[:3]))
-    print(f"{path}: {len(meshes)} objects, {len(ratio)} components ({top})")
+    print(f"{args.out}: {len(meshes)} objects, {len(ratio)} components ({top})")
     return 0
+
+
+def _samples(args: argparse.Namespace, space: Any, weights: Any
+             ) -> tuple[list[tuple[str, Any, dict[str, Any]]], tuple[str, dict[str, Any]] | None]:
+    """The objects to write (file name, mesh, sidecar record) and the figure (name, settings),
+    all made before anything is written."""
+    from toolkit.errors import InputError
+
+    k = len(space.eigenvalues)
+    chosen = [args.strip] if args.strip is not None else list(args.grid or [])
+    for c in chosen:
+        if not 1 <= c <= k:
+            raise InputError(f"component {c}; this space has components 1..{k}")
+    source = {"space": str(args.space), "scale": space.scale}
+    if args.strip is not None:
+        meshes = space.strip(args.strip - 1, weights)
+        out = [(f"pc{args.strip}-{i:02d}.obj", m,
+                {**source, "component": args.strip, "weight": float(w)})
+               for i, (w, m) in enumerate(zip(weights, meshes, strict=True))]
+        return out, ("strip.png", {
+            "labels": [f"{w:+.1f}" for w in weights], "size": 96,
+            "title": f"PC{args.strip}, weights {weights[0]:+.1f} to {weights[-1]:+.1f} "
+                     f"({space.scale} scale)"})
+    if args.grid:
+        c1, c2 = args.grid
+        rows = space.grid([c1 - 1, c2 - 1], [weights.tolist(), weights.tolist()])
+        flat = [m for row in rows for m in row]
+        labels = [f"{a:+.1f},{b:+.1f}" for a in weights for b in weights]
+        out = [(f"grid-{i:03d}.obj", m, {**source, "components": [c1, c2], "weights": label})
+               for i, (m, label) in enumerate(zip(flat, labels, strict=True))]
+        return out, ("grid.png", {"labels": labels, "size": 72, "columns": len(weights),
+                                  "title": f"PC{c1} x PC{c2}"})
+    if args.count < 1:
+        raise InputError(f"--count {args.count}; expected at least 1")
+    meshes = space.sample(args.count, args.seed, distribution=args.distribution,
+                          spread=args.spread)
+    return [(f"sample-{i:03d}.obj", m, {**source, "seed": args.seed, "index": i,
+                                        "distribution": args.distribution,
+                                        "spread": args.spread})
+            for i, m in enumerate(meshes)], None
 
 
 def run_sample(args: argparse.Namespace) -> int:
     import numpy as np
 
     from toolkit.errors import InputError
-    from toolkit.io import write_mesh
+    from toolkit.io import folder_out, staged, write_mesh
     from toolkit.shapespace.figures import strip
     from toolkit.shapespace.pca import ShapeSpace
 
+    folder_out(args.out)
     space = ShapeSpace.load(args.space)
     weights = np.asarray(args.weights if args.weights else np.round(
         np.arange(2.0, -2.0 - 1e-9, -0.2), 10))
-    args.out.mkdir(parents=True, exist_ok=True)
-    k = len(space.eigenvalues)
-    for c in ([args.strip] if args.strip else list(args.grid or [])):
-        if not 1 <= c <= k:
-            raise InputError(f"component {c}; this space has components 1..{k}")
-    source = {"space": str(args.space), "scale": space.scale}
-    if args.strip:
-        meshes = space.strip(args.strip - 1, weights)
-        for i, (w, m) in enumerate(zip(weights, meshes, strict=True)):
-            write_mesh(m, args.out / f"pc{args.strip}-{i:02d}.obj",
-                       {**source, "component": args.strip, "weight": float(w)})
-        strip(meshes, [f"{w:+.1f}" for w in weights], args.out / "strip.png",
-              title=f"PC{args.strip}, weights {weights[0]:+.1f} to {weights[-1]:+.1f} "
-                    f"({space.scale} scale)", size=96)
-        count = len(meshes)
-    elif args.grid:
-        c1, c2 = args.grid
-        rows = space.grid([c1 - 1, c2 - 1], [weights.tolist(), weights.tolist()])
-        flat = [m for row in rows for m in row]
-        labels = [f"{a:+.1f},{b:+.1f}" for a in weights for b in weights]
-        for i, (m, label) in enumerate(zip(flat, labels, strict=True)):
-            write_mesh(m, args.out / f"grid-{i:03d}.obj", {**source, "components": [c1, c2],
-                                                           "weights": label})
-        strip(flat, labels, args.out / "grid.png", title=f"PC{c1} x PC{c2}", size=72,
-              columns=len(weights))
-        count = len(flat)
-    else:
-        if args.count < 1:
-            raise InputError(f"--count {args.count}; expected at least 1")
-        meshes = space.sample(args.count, args.seed, distribution=args.distribution,
-                              spread=args.spread)
-        for i, m in enumerate(meshes):
-            write_mesh(m, args.out / f"sample-{i:03d}.obj",
-                       {**source, "seed": args.seed, "index": i,
-                        "distribution": args.distribution, "spread": args.spread})
-        count = len(meshes)
-    print(f"{args.out}: {count} objects")
+    with np.errstate(over="ignore", invalid="ignore"):
+        objects, figure = _samples(args, space, weights)
+        # Beyond a million times the average object's size no geometry (normals, pictures)
+        # is computed reliably, and no weight meant as a shape gets there.
+        limit = 1e6 * max(float(np.ptp(space.mean_mesh().vertices, axis=0).max()), 1e-300)
+        sizes = [float(np.ptp(m.vertices, axis=0).max()) for _, m, _ in objects]
+    for (name, _, _), size in zip(objects, sizes, strict=True):
+        if not size <= limit:
+            raise InputError(f"{name}: the weights (up to {np.max(np.abs(weights)):g}) make an "
+                             f"object {size:.3g} across, over a million times the average "
+                             "object; expected weights of a few units")
+    with staged(args.out, inputs=[args.space]) as stage:
+        for name, mesh, record in objects:
+            write_mesh(mesh, stage / name, record)
+        if figure is not None:
+            name, settings = figure
+            strip([m for _, m, _ in objects], settings.pop("labels"), stage / name,
+                  **settings)
+    print(f"{args.out}: {len(objects)} objects")
     return 0

@@ -135,9 +135,11 @@ def region(mesh: Mesh, centre: Sequence[float], radius: float, softness: float =
     ``softness`` fraction of the radius (a smoothstep), so the morphed region blends in.
     Multiply a morph point by these to morph that region only.
     """
-    if radius <= 0 or not 0.0 <= softness <= 1.0:
+    if not (np.isfinite(radius) and radius > 0) or not 0.0 <= softness <= 1.0:
         raise InputError(f"region radius {radius} and softness {softness}; expected radius > 0 "
                          "and softness in [0, 1]")
+    if len(centre) != 3 or not np.all(np.isfinite(centre)):
+        raise InputError(f"region centre {list(centre)}; expected three finite coordinates")
     d = np.linalg.norm(mesh.vertices - np.asarray(centre, dtype=np.float64), axis=1)
     inner = radius * (1.0 - softness)
     if softness == 0.0:
