@@ -111,4 +111,41 @@ def test_duplicate_names_are_refused(cli, tmp_path):
     second = write_mesh(Mesh(icosahedron().vertices * 2, icosahedron().faces),
                         tmp_path / "b" / "x.obj")
     status, _, err = cli("render", str(first), str(second), "--out", str(tmp_path / "o"))
-    assert status == 2 and "two meshes are named 'x'" in err
+    assert status == 2 and "would both be written as x.png" in err
+
+
+def test_meshes_whose_outputs_share_a_name_are_refused(cli, tmp_path):
+    x = write_mesh(icosahedron(), tmp_path / "x.obj")
+    x_mask = write_mesh(icosahedron(), tmp_path / "x-mask.obj")
+    status, _, err = cli("render", str(x), str(x_mask), "--out", str(tmp_path / "r"))
+    assert status == 2 and "would both be written as x-mask.png" in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_render_refuses_to_replace_the_meshes_genotype_record(cli, tmp_path):
+    mesh = write_mesh(icosahedron(), tmp_path / "e.obj", {"genotype": {"g": 1}})
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    status, _, err = cli("render", str(mesh), "--out", str(tmp_path), "--width", "64",
+                         "--height", "64", "--jobs", "1")
+    assert status == 2 and "would overwrite the input" in err and "e.json" in err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_a_batch_failing_part_way_writes_no_image(cli, tmp_path):
+    good = write_mesh(icosahedron(), tmp_path / "e.obj")
+    point = tmp_path / "point.obj"
+    point.write_text("v 0 0 0\nv 0 0 0\nv 0 0 0\nf 1 2 3\n")
+    status, _, err = cli("render", str(good), str(point), "--out", str(tmp_path / "r"),
+                         "--width", "64", "--height", "64", "--jobs", "1")
+    assert status == 2 and err.count("\n") == 1, err
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_garbage_texture_is_refused_in_one_line_leaving_nothing(cli, tmp_path):
+    mesh = write_mesh(icosahedron(), tmp_path / "e.obj")
+    (tmp_path / "garbage.png").write_bytes(b"not a png at all")
+    status, _, err = cli("render", str(mesh), "--texture", str(tmp_path / "garbage.png"),
+                         "--out", str(tmp_path / "r"), "--width", "64", "--height", "64",
+                         "--jobs", "1")
+    assert status == 2 and err.count("\n") == 1 and "garbage.png" in err, err
+    assert not (tmp_path / "r").exists()

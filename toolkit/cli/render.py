@@ -133,30 +133,38 @@ def render_job(job: Job) -> tuple[str, str]:
     return stem, digest
 
 
-def run(args: argparse.Namespace) -> int:
-    from toolkit.parallel import map_processes
-
-    seen: dict[str, Path] = {}
-    for mesh in args.meshes:
+def _outputs(meshes: list[Path], sheet: bool) -> dict[str, Path]:
+    """Every file name the render writes, with the mesh it comes from; two meshes whose
+    outputs share a name (``x.obj`` and ``x-mask.obj``) are refused."""
+    names: dict[str, Path] = {}
+    for mesh in meshes:
         if not mesh.is_file():
             raise InputError(f"mesh file not found: {mesh}")
-        if mesh.stem in seen:
-            raise InputError(f"two meshes are named '{mesh.stem}' ({seen[mesh.stem]} and "
-                             f"{mesh}); expected distinct names, since outputs are named "
-                             "after them")
-        seen[mesh.stem] = mesh
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError(f"--out {args.out} is a file; expected a folder")
-    scene = scene_from_args(args)
-    from toolkit.io import read_mesh
+        for name in (f"{mesh.stem}.png", f"{mesh.stem}-mask.png", f"{mesh.stem}.json"):
+            if name in names:
+                raise InputError(f"{names[name]} and {mesh} would both be written as {name}; "
+                                 "expected meshes whose names give distinct outputs")
+            names[name] = mesh
+    if sheet and "contact-sheet.png" in names:
+        raise InputError(f"{names['contact-sheet.png']} would be written as contact-sheet.png, "
+                         "the name of the --sheet; expected another mesh name")
+    return names
 
-    for mesh in args.meshes:  # refuse a bad batch before any image is written
+
+def run(args: argparse.Namespace) -> int:
+    from toolkit.io import folder_out, read_mesh, staged
+    from toolkit.parallel import map_processes
+
+    _outputs(args.meshes, args.sheet)
+    folder_out(args.out)
+    scene = scene_from_args(args)
+    for mesh in args.meshes:  # refuse a bad batch before any image is rendered
         read_mesh(mesh)
-    args.out.mkdir(parents=True, exist_ok=True)
-    jobs = [Job(mesh, args.out, scene) for mesh in args.meshes]
-    done = map_processes(render_job, jobs, args.jobs, label="rendering")
-    if args.sheet:
-        write_sheet(args.out, [stem for stem, _ in done])
+    with staged(args.out, inputs=args.meshes) as stage:
+        jobs = [Job(mesh, stage, scene) for mesh in args.meshes]
+        done = map_processes(render_job, jobs, args.jobs, label="rendering")
+        if args.sheet:
+            write_sheet(stage, [stem for stem, _ in done])
     print(f"{args.out}: {len(done)} images")
     return 0
 
