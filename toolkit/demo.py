@@ -73,6 +73,7 @@ def run_demo(out: str | Path = "out/demo", recipe: str | Path = DEMO_RECIPE,
     seed : int
         Seed of the participants' session seeds and inverse temperatures.
     """
+    from toolkit.experiment.config import Config
     from toolkit.inference.informativeness import load_selection
     from toolkit.inference.study import (
         FragmentSettings,
@@ -80,6 +81,7 @@ def run_demo(out: str | Path = "out/demo", recipe: str | Path = DEMO_RECIPE,
         save_fragments,
         select_fragments,
     )
+    from toolkit.io import folder_out
     from toolkit.stimset import counterbalance
     from toolkit.stimset.build import build
     from toolkit.stimset.executors import Local
@@ -89,9 +91,11 @@ def run_demo(out: str | Path = "out/demo", recipe: str | Path = DEMO_RECIPE,
     if participants < 1 or parallel < 1:
         raise InputError(f"{participants} participants, {parallel} at once; expected at "
                          "least 1 of each")
-    where = Demo.under(Path(out))
-    where.out.mkdir(parents=True, exist_ok=True)
+    # Validate everything, then write: the recipe and the config before any folder.
+    where = Demo.under(folder_out(out))
     source = read_recipe(recipe)
+    Config.from_toml(config)
+    where.out.mkdir(parents=True, exist_ok=True)
     say(f"stimulus set from {Path(recipe).name} -> {where.stimuli}")
     with Local() as executor:
         stimset = build(source, where.stimuli, executor)
