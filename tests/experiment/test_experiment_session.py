@@ -392,3 +392,35 @@ def test_without_a_display(stimset, tmp_path):
     ys, xs = np.nonzero(np.any(shot != 128, axis=2))
     assert abs(xs.max() - xs.min() + 1 - expected) <= 1.5
     assert abs(ys.max() - ys.min() + 1 - expected) <= 1.5
+
+
+def test_a_run_refused_before_its_first_trial_makes_no_data_folder(stimset, tmp_path, cli):
+    data = tmp_path / "data"
+    clash = write_config(tmp_path / "clash.toml", keys={"quit": ["f", "escape"]})
+    status, _, err = cli("run", "--participant", "P01", "--stimuli", str(stimset.root),
+                         "--data", str(data), "--config", str(clash))
+    line = one_line(err)
+    assert status == 2 and "participant 'P01'" in line and "'None'" not in line
+    assert not data.exists()
+    assignments = stimset.root / "assignments"
+    assignments.mkdir()
+    (assignments / "design.json").write_text('{"format": "embryo-assignment/1", '
+                                             '"manifest_sha256": "0000", "design": {}}\n')
+    status, _, err = cli("run", "--participant", "P01", "--stimuli", str(stimset.root),
+                         "--data", str(data), "--config", str(write_config(tmp_path / "c.toml")))
+    assert status == 2 and "belongs to another stimulus set" in one_line(err)
+    assert not data.exists()
+
+
+def test_a_slot_stranded_by_a_session_killed_before_its_record_is_resumed(stimset, tmp_path,
+                                                                          cli):
+    cb.claim(stimset, "P01")  # what a session killed right after taking its slot leaves
+    data, config = tmp_path / "data", write_config(tmp_path / "config.toml")
+    status, _, err = cli("run", "--participant", "P01", "--stimuli", str(stimset.root),
+                         "--data", str(data), "--config", str(config))
+    assert status == 2 and "use --resume" in one_line(err)
+    status, _, err = run(embryo_run("--participant", "P01", "--stimuli", str(stimset.root),
+                                    "--data", str(data), "--config", str(config),
+                                    "--simulate", "random", "--resume"), tmp_path / "log")
+    assert status == 0, err
+    assert sidecar(data / "P01_session1.json")["assignment"]["slot"] == 0

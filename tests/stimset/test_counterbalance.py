@@ -162,3 +162,35 @@ def test_sessions_use_the_recipe_design_without_embryo_assign(tmp_path):
     chosen = cb.claim(stimset, "P01")
     assert sorted(chosen.keys.values()) == ["a", "d", "s"]
     assert cb.load_design(stimset) == cb.Design(keys=("a", "s", "d"), blocks=2)
+
+
+def test_a_refused_assign_writes_nothing_and_poisons_nothing(tmp_path, cli):
+    stimset = make_set(tmp_path / "set")
+    status, _, err = cli("assign", str(stimset.root), "--participants", "2", "--keys", "f")
+    assert status == 2 and "one key per category" in err
+    assert not (stimset.root / "assignments").exists()
+    status, _, err = cli("assign", str(stimset.root), "--participants", "2", "--keys", "f,j")
+    assert status == 0, err
+
+
+def test_a_leftover_lock_file_is_no_lock_and_a_held_lock_dies_with_its_process(tmp_path):
+    import subprocess
+    import sys
+
+    stimset = make_set(tmp_path / "set")
+    (stimset.root / "assignments").mkdir()
+    (stimset.root / "assignments" / ".lock").write_text("left by a killed session\n")
+    assert cb.claim(stimset, "P01").slot == 0  # at once: a file is not a lock
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import fcntl, os, sys, time; fd = os.open(sys.argv[1], "
+         "os.O_RDONLY); fcntl.flock(fd, fcntl.LOCK_EX); print('held', flush=True); "
+         "time.sleep(60)", str(stimset.root)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(cb.AssignmentError, match="locked by another process"):
+            cb._locked(stimset, timeout=0.2).__enter__()
+    finally:
+        holder.kill()
+        holder.wait()
+        holder.stdout.close()
+    assert cb.claim(stimset, "P02").slot == 1  # the kernel dropped the killed holder's lock

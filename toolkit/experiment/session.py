@@ -119,11 +119,15 @@ def _fragments(cfg: Config, stimset: StimulusSet) -> tuple[Path | None,
     return root, design.load_fragments(root, stimset.categories)
 
 
-def _slot(stimset: StimulusSet, participant: str, session: int, cfg: Config) -> Assignment:
+def _slot(stimset: StimulusSet, participant: str, session: int, cfg: Config,
+          stranded: bool = False) -> Assignment:
     """Check the participant's (would-be) assignment and the display, then claim the slot if
-    the participant is new."""
+    the participant is new (``stranded``: the slot was claimed by a session that ended before
+    it recorded anything, and is taken up again)."""
+    from dataclasses import replace
+
     taken = counterbalance.registry(stimset)
-    if participant in taken and session > 1:
+    if participant in taken and (session > 1 or stranded):
         chosen = counterbalance.assigned(stimset, participant)
         design.check_assignment(stimset, chosen, cfg)
         probe(cfg)
@@ -131,7 +135,9 @@ def _slot(stimset: StimulusSet, participant: str, session: int, cfg: Config) -> 
     if participant in taken:
         counterbalance.claim(stimset, participant)  # refuses the reused id, naming its slot
     plan = counterbalance.load_design(stimset) or counterbalance.recipe_design(stimset)
-    design.check_assignment(stimset, counterbalance.assignment(stimset, plan, len(taken)), cfg)
+    would_be = replace(counterbalance.assignment(stimset, plan, len(taken)),
+                       participant=participant)
+    design.check_assignment(stimset, would_be, cfg)
     probe(cfg)
     chosen = counterbalance.claim(stimset, participant)
     design.check_assignment(stimset, chosen, cfg)
@@ -213,7 +219,11 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
                          "(simulated sessions can run under xvfb-run)")
 
     rows: list[dict[str, str]] = []
-    if resume:
+    # A session killed after taking its slot but before writing its record left nothing to
+    # resume: --resume starts it afresh on that slot.
+    stranded = (resume and not json_path.exists() and not csv_path.exists()
+                and participant in counterbalance.registry(stimset))
+    if resume and not stranded:
         record = datafile.read_sidecar(json_path)
         missing = [k for k in ("config", "seeds", "stimulus_set", "assignment", "schedule",
                                "parts") if k not in record]
@@ -273,8 +283,8 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
         seed = _fresh_seed() if seed is None else seed
         fragment_root, fragments = _fragments(cfg, stimset)
         responder = responder or _responder(simulate, stimset, seed, cfg)
+        chosen = _slot(stimset, participant, session, cfg, stranded)
         folder.mkdir(parents=True, exist_ok=True)
-        chosen = _slot(stimset, participant, session, cfg)
         trials = design.schedule(stimset, chosen, cfg, seed, fragments)
         point = design.Resume(trials, 0)
         part = 1

@@ -26,8 +26,6 @@ slot), so that the next participant takes the next balanced slot and no id is us
 from __future__ import annotations
 
 import json
-import os
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -196,22 +194,23 @@ def prepare(stimset: StimulusSet, design: Design, participants: int) -> list[Pat
     if participants < 1:
         raise AssignmentError(f"participants {participants}; expected at least 1")
     where = folder(stimset)
-    where.mkdir(exist_ok=True)
-    with _locked(where):
+    # Validate everything, then write: every slot is made before the design is recorded.
+    made = [assignment(stimset, design, slot) for slot in range(participants)]
+    with _locked(stimset):
         existing = load_design(stimset)
         if existing is not None and existing != design:
             raise AssignmentError(f"{where} already holds a different design "
                                   f"({json.dumps(existing.to_dict())}); expected "
                                   f"{json.dumps(design.to_dict())} or a new stimulus set")
+        where.mkdir(exist_ok=True)
         if existing is None:
             write_text(where / "design.json", _design_text(stimset, design))
-    paths = []
-    for slot in range(participants):
-        path = where / f"slot-{slot:03d}.json"
-        if not path.exists():
-            write_text(path, json.dumps(assignment(stimset, design, slot).to_dict(),
-                                        indent=1) + "\n")
-        paths.append(path)
+        paths = []
+        for chosen in made:
+            path = where / f"slot-{chosen.slot:03d}.json"
+            if not path.exists():
+                write_text(path, json.dumps(chosen.to_dict(), indent=1) + "\n")
+            paths.append(path)
     return paths
 
 
@@ -259,24 +258,14 @@ def registry(stimset: StimulusSet) -> dict[str, int]:
 
 
 @contextmanager
-def _locked(where: Path, timeout: float = 10.0) -> Iterator[None]:
-    """Hold ``where/.lock`` so that two sessions starting at once take different slots."""
-    lock = where / ".lock"
-    deadline = time.monotonic() + timeout
-    while True:
-        try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-            break
-        except FileExistsError:
-            if time.monotonic() > deadline:
-                raise AssignmentError(f"{lock} is held by another session; remove it if no "
-                                      "session is starting") from None
-            time.sleep(0.05)
-    try:
+def _locked(stimset: StimulusSet, timeout: float = 10.0) -> Iterator[None]:
+    """Hold the set's assignment lock, so that two sessions starting at once take different
+    slots (an operating-system lock on the set's folder: it dies with its process)."""
+    from toolkit.io.lock import locked
+
+    with locked(stimset.root, "a session start or `embryo assign` on this set", timeout,
+                AssignmentError):
         yield
-    finally:
-        os.close(fd)
-        lock.unlink(missing_ok=True)
 
 
 def claim(stimset: StimulusSet, participant: str) -> Assignment:
@@ -290,19 +279,19 @@ def claim(stimset: StimulusSet, participant: str) -> Assignment:
         raise AssignmentError(f"participant id {participant!r}; expected letters, digits, "
                               "'-' or '_'")
     where = folder(stimset)
-    where.mkdir(exist_ok=True)
-    with _locked(where):
+    with _locked(stimset):
         design = load_design(stimset)
-        if design is None:
-            design = recipe_design(stimset)
-            write_text(where / "design.json", _design_text(stimset, design))
         taken = registry(stimset)
         if participant in taken:
             raise AssignmentError(f"participant '{participant}' already has slot "
                                   f"{taken[participant]} in {where}; expected a new id "
                                   "(use --resume to continue that session)")
         slot = len(taken)
-        chosen = assignment(stimset, design, slot)
+        chosen = assignment(stimset, design or recipe_design(stimset), slot)
+        where.mkdir(exist_ok=True)
+        if design is None:
+            design = recipe_design(stimset)
+            write_text(where / "design.json", _design_text(stimset, design))
         chosen = Assignment(slot, participant, chosen.keys, chosen.block_order,
                             chosen.training, chosen.test, chosen.manifest_sha256, design)
         taken[participant] = slot
