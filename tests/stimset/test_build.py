@@ -264,3 +264,131 @@ def test_a_malformed_manifest_is_one_clear_line(reference, tmp_path):
     result = run_embryo("verify", str(out))
     assert result.returncode == 2 and "malformed record" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+_REFUSED = {
+    "glob matching nothing": ('[[categories]]\nname = "Q"\nsource = "meshes"\n'
+                              'paths = ["none/*.obj"]\nexemplars = 1\ntrain = 1\n',
+                              "no mesh file matches"),
+    "open mesh as a category": ('[[categories]]\nname = "Q"\nsource = "meshes"\n'
+                                'paths = ["open.obj"]\nexemplars = 1\ntrain = 1\n',
+                                "not a closed triangle mesh"),
+    "more exemplars than the lineage has": None,
+    "morph of an unknown specimen": ('[[categories]]\nname = "Q"\nsource = "morph"\n'
+                                     'between = ["G2-0", "G9-9"]\nexemplars = 2\ntrain = 1\n',
+                                     "specimen 'G9-9' is not in the lineage"),
+}
+
+
+@pytest.mark.parametrize("case", list(_REFUSED))
+def test_a_refused_build_leaves_nothing_and_the_corrected_recipe_builds(tmp_path, cli, case):
+    from toolkit.io import write_mesh
+    from toolkit.mesh import Mesh, icosahedron
+
+    ico = icosahedron()
+    write_mesh(Mesh(ico.vertices, ico.faces[1:]), tmp_path / "open.obj")
+    if _REFUSED[case] is None:
+        recipe = write_tiny(tmp_path, body=Path(write_tiny(tmp_path)).read_text().replace(
+            "exemplars = 4\ntrain = 3\n[rendering]", "exemplars = 40\ntrain = 3\n[rendering]"))
+        message = "expected at least exemplars = 40"
+    else:
+        extra, message = _REFUSED[case]
+        recipe = write_tiny(tmp_path, extra)
+    before = snapshot(tmp_path)
+    status, _, err = cli("build", str(recipe), "--out", str(tmp_path / "out" / "set"),
+                         "--workers", "1")
+    assert status == 2 and len(err.strip().splitlines()) == 1 and message in err, err
+    assert snapshot(tmp_path) == before and not (tmp_path / "out").exists()
+    (tmp_path / "out").mkdir()  # an existing empty folder stays as it was too
+    assert cli("build", str(recipe), "--out", str(tmp_path / "out"), "--workers", "1")[0] == 2
+    assert list((tmp_path / "out").iterdir()) == []
+    corrected = write_tiny(tmp_path)
+    status, _, err = cli("build", str(corrected), "--out", str(tmp_path / "out"),
+                         "--workers", "1")
+    assert status == 0, err
+
+
+def test_a_second_build_into_a_locked_folder_gets_one_clear_line(reference, tmp_path, cli):
+    recipe, _ = reference
+    out = tmp_path / "set"
+    out.mkdir()
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import fcntl, os, sys, time; fd = os.open(sys.argv[1], "
+         "os.O_RDONLY); fcntl.flock(fd, fcntl.LOCK_EX); print('held', flush=True); "
+         "time.sleep(60)", str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"  # what a running build holds
+        status, _, err = cli("build", str(recipe), "--out", str(out), "--workers", "1")
+    finally:
+        holder.kill()
+        holder.wait()
+        holder.stdout.close()
+    assert status == 2 and err.count("\n") == 1
+    assert "locked by another process running a build" in err
+    assert list(out.iterdir()) == []
+
+
+_KILLER = """\
+import os, shutil, signal, sys
+from pathlib import Path
+
+import toolkit.stimset.build as b
+from toolkit.stimset.executors import Local
+from toolkit.stimset.recipe import read_recipe
+
+point, recipe, out = sys.argv[1:4]
+
+
+def die(*args, **kwargs):
+    os.killpg(0, signal.SIGKILL)
+
+
+if point in ("lineage mesh", "family tree"):
+    pattern = ".G1-0.obj." if point == "lineage mesh" else ".family-tree.png."
+    real_replace = os.replace
+
+    def replace(src, dst, *args, **kwargs):
+        if pattern in Path(src).name:
+            die()  # the file still has its temporary name
+        return real_replace(src, dst, *args, **kwargs)
+
+    os.replace = replace
+elif point.startswith("cleanup"):
+    real_rmtree = shutil.rmtree
+
+    def rmtree(path, *args, **kwargs):
+        if Path(path).name == ".build":
+            if point == "cleanup halfway":
+                real_rmtree(Path(path) / "done")
+            die()
+        return real_rmtree(path, *args, **kwargs)
+
+    shutil.rmtree = rmtree
+else:
+    setattr(b, point, die)  # a stage boundary: killed as the stage begins
+with Local(1) as executor:
+    b.build(read_recipe(recipe), out, executor)
+sys.exit(3)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("point", ["lineage mesh", "family tree", "_plan", "_sheets",
+                                   "write_manifest", "cleanup", "cleanup halfway"])
+def test_build_killed_at_every_stage_boundary_ends_byte_identical(reference, tmp_path, point):
+    recipe, files = reference
+    killer = tmp_path / "killer.py"
+    killer.write_text(_KILLER)
+    out = tmp_path / "set"
+    process = subprocess.run([sys.executable, str(killer), point, str(recipe), str(out)],
+                             start_new_session=True, capture_output=True, text=True,
+                             timeout=300)
+    assert process.returncode == -signal.SIGKILL, process.stderr
+    left = snapshot(out)
+    if point in ("lineage mesh", "family tree"):
+        assert any(name.endswith(".part") for name in left)  # the fault happened as meant
+    if point.startswith("cleanup"):
+        assert "manifest.json" in left and any(n.startswith(".build/") for n in left)
+    with Local(1) as executor:
+        build(read_recipe(recipe), out, executor)
+    assert snapshot(out) == files

@@ -12,10 +12,14 @@ A build has three stages, each resumable:
 3. *Manifest*: contact sheets per category, then ``manifest.json``, written last: a folder
    with a manifest is a complete set. ``.build/`` is then removed.
 
-A build killed at any point leaves only complete files (every write is atomic). Run again,
-it keeps each finished stage and task whose files still hash as recorded and redoes the
-rest, so it ends byte-identical to an uninterrupted build. A folder holding another set (a
-different recipe or seed) is refused.
+A build killed at any point leaves only complete files (every write is atomic) and perhaps
+unfinished ``.part`` files, which the next run removes and no manifest lists. Run again, it
+keeps each finished stage and task whose files still hash as recorded and redoes the rest,
+so it ends byte-identical to an uninterrupted build (and finishes removing ``.build/``). A
+folder holding another set (a different recipe or seed) is refused. Every exemplar is made
+before the first file is written, so a recipe refused in stage 1 (a glob matching nothing,
+an open mesh, too few members, an unknown specimen) leaves the folder as it was. A build
+holds an operating-system lock on its folder: a second build into it is refused in one line.
 """
 
 from __future__ import annotations
@@ -95,13 +99,36 @@ def build(source: RecipeFile, out: str | Path, executor: Executor) -> StimulusSe
     -------
     StimulusSet
     """
+    from toolkit.io import folder_out
+    from toolkit.io.lock import locked
+
     recipe = source.recipe
-    out = Path(out)
+    out = folder_out(out)
     identity = {"name": recipe.name, "seed": recipe.seed, "recipe": source.record}
-    finished = _claim(out, identity)
+    made = [p for p in (out, *out.parents) if not p.exists()]
+    out.mkdir(parents=True, exist_ok=True)  # a lock needs a folder to hold
+    try:
+        with locked(out, "a build of a stimulus set", timeout=0, error=BuildError):
+            return _build(source, out, identity, executor, fresh=bool(made))
+    except BaseException:
+        for folder in made:  # a refused new build leaves no folder behind
+            if folder.is_dir() and not any(folder.iterdir()):
+                folder.rmdir()
+        raise
+
+
+def _build(source: RecipeFile, out: Path, identity: dict[str, Any], executor: Executor,
+           fresh: bool) -> StimulusSet:
+    """The build itself, under the folder's lock."""
+    from toolkit.io import remove_parts
+
+    recipe = source.recipe
+    finished = _check(out, identity, fresh)
     if finished is not None:
+        shutil.rmtree(out / STATE, ignore_errors=True)  # a build killed while cleaning up
         return finished
-    exemplars, meshes, extra = _exemplars(source, out, executor)
+    remove_parts(out)  # unfinished writes of a killed build: never part of the set
+    exemplars, meshes, extra = _exemplars(source, out, identity, executor)
     stimuli, tasks = _plan(source, exemplars, meshes)
     _render(out, tasks, executor)
     extra += _sheets(out, recipe.name, [c.name for c in recipe.categories], exemplars, stimuli)
@@ -119,12 +146,11 @@ def _normal(record: Any) -> Any:
     return json.loads(json.dumps(record))
 
 
-def _claim(out: Path, identity: dict[str, Any]) -> StimulusSet | None:
-    """Make ``out`` this build's folder; the finished set when it is already complete."""
-    from toolkit.io import write_text
+def _check(out: Path, identity: dict[str, Any], fresh: bool) -> StimulusSet | None:
+    """Refuse a folder holding something else (writing nothing); the finished set when it
+    is already complete and intact."""
+    from toolkit.io import is_part, read_json
 
-    if out.exists() and not out.is_dir():
-        raise BuildError(f"--out {out} is a file; expected a folder for the stimulus set")
     state = out / STATE / "identity.json"
     wanted = _normal(identity)
     if (out / MANIFEST).is_file():
@@ -138,19 +164,28 @@ def _claim(out: Path, identity: dict[str, Any]) -> StimulusSet | None:
             return stimset
         # Files changed since it was built: rebuild them (a build is deterministic).
         (out / MANIFEST).unlink()
-    elif state.is_file():
-        if _normal(json.loads(state.read_text(encoding="utf-8"))) != wanted:
+        return None
+    if state.is_file():
+        if _normal(read_json(state, "build state", error=BuildError)) != wanted:
             raise BuildError(f"{out} holds an unfinished build of a different recipe or seed; "
                              "expected the same recipe and seed (to finish it), or an empty "
                              "folder (remove this one to start again)")
-    elif out.is_dir() and any(out.iterdir()):
+        return None
+    if not fresh and any(not is_part(p) and p.name != STATE for p in out.iterdir()):
         raise BuildError(f"{out} is not empty and holds no stimulus set; expected an empty "
                          "or new folder")
+    return None
+
+
+def _claim(out: Path, identity: dict[str, Any]) -> None:
+    """Make ``out`` this build's folder: its sub-folders and the build's identity."""
+    from toolkit.io import write_text
+
     for sub in ("meshes", "images", "masks", "sheets", f"{STATE}/done"):
         (out / sub).mkdir(parents=True, exist_ok=True)
+    state = out / STATE / "identity.json"
     if not state.is_file():
         write_text(state, json.dumps(identity, indent=1) + "\n")
-    return None
 
 
 def _intact(out: Path, hashes: dict[str, str]) -> bool:
@@ -163,10 +198,13 @@ def _intact(out: Path, hashes: dict[str, str]) -> bool:
 # -- stage 1: exemplars ---------------------------------------------------------------------
 
 
-def _exemplars(source: RecipeFile, out: Path, executor: Executor
+def _exemplars(source: RecipeFile, out: Path, identity: dict[str, Any], executor: Executor
                ) -> tuple[list[Exemplar], dict[str, Mesh], list[str]]:
-    """Every exemplar, its mesh, and the lineage's files (recorded in the manifest)."""
-    from toolkit.io import read_mesh, sha256_of, write_mesh, write_text
+    """Every exemplar, its mesh, and the lineage's files (recorded in the manifest).
+
+    All are made in memory first; only then is the folder claimed and are they written.
+    """
+    from toolkit.io import is_part, read_mesh, sha256_of, write_mesh, write_text
 
     state = out / STATE / "exemplars.json"
     if state.is_file():
@@ -191,11 +229,13 @@ def _exemplars(source: RecipeFile, out: Path, executor: Executor
         digits = max(2, len(str(len(made) - 1)))
         for i, (mesh, origin) in enumerate(made):
             exemplar_id = f"{category.name}-{i:0{digits}d}"
-            relative = f"meshes/{exemplar_id}.obj"
-            write_mesh(mesh, out / relative)
             exemplars.append(Exemplar(exemplar_id, category.name,
-                                      "train" if i in training else "test", relative, origin))
+                                      "train" if i in training else "test",
+                                      f"meshes/{exemplar_id}.obj", origin))
             meshes[exemplar_id] = mesh
+    _claim(out, identity)
+    for e in exemplars:
+        write_mesh(meshes[e.id], out / e.mesh)
     extra: list[str] = []
     if lineage is not None:
         from toolkit.phylogenesis.familytree import family_tree
@@ -204,7 +244,7 @@ def _exemplars(source: RecipeFile, out: Path, executor: Executor
         save(lineage, out / "lineage")
         family_tree(lineage, out / "lineage" / "family-tree.png", title=recipe.name)
         extra = sorted(p.relative_to(out).as_posix() for p in (out / "lineage").rglob("*")
-                       if p.is_file())
+                       if p.is_file() and not is_part(p))
     hashes = {e.mesh: sha256_of(out / e.mesh) for e in exemplars}
     hashes.update({rel: sha256_of(out / rel) for rel in extra})
     write_text(state, json.dumps({"exemplars": [asdict(e) for e in exemplars],
