@@ -13,6 +13,12 @@ A stimulus set is a folder::
 own sha256 identifies the set (participant data and assignments record it). Like a pooch
 registry, :func:`verify` recomputes every hash and names each file that is missing or
 changed.
+
+The manifest protects itself twice: it records the sha256 of its own content (``digest``,
+over the canonical JSON of every other entry), and ``manifest.sha256`` beside it holds the
+sha256 of its bytes. An edit that keeps it valid JSON (a category label swapped, a digit of
+an azimuth) breaks both, and :func:`verify` (so ``embryo verify``, ``run``, ``assign`` and
+``analyze``) names the manifest.
 """
 
 from __future__ import annotations
@@ -30,6 +36,8 @@ FORMAT = "embryo-stimulus-set/1"
 """The manifest format this toolkit writes and reads."""
 
 MANIFEST = "manifest.json"
+DIGEST = "manifest.sha256"
+"""Beside the manifest: the sha256 of its bytes."""
 ROLES: tuple[str, ...] = ("train", "test")
 """What an exemplar may serve for: training trials (with feedback) or test trials (novel)."""
 
@@ -106,6 +114,10 @@ class StimulusSet:
     files: dict[str, str]
     sha256: str
     """Hex sha256 of ``manifest.json``: the identity of the set."""
+    digest: str | None = None
+    """The content digest the manifest records (``None``: it records none)."""
+    content_sha256: str = ""
+    """The content digest recomputed from what the manifest holds now."""
 
     def path(self, relative: str) -> Path:
         """Absolute path of a file of the set."""
@@ -145,7 +157,15 @@ def manifest_bytes(name: str, seed: int, recipe: Mapping[str, Any],
         "files": dict(sorted(files.items())),
         "recipe": dict(recipe),
     }
+    record["digest"] = content_digest(record)
     return (json.dumps(record, indent=1, ensure_ascii=False) + "\n").encode("utf-8")
+
+
+def content_digest(record: Mapping[str, Any]) -> str:
+    """The sha256 of a manifest's content: its canonical JSON without ``digest`` itself."""
+    content = {k: v for k, v in record.items() if k != "digest"}
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def write_manifest(folder: str | Path, name: str, seed: int, recipe: Mapping[str, Any],
@@ -178,6 +198,8 @@ def write_manifest(folder: str | Path, name: str, seed: int, recipe: Mapping[str
             raise ManifestError(f"cannot write the manifest of {root}: {relative} is missing")
         files[relative] = sha256_of(path)
     data = manifest_bytes(name, seed, recipe, categories, exemplars, stimuli, files)
+    # The digest first, the manifest last: a folder with a manifest is a complete set.
+    write_bytes(root / DIGEST, f"{hashlib.sha256(data).hexdigest()}  {MANIFEST}\n".encode())
     write_bytes(root / MANIFEST, data)
     return load_set(root)
 
@@ -212,7 +234,8 @@ def load_set(folder: str | Path) -> StimulusSet:
             root=root, name=str(record["name"]), seed=int(record["seed"]),
             version=str(record["version"]), recipe=dict(record["recipe"]),
             categories=tuple(record["categories"]), exemplars=exemplars, stimuli=stimuli,
-            files=dict(record["files"]), sha256=hashlib.sha256(data).hexdigest())
+            files=dict(record["files"]), sha256=hashlib.sha256(data).hexdigest(),
+            digest=record.get("digest"), content_sha256=content_digest(record))
     except KeyError as exc:
         raise ManifestError(f"{path}: entry {exc} is missing") from None
     except (TypeError, ValueError, AttributeError) as exc:
@@ -236,7 +259,7 @@ def verify(stimset: StimulusSet) -> list[str]:
     """
     from toolkit.io import sha256_of
 
-    problems = []
+    problems = _manifest_problems(stimset)
     for relative, expected in stimset.files.items():
         path = stimset.path(relative)
         if not path.is_file():
@@ -246,6 +269,27 @@ def verify(stimset: StimulusSet) -> list[str]:
         if actual != expected:
             problems.append(f"changed: {relative} (sha256 {actual[:12]}..., expected "
                             f"{expected[:12]}...)")
+    return problems
+
+
+def _manifest_problems(stimset: StimulusSet) -> list[str]:
+    """The manifest's own check: its recorded content digest and the sha256 beside it."""
+    problems = []
+    if stimset.digest is None:
+        problems.append(f"changed: {MANIFEST} records no digest of its content (written by "
+                        "an older toolkit, or edited); expected one (rebuild the set)")
+    elif stimset.digest != stimset.content_sha256:
+        problems.append(f"changed: {MANIFEST} (its content hashes to "
+                        f"{stimset.content_sha256[:12]}..., it records {stimset.digest[:12]}...;"
+                        " the manifest was edited)")
+    beside = stimset.root / DIGEST
+    recorded = beside.read_text(encoding="utf-8", errors="replace").split()[:1] \
+        if beside.is_file() else []
+    if not recorded:
+        problems.append(f"missing: {DIGEST} (the sha256 of {MANIFEST})")
+    elif recorded[0] != stimset.sha256:
+        problems.append(f"changed: {MANIFEST} (sha256 {stimset.sha256[:12]}..., {DIGEST} "
+                        f"says {recorded[0][:12]}...; the manifest was edited)")
     return problems
 
 
