@@ -26,6 +26,25 @@ length, ``area``: length²); the others are dimensionless and so also invariant 
     Area-weighted mean, standard deviation and mean absolute value of the discrete mean
     curvature at the vertices, times ``size / 2`` (so a sphere gives 1 everywhere). The mean
     curvature is positive where the surface is convex and negative where it is concave.
+``convexity``
+    Volume over the volume of the convex hull: 1 for a convex solid, less the more of the
+    hull is empty (an L of three unit cubes gives 6/7, a dumbbell much less).
+``obb_elongation``
+    Longest over shortest side of the minimum-volume oriented bounding box (>= 1): 1 for a
+    cube, 3 for an ellipsoid with semi-axes 3, 1, 1. Unlike ``elongation`` it sees thin
+    limbs, which add little to the moments but stretch the box. The box is found as
+    :func:`trimesh.bounds.oriented_bounds` finds it, over face normals of the hull grouped
+    to 0.1 rad (see :func:`oriented_box`), so it is minimal to within about a percent, and
+    rotating the mesh can change the value by as much.
+``lobes``
+    The number of prominent lobes: local maxima of the distance from the solid's centroid
+    over the mesh's edge graph whose topographic prominence is at least
+    :data:`LOBE_PROMINENCE` times the radius of the sphere of equal volume (``size / 2``).
+    A maximum's prominence is how far the radius must drop, along the surface, before a
+    higher maximum can be reached; the highest maximum's is its drop to the lowest vertex.
+    A sphere has 0 lobes, a 3:1:1 ellipsoid 2 (its tips), a five-armed star 5; a finely
+    meshed cube has 8 (its corners stand 0.26 equivalent radii above its edges). The edges
+    must be short next to the lobes: on a coarse mesh an edge can jump across a valley.
 
 The principal axes are those of the *solid* (the second moments of the enclosed volume, exact
 for a closed mesh by the divergence theorem) rather than of the surface: they do not depend
@@ -45,12 +64,20 @@ from toolkit.mesh import Mesh
 
 if TYPE_CHECKING:
     import pandas as pd
+    import trimesh
 
 FEATURES: tuple[str, ...] = (
     "volume", "size", "extent", "elongation", "flatness", "area", "compactness",
-    "curvature_mean", "curvature_std", "curvature_abs",
+    "curvature_mean", "curvature_std", "curvature_abs", "convexity", "obb_elongation", "lobes",
 )
 """Names of the features :func:`measure` returns, in the order of :func:`table`'s columns."""
+
+LOBE_PROMINENCE = 0.1
+"""Least prominence of a lobe, as a fraction of the equivalent-sphere radius (``size / 2``):
+bumps lower than this are surface texture, not lobes."""
+
+OBB_FINE_POINTS = 1000
+"""Hull vertices above which :func:`oriented_box` searches directions on a subsample first."""
 
 
 def measure(mesh: Mesh) -> dict[str, float]:
@@ -64,7 +91,7 @@ def measure(mesh: Mesh) -> dict[str, float]:
     Returns
     -------
     dict of str to float
-        One value per name in :data:`FEATURES`, in that order.
+        One value per name in :data:`FEATURES`, in that order (``lobes`` is a whole number).
 
     Raises
     ------
@@ -81,9 +108,15 @@ def measure(mesh: Mesh) -> dict[str, float]:
     area = mesh.area
     size = equivalent_diameter(volume)
     sds, axes = principal_axes(mesh)
-    extent = float(np.ptp(mesh.vertices[np.unique(mesh.faces)] @ axes, axis=0).max())
+    used = np.unique(mesh.faces)
+    extent = float(np.ptp(mesh.vertices[used] @ axes, axis=0).max())
     curvature, weights = mean_curvature(mesh)
     stats = weighted_stats(curvature * (size / 2.0), weights)
+    centred = mesh.vertices[used] - mesh.vertices[used].mean(axis=0)
+    hull_volume, hull = _hull(centred)
+    box = _box(hull)
+    radius = np.linalg.norm(mesh.vertices - solid_centroid(mesh), axis=1)
+    prominence = peak_prominences(radius, mesh.faces)[1]
     values = {
         "volume": volume,
         "size": size,
@@ -95,6 +128,9 @@ def measure(mesh: Mesh) -> dict[str, float]:
         "curvature_mean": stats[0],
         "curvature_std": stats[1],
         "curvature_abs": stats[2],
+        "convexity": volume / hull_volume,
+        "obb_elongation": float(box[0] / box[2]),
+        "lobes": float(np.count_nonzero(prominence >= LOBE_PROMINENCE * size / 2.0)),
     }
     return {name: float(values[name]) for name in FEATURES}
 
@@ -180,6 +216,139 @@ def principal_axes(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     return sds, eigenvectors[:, order]
 
 
+def solid_centroid(mesh: Mesh) -> np.ndarray:
+    """(3,) centroid of the solid a closed, outward-wound mesh encloses."""
+    tri, det = _tetrahedra(mesh)
+    relative = (det[:, None] * tri.sum(axis=1)).sum(axis=0) / (4.0 * det.sum())
+    return np.asarray(mesh.vertices.mean(axis=0) + relative)
+
+
+def oriented_box(points: np.ndarray) -> np.ndarray:
+    """Sides of the minimum-volume oriented bounding box of ``points``, longest first.
+
+    The search is :func:`trimesh.bounds.oriented_bounds`: one box per direction among the
+    normals of the convex hull's faces (grouped to 0.1 rad), each the minimum-area rectangle
+    around the hull projected along that direction. Its cost grows with the hull: above
+    :data:`OBB_FINE_POINTS` hull vertices the directions are searched on the hull of an
+    evenly strided subsample, and the box is then fitted to the whole hull along each axis
+    of the best subsample box (the least volume wins).
+
+    Parameters
+    ----------
+    points : (k, 3) float64 array
+        Points spanning three dimensions, best centred near the origin.
+
+    Returns
+    -------
+    (3,) float64 array
+        Side lengths, in decreasing order.
+
+    Raises
+    ------
+    InputError
+        The points do not span three dimensions.
+    """
+    return _box(_hull(np.asarray(points, dtype=np.float64))[1])
+
+
+class _Hulled:
+    """What :func:`trimesh.bounds.oriented_bounds` asks of a mesh: its convex hull (so it
+    does not take the hull again, with repairs, on every call)."""
+
+    def __init__(self, hull: trimesh.Trimesh) -> None:
+        self.convex_hull = hull
+
+
+def _box(hull: trimesh.Trimesh) -> np.ndarray:
+    """Sides, longest first, of the oriented box of a hull from :func:`_hull`."""
+    import trimesh
+
+    vertices = hull.vertices
+    if len(vertices) <= OBB_FINE_POINTS:
+        return np.sort(trimesh.bounds.oriented_bounds(_Hulled(hull))[1])[::-1]
+    stride = int(np.ceil(len(vertices) / OBB_FINE_POINTS))
+    coarse = _hull(np.asarray(vertices)[::stride])[1]
+    to_origin, _ = trimesh.bounds.oriented_bounds(_Hulled(coarse))
+    best = None
+    for axis in to_origin[:3, :3]:  # rows: the coarse box's axes in the points' frame
+        extents = trimesh.bounds.oriented_bounds(_Hulled(hull), normal=axis)[1]
+        if best is None or np.prod(extents) < np.prod(best):
+            best = extents
+    return np.sort(np.asarray(best))[::-1]
+
+
+def peak_prominences(values: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Local maxima of a vertex function over a mesh's edge graph, and their prominences.
+
+    A sweep from the highest value to the lowest joins each vertex to the regions of its
+    higher neighbours (union-find on the graph's maximum spanning tree, whose edges weigh
+    the lower of their ends). When two regions meet, the one with the lower peak ends there:
+    that peak's prominence is its height above the meeting value. A region that never meets
+    a higher one (the global maximum, one per connected piece) has as prominence its peak's
+    height above the lowest value. Vertices no face uses are ignored.
+
+    Parameters
+    ----------
+    values : (n,) float64 array
+        A value per vertex (e.g. the distance from the centroid).
+    faces : (m, 3) int array
+        Triangles over the ``n`` vertices.
+
+    Returns
+    -------
+    peaks : (p,) int64 array
+        Vertex indices of the local maxima (ties broken by index), highest first.
+    prominence : (p,) float64 array
+        The prominence of each peak, >= 0.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import minimum_spanning_tree
+
+    values = np.asarray(values, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    used = np.flatnonzero(np.bincount(faces.ravel(), minlength=len(values)))
+    if len(used) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    order = used[np.argsort(-values[used], kind="stable")]       # high to low
+    rank = np.full(len(values), -1, dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    k = len(order)
+    pairs = rank[faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)]
+    keys = np.sort(pairs.min(axis=1) * k + pairs.max(axis=1))
+    keys = keys[np.append(True, keys[1:] != keys[:-1])]    # each edge once
+    edges = np.column_stack(np.divmod(keys, k))            # (higher end, lower end), in ranks
+    edges = edges[edges[:, 0] != edges[:, 1]]
+    # An edge joins the sweep when its lower end does; weights must be positive.
+    graph = coo_matrix((edges[:, 1] + 1.0, (edges[:, 0], edges[:, 1])), shape=(k, k))
+    tree = minimum_spanning_tree(graph).tocoo()
+    sweep = np.argsort(tree.data, kind="stable")
+    levels = (tree.data[sweep] - 1.0).astype(np.int64).tolist()   # rank of the lower end
+    ranked = values[order]
+    parent = list(range(k))   # in ranks; a region's root is its peak, its smallest rank
+    death = np.full(k, np.nan)
+    for a, b, level in zip(tree.row[sweep].tolist(), tree.col[sweep].tolist(), levels,
+                           strict=True):
+        ra = a
+        while parent[ra] != ra:
+            parent[ra] = parent[parent[ra]]
+            ra = parent[ra]
+        rb = b
+        while parent[rb] != rb:
+            parent[rb] = parent[parent[rb]]
+            rb = parent[rb]
+        elder, younger = (ra, rb) if ra < rb else (rb, ra)
+        death[younger] = ranked[level]
+        parent[younger] = elder
+    alive = np.isnan(death)
+    death[alive] = ranked[-1]
+    prominence = ranked - death
+    # Local maxima: vertices with no higher neighbour. Others die on arrival, at 0.
+    has_higher = np.zeros(k, dtype=bool)
+    has_higher[edges[:, 1]] = True
+    peaks = np.flatnonzero(~has_higher)
+    return order[peaks], prominence[peaks]
+
+
 def mean_curvature(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     """Discrete mean curvature at each vertex, with the vertex areas to weight it by.
 
@@ -248,6 +417,29 @@ def _tetrahedra(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     tri = mesh.vertices[mesh.faces] - mesh.vertices.mean(axis=0)
     det = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))
     return tri, det
+
+
+def _hull(points: np.ndarray) -> tuple[float, trimesh.Trimesh]:
+    """Volume of the convex hull of (k, 3) points, and the hull as a trimesh.Trimesh."""
+    import trimesh
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(points)
+    except QhullError as exc:
+        first = (str(exc).strip().splitlines() or ["QhullError"])[0]
+        raise InputError(f"cannot take the convex hull of the mesh ({first}); expected a "
+                         "solid spanning three dimensions") from None
+    remap = np.zeros(len(points), dtype=np.int64)
+    remap[hull.vertices] = np.arange(len(hull.vertices))
+    faces = remap[hull.simplices]
+    corners = points[hull.simplices]
+    # Qhull's triangles face either way; oriented_bounds needs them outward.
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    inward = np.einsum("ij,ij->i", normal, hull.equations[:, :3]) < 0
+    faces[inward] = faces[inward][:, ::-1]
+    mesh = trimesh.Trimesh(points[hull.vertices], faces, process=False)
+    return float(hull.volume), mesh
 
 
 def _corner_cotangents(tri: np.ndarray) -> np.ndarray:
