@@ -43,6 +43,12 @@ def run(args: argparse.Namespace) -> int:
     if recorded not in (None, stimset.sha256):
         raise InputError(f"{args.fragments} was selected from another stimulus set (manifest "
                          f"sha256 {recorded[:12]}..., expected {stimset.sha256[:12]}...)")
-    path = analyze_study(args.data, stimset, selection, args.out, args.priors, args.alpha)
-    print(f"report: {path}")
+    from toolkit.io import folder_out, staged
+
+    folder_out(args.out)
+    kept = args.out / "feature-cache"  # a cache from an earlier run: reused, not an output
+    with staged(args.out, inputs=[args.fragments]) as stage:
+        path = analyze_study(args.data, stimset, selection, stage, args.priors, args.alpha,
+                             cache=kept if kept.is_dir() else None)
+    print(f"report: {args.out / path.relative_to(stage)}")
     return 0

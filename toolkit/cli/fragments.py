@@ -62,8 +62,12 @@ def run(args: argparse.Namespace) -> int:
                                 control_mi=args.control_mi,
                                 window=args.window,
                                 seed=args.seed)
+    from toolkit.io import folder_out, staged
+
+    folder_out(out)
     informative, controls = select_fragments(stimset, settings)
-    path = save_fragments(out, stimset, informative, controls)
+    with staged(out, inputs=[stimset.path(f) for f in stimset.files]) as stage:
+        path = out / save_fragments(stage, stimset, informative, controls).relative_to(stage)
     bits = ", ".join(f"{mi:.3f}" for mi in informative.mi)
     print(f"{path}: {len(informative)} fragments (MI {bits} bits)"
           + (f"; {len(controls)} controls in {out / 'controls'}" if controls else ""))

@@ -233,11 +233,13 @@ def image_features(stimset: StimulusSet, selection: Selection, shas: Sequence[st
 
 def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
                   out: str | Path, priors: str = "exposure", alpha: float = 0.0,
-                  extra: Mapping[str, Any] | None = None) -> Path:
+                  extra: Mapping[str, Any] | None = None, cache: str | Path | None = None
+                  ) -> Path:
     """Analyse every subject in ``data`` and write the report into ``out``.
 
     ``extra`` figures (name -> PNG path, bytes or matplotlib figure), such as pictures of the
-    stimuli, come first in the report.
+    stimuli, come first in the report. ``cache`` is the folder of the image features
+    (default ``out/feature-cache``).
 
     Returns
     -------
@@ -258,7 +260,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     shown = trials[trials["phase"].isin((TRAINING, TEST))].copy()
     out = Path(out)
     features = image_features(stimset, selection, shown["image_sha256"].tolist(),
-                              out / "feature-cache")
+                              Path(cache) if cache is not None else out / "feature-cache")
     shown = shown.rename(columns={"response": "choice", "stimulus": "stimulus_id"})
     shown["choice"] = shown["choice"].fillna("")
     result = analyze(shown, features, priors=priors, alpha=alpha, train_phase=TRAINING,
