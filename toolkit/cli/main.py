@@ -2,7 +2,9 @@
 
 Each subcommand module has ``add_parser(subparsers)`` and ``run(args) -> int``. Bad input
 (an :class:`~toolkit.errors.InputError`, or a file that cannot be read or written) prints one
-line on stderr and exits with status 2; argparse's own usage errors exit 2 as well.
+line on stderr and exits with status 2; argparse's own usage errors exit 2 as well. An output
+that would be unsound (:class:`~toolkit.errors.UnsoundOutputError`) is not written: one line,
+exit status 1.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from toolkit.cli import (
     verify,
 )
 from toolkit.cli import print as print_
-from toolkit.errors import ToolkitError
+from toolkit.errors import ToolkitError, UnsoundOutputError
 
 COMMANDS = (demo, grow, evolve, select, similarity, morph, pca, print_, render, check, build,
             verify, assign, run, fragments, analyze)
@@ -57,9 +59,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def guarded(prog: str, call: Callable[[], int]) -> int:
-    """``call()``, with bad input reported as one line on stderr and exit status 2."""
+    """``call()``, with bad input reported as one line on stderr and exit status 2 (an
+    unsound output withheld: one line and exit status 1)."""
     try:
         return call()
+    except UnsoundOutputError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 1
     except ToolkitError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
