@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+MAX_STEPS = 100_000
+"""The most morphs one command writes."""
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -32,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.io import folder_out, read_mesh, sha256_of, staged, write_mesh
     from toolkit.shapespace import morph
 
+    if not 2 <= args.steps <= MAX_STEPS:
+        raise InputError(f"--steps {args.steps}; expected 2 to {MAX_STEPS} morphs")
     a, b = read_mesh(args.a), read_mesh(args.b)
     try:
         morph.require_correspondence(a, b)

@@ -7,6 +7,9 @@ import json
 from pathlib import Path
 from typing import Any
 
+MAX_COUNT = 100_000
+"""The most objects one ``pca sample`` writes."""
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("pca", help="principal-component shape spaces: fit, then sample",
@@ -126,8 +129,8 @@ def _samples(args: argparse.Namespace, space: Any, weights: Any
                for i, (m, label) in enumerate(zip(flat, labels, strict=True))]
         return out, ("grid.png", {"labels": labels, "size": 72, "columns": len(weights),
                                   "title": f"PC{c1} x PC{c2}"})
-    if args.count < 1:
-        raise InputError(f"--count {args.count}; expected at least 1")
+    if not 1 <= args.count <= MAX_COUNT:
+        raise InputError(f"--count {args.count}; expected 1 to {MAX_COUNT} objects")
     meshes = space.sample(args.count, args.seed, distribution=args.distribution,
                           spread=args.spread)
     return [(f"sample-{i:03d}.obj", m, {**source, "seed": args.seed, "index": i,

@@ -12,6 +12,10 @@ from pathlib import Path
 
 from toolkit.errors import InputError
 
+MAX_SIZE_MM = 1e6
+"""The largest size accepted, mm: a kilometre (beyond any printer, well within STL's 32-bit
+floats)."""
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -32,8 +36,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _validate(args: argparse.Namespace) -> None:
-    if not (math.isfinite(args.size_mm) and args.size_mm > 0):
-        raise InputError(f"--size-mm {args.size_mm}; expected a positive number of mm")
+    if not (math.isfinite(args.size_mm) and 0 < args.size_mm <= MAX_SIZE_MM):
+        raise InputError(f"--size-mm {args.size_mm}; expected a positive number of mm, at "
+                         f"most {MAX_SIZE_MM:g} (STL stores 32-bit floats)")
     if args.smooth < 0:
         raise InputError(f"--smooth {args.smooth}; expected an iteration count >= 0")
     if not (math.isfinite(args.min_wall_mm) and args.min_wall_mm >= 0):
