@@ -204,10 +204,6 @@ def cases() -> list[tuple[str, list[str]]]:
     return out
 
 
-GROW_XFAIL = {  # someone else is fixing embryo grow (issue 13 items 1, 3 and 8)
-}
-"""Cases of ``embryo grow`` still failing, with what they do instead."""
-
 CASES = cases()
 
 
@@ -261,12 +257,7 @@ def error_lines(err: str) -> list[str]:
     return lines
 
 
-@pytest.mark.parametrize(("argv"), [
-    pytest.param(argv, id=name, marks=[pytest.mark.xfail(strict=True,
-                                                         reason=GROW_XFAIL[name])]
-                 if name in GROW_XFAIL else [])
-    for name, argv in CASES
-])
+@pytest.mark.parametrize("argv", [pytest.param(argv, id=name) for name, argv in CASES])
 def test_bad_input_gets_one_line_exit_2_and_changes_nothing(cli, corpus, argv):
     out = corpus.parent / "out"
     before = tree(corpus.parent)
