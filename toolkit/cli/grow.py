@@ -190,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
     grown = grow_job(job)
     if grown.problems:
         raise UnsoundOutputError(f"{args.out.stem}: {', '.join(grown.problems)} after "
-                                 f"{args.cycles} cycles; nothing written")
+                                 f"{_cycles(args.cycles)}; nothing written")
     write_mesh(grown.embryo.mesh, args.out, grown.record)
     shape = grown.shape
     print(f"{args.out}: {grown.embryo.cells} cells; "
@@ -241,8 +241,8 @@ def grow_batch(out: Path, count: int, seed: int, genotype: Genotype | None, cycl
     if unsound:
         name, first = unsound[0]
         more = f" (and {len(unsound) - 1} more unsound)" if len(unsound) > 1 else ""
-        raise UnsoundOutputError(f"{name}: {', '.join(first.problems)} after {cycles} "
-                                 f"cycles{more}; nothing written")
+        raise UnsoundOutputError(f"{name}: {', '.join(first.problems)} after "
+                                 f"{_cycles(cycles)}{more}; nothing written")
     images = [Image.fromarray(render(g.embryo.mesh, thumbnail).image[..., :3]) for g in grown]
     labels = [f"{name}: {g.embryo.cells} cells" for name, g in zip(names, grown, strict=True)]
     sheet = contact_sheet(images, labels, title=f"embryo grow --seed {seed} --count {count}")
@@ -272,6 +272,10 @@ def shape_table(names: list[str], cells: list[int], shapes: list[dict[str, float
         summary.append(f"{heading} " + "/".join(_value(key, p) for p in (p10, p50, p90)))
     lines.append("10th/50th/90th percentiles: " + ", ".join(summary))
     return "\n".join(lines)
+
+
+def _cycles(n: int) -> str:
+    return f"{n} cycle" if n == 1 else f"{n} cycles"
 
 
 def _value(name: str, x: float) -> str:
