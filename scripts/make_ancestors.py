@@ -357,7 +357,7 @@ def rock(seed: int = 6) -> Mesh:
         lens = np.sqrt((d @ along / 0.45) ** 2 + (d @ across / 0.05) ** 2
                        + (d @ (at / np.linalg.norm(at)) / 0.25) ** 2) - 1.0
         body = np.maximum(body, -lens * 0.05)
-    return normalised(relaxed(remesh(contour(body, lo, step), 4000, feature_angle=70.0)))
+    return normalised(relaxed(remesh(contour(body, lo, step), 4000)))
 
 
 def diamond() -> Mesh:
