@@ -104,11 +104,12 @@ def select_members(lineage: Lineage, category: str, feature: str, target: Target
 def _more_candidates(lineage: Lineage, pool: list[str], k: int) -> list[Birth]:
     """More children of the parents of the pool's last generation, continuing their seeds."""
     last = max(lineage[m].generation for m in pool)
-    if last == 0:
-        raise InputError("the category holds only the ancestor; nothing to grow more of")
+    if last < lineage.recipe.first_generation:
+        raise InputError("the category holds only the ancestor or founders; nothing to grow "
+                         "more of")
     parents = list(dict.fromkeys(lineage[m].parent for m in pool
                                  if lineage[m].generation == last))
-    plan = lineage.recipe.generations[last - 1]
+    plan = lineage.recipe.plan(last)
     if last <= lineage.recipe.division_until:
         raise InputError("more candidates can only be grown in a generation without "
                          f"division (generation {last} divides); choose from a later one")

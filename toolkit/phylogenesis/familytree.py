@@ -59,7 +59,8 @@ def family_tree(lineage: Lineage, path: str | Path, thumbnail: int = 0,
     slots = max(x.values()) + 1.0
     size = thumbnail or int(np.clip(4000 / slots, 40, 160))
     gap = max(4, size // 8)
-    generations = max(s.generation for s in lineage.specimens) + 1
+    first = min(s.generation for s in lineage.specimens)  # G0, or G1 when founders start it
+    generations = max(s.generation for s in lineage.specimens) - first + 1
     margin, row_gap, top = 60, size // 2 + 20, 40 if title else 16
     width = int(margin + slots * (size + gap) + gap)
     height = int(top + generations * (size + row_gap) + 40)
@@ -71,7 +72,7 @@ def family_tree(lineage: Lineage, path: str | Path, thumbnail: int = 0,
 
     def box(s_id: str, generation: int) -> tuple[int, int]:
         left = int(margin + gap + x[s_id] * (size + gap))
-        return left, top + generation * (size + row_gap)
+        return left, top + (generation - first) * (size + row_gap)
 
     for s in lineage.specimens:  # lines first, under the pictures
         if s.parent is not None:
@@ -89,8 +90,8 @@ def family_tree(lineage: Lineage, path: str | Path, thumbnail: int = 0,
                 draw.rectangle([left - 2, y - 2, left + size + 1, y + size + 1],
                                outline=colors[category_of[s.id]], width=2)
     for g in range(generations):
-        draw.text((8, top + g * (size + row_gap) + size // 2 - 6), f"G{g}", fill=(0, 0, 0),
-                  font=font)
+        draw.text((8, top + g * (size + row_gap) + size // 2 - 6), f"G{first + g}",
+                  fill=(0, 0, 0), font=font)
     legend_x = margin
     for name, color in colors.items():
         draw.rectangle([legend_x, height - 26, legend_x + 12, height - 14], outline=color,

@@ -5,6 +5,11 @@ G1 by procreating; in each later generation, selected specimens procreate again.
 inherits its parent's mesh (and the tissue's material directions) and a mutated copy of its
 parent's genotype, and grows further.
 
+Instead of one ancestor, a recipe may list several ``founders`` that together *are* G1, with no
+common ancestor (the paper's Figure 4: a gourd, a diamond, a face mask, an apple, a rock and a
+cactus); then the recipe's first generation is G2, and ``procreate`` says which of them have
+children.
+
 Cell division (and cell death, which also changes the cells) happens only in generations up to
 ``division_until``, and there it is shared by siblings: the parent first develops with
 division under its own genotype (the trunk), then each child mutates and grows on from the
@@ -21,6 +26,7 @@ so a lineage is the same whatever the number of worker processes.
 from __future__ import annotations
 
 import json
+import re
 import string
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -46,17 +52,23 @@ class _Settings(Params):
     ERROR: ClassVar[type[InputError]] = RecipeError
 
 
+SPECIMEN_ID = re.compile(r"G\d+-\d+")
+"""How specimens are named: ``G<generation>-<index>``."""
+
+
 @dataclass(frozen=True)
 class Ancestor(_Settings):
-    """Where the lineage starts.
+    """Where the lineage starts (the ancestor, or one of several founders).
 
     ``icosahedron``; ``embryo`` (grown from ``seed`` for ``cycles``); or ``mesh``: the closed
     triangle mesh in ``path`` (relative to the recipe), with ``repair`` to fix what can be fixed
     safely (polygons split into triangles, duplicate vertices, inconsistent winding, small
-    holes).
+    holes). A founder may have a ``name`` (``"rock"``) that ``procreate`` and the default
+    category names use.
     """
 
     kind: str = choice("icosahedron", ("icosahedron", "embryo", "mesh"), "ancestor kind")
+    name: str = ""
     path: str = ""
     repair: bool = False
     seed: int = number(0, 0, 2**32 - 1, "seed of an embryo ancestor")
@@ -67,6 +79,9 @@ class Ancestor(_Settings):
         if self.kind == "mesh" and not self.path:
             raise RecipeError("setting 'ancestor.path' is empty; an ancestor of kind 'mesh' "
                               "needs the path of a closed triangle mesh")
+        if SPECIMEN_ID.fullmatch(self.name):
+            raise RecipeError(f"setting 'name' = {self.name!r} looks like a specimen id; "
+                              "expected a word such as 'rock'")
 
 
 @dataclass(frozen=True)
@@ -74,7 +89,9 @@ class Generation(_Settings):
     """One generation: who procreates, how many children each has, how long they grow.
 
     ``parents`` of each founder's lineage procreate (0: all of them), chosen at ``random`` or
-    by ``feature`` (``prefer`` its ``high`` or ``low`` values).
+    by ``feature`` (``prefer`` its ``high`` or ``low`` values). ``procreate`` first narrows the
+    candidates: each entry names a specimen of the previous generation by its id (``G2-1``),
+    or a whole lineage by its founder's id or name (``G1-4``, ``rock``); empty: everyone.
     """
 
     children: int = number(2, 1, 1000, "children per parent")
@@ -86,6 +103,7 @@ class Generation(_Settings):
     cycles: int = number(10, 0, 400, "growth cycles (in a division generation: of the trunk)")
     differentiate: int = number(10, 0, 400, "cycles each child grows alone after a shared "
                                             "trunk (division generations)")
+    procreate: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -100,10 +118,17 @@ class Category(_Settings):
 
 @dataclass(frozen=True)
 class Recipe(_Settings):
-    """Everything that decides a lineage."""
+    """Everything that decides a lineage.
+
+    It starts from one ``ancestor`` (G0), whose children are G1 and found its lineages; or
+    from ``founders``, which are G1 themselves (``G1-0``, ``G1-1``, ... in order) and need not
+    share an ancestor; then ``generations[0]`` describes G2. Either way ``generations[i]``
+    describes generation ``first_generation + i`` (:meth:`plan`).
+    """
 
     seed: int = number(0, 0, 2**32 - 1, "root seed")
     ancestor: Ancestor = Ancestor()
+    founders: tuple[Ancestor, ...] = ()
     genotype: Genotype = field(default_factory=Genotype)
     generations: tuple[Generation, ...] = (
         Generation(children=2, cycles=DEFAULT_CYCLES, mutation=6.0),
@@ -114,16 +139,52 @@ class Recipe(_Settings):
 
     FILE: ClassVar[str] = "recipe"
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.founders:
+            return
+        if self.ancestor != Ancestor():
+            raise RecipeError("settings 'ancestor' and 'founders' are both given; expected one "
+                              "ancestor or several founders (who are G1)")
+        names = [f.name for f in self.founders if f.name]
+        for name in names:
+            if names.count(name) > 1:
+                raise RecipeError(f"founder name {name!r} is used twice; expected distinct "
+                                  "names")
+        first = self.generations[0].procreate if self.generations else ()
+        known = set(names) | {f"G1-{i}" for i in range(len(self.founders))}
+        for entry in first:
+            if entry not in known:
+                raise RecipeError(f"setting 'generations[0].procreate' names {entry!r}, which "
+                                  "is no founder; expected one of "
+                                  f"{', '.join(sorted(known, key=_natural))}")
+
+    @property
+    def first_generation(self) -> int:
+        """The generation ``generations[0]`` describes: 2 with founders (who are G1), else 1."""
+        return 2 if self.founders else 1
+
+    def plan(self, generation: int) -> Generation:
+        """The settings of ``generation`` (G1, G2, ...)."""
+        index = generation - self.first_generation
+        if not 0 <= index < len(self.generations):
+            raise RecipeError(f"the recipe describes no generation G{generation}")
+        return self.generations[index]
+
     @classmethod
     def from_toml(cls, path: str | Path) -> Recipe:
-        """Read a recipe; errors name the file and the setting. A relative ancestor path is
-        taken relative to the recipe file."""
+        """Read a recipe; errors name the file and the setting. A relative ancestor (or
+        founder) path is taken relative to the recipe file."""
         recipe = super().from_toml(path)
-        path = Path(path)
-        if recipe.ancestor.kind == "mesh" and not Path(recipe.ancestor.path).is_absolute():
-            absolute = str((path.parent / recipe.ancestor.path).resolve())
-            recipe = replace(recipe, ancestor=replace(recipe.ancestor, path=absolute))
-        return recipe
+        folder = Path(path).parent
+
+        def resolved(ancestor: Ancestor) -> Ancestor:
+            if ancestor.kind != "mesh" or Path(ancestor.path).is_absolute():
+                return ancestor
+            return replace(ancestor, path=str((folder / ancestor.path).resolve()))
+
+        return replace(recipe, ancestor=resolved(recipe.ancestor),
+                       founders=tuple(resolved(f) for f in recipe.founders))
 
 
 @dataclass(frozen=True)
@@ -167,6 +228,14 @@ class Lineage:
 
     def children(self, specimen_id: str) -> list[Specimen]:
         return [s for s in self.specimens if s.parent == specimen_id]
+
+
+def _natural(specimen_id: str) -> tuple[int, int, int, str]:
+    """Sort key: ids in generation and index order, names after them alphabetically."""
+    if SPECIMEN_ID.fullmatch(specimen_id):
+        g, i = (int(x) for x in specimen_id[1:].split("-"))
+        return 0, g, i, ""
+    return 1, 0, 0, specimen_id
 
 
 def _name(index: int) -> str:
@@ -269,13 +338,18 @@ def evolve(recipe: Recipe, jobs: int | None = 1, mapper: Mapper | None = None) -
 
     run = mapper or mapper_for(jobs)
 
-    mesh, material, genotype = load_ancestor(recipe.ancestor, recipe.genotype)
-    ancestor = Specimen("G0-0", 0, None, None, mesh,
-                        material if material is not None else _material(mesh), genotype)
-    specimens = [ancestor]
-    current = [ancestor]
-    for g, plan in enumerate(recipe.generations, start=1):
-        parents = _choose_parents(current, plan, recipe.seed, g)
+    if recipe.founders:
+        loaded = run(_load, [(f, recipe.genotype) for f in recipe.founders], "G1 founders")
+        current = [Specimen(f"G1-{i}", 1, None, f"G1-{i}", mesh,
+                            material if material is not None else _material(mesh), genotype)
+                   for i, (mesh, material, genotype) in enumerate(loaded)]
+    else:
+        mesh, material, genotype = load_ancestor(recipe.ancestor, recipe.genotype)
+        current = [Specimen("G0-0", 0, None, None, mesh,
+                            material if material is not None else _material(mesh), genotype)]
+    specimens = list(current)
+    for g, plan in enumerate(recipe.generations, start=recipe.first_generation):
+        parents = _choose_parents(current, plan, recipe, g)
         divide = g <= recipe.division_until
         if divide:
             trunks = run(develop_trunk, [Trunk(p, plan.cycles, recipe.seed, g, i,
@@ -314,17 +388,24 @@ def scaled(mutation: Mutation, factor: float) -> Mutation:
                    rates=tuple(GeneRate(r.gene, clip(r.strength, 2.0)) for r in mutation.rates))
 
 
+def _load(job: tuple[Ancestor, Genotype]) -> tuple[Mesh, np.ndarray | None, Genotype | None]:
+    """:func:`load_ancestor` of one (founder, genotype) pair (module level, for workers)."""
+    return load_ancestor(*job)
+
+
 def _material(mesh: Mesh) -> np.ndarray:
     centred = mesh.vertices - mesh.vertices.mean(axis=0)
     return centred / np.linalg.norm(centred, axis=1, keepdims=True).clip(1e-12)
 
 
-def _choose_parents(current: list[Specimen], plan: Generation, seed: int, g: int
+def _choose_parents(current: list[Specimen], plan: Generation, recipe: Recipe, g: int
                     ) -> list[Specimen]:
     """The specimens of the last generation that procreate, lineage by lineage."""
+    if plan.procreate:
+        current = _named(current, plan.procreate, recipe, g)
     if plan.parents == 0:
         return current
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(g, 2**31)))
+    rng = np.random.default_rng(np.random.SeedSequence(recipe.seed, spawn_key=(g, 2**31)))
     by_lineage: dict[str | None, list[Specimen]] = {}
     for s in current:
         by_lineage.setdefault(s.founder, []).append(s)
@@ -343,12 +424,32 @@ def _choose_parents(current: list[Specimen], plan: Generation, seed: int, g: int
     return chosen
 
 
+def _named(current: list[Specimen], entries: tuple[str, ...], recipe: Recipe, g: int
+           ) -> list[Specimen]:
+    """The specimens of ``current`` that ``entries`` name: by id, or by founder id or name."""
+    founder_id = {f.name: f"G1-{i}" for i, f in enumerate(recipe.founders) if f.name}
+    chosen = set()
+    for entry in entries:
+        wanted = founder_id.get(entry, entry)
+        hits = {s.id for s in current if wanted in (s.id, s.founder)}
+        if not hits:
+            raise RecipeError(f"generation G{g}: procreate names {entry!r}, which is no "
+                              f"specimen of G{g - 1} and no founder of one")
+        chosen |= hits
+    return [s for s in current if s.id in chosen]
+
+
 def _categories(recipe: Recipe, specimens: list[Specimen]) -> dict[str, tuple[str, ...]]:
     ids = {s.id for s in specimens}
     if not recipe.categories:
         founders = [s for s in specimens if s.generation == 1]
-        return {_name(i): tuple(s.id for s in specimens if s.founder == f.id
-                                and s.generation > 1) for i, f in enumerate(founders)}
+        descendants = {f.id: tuple(s.id for s in specimens if s.founder == f.id
+                                   and s.generation > 1) for f in founders}
+        if not recipe.founders:
+            return {_name(i): descendants[f.id] for i, f in enumerate(founders)}
+        # Founders: a category for each one that has descendants, by its name if it has one.
+        return {recipe.founders[i].name or _name(i): descendants[f.id]
+                for i, f in enumerate(founders) if descendants[f.id]}
     out = {}
     for cat in recipe.categories:
         members = list(cat.members)
