@@ -20,11 +20,14 @@ instead of growing. One call of :func:`weather` is one cycle:
   rocks under the same genes weather differently.
 
 With ``curvature = 1`` erosion and sedimentation together are a mean-curvature flow, the
-classic model of a weathering surface. Each step is kept small: the curvature-driven part of a
-vertex's step never exceeds half its depth below (or height above) its neighbours, which is
-what explicit curvature flow needs to smooth rather than oscillate; no step exceeds
-``MAX_STEP`` of the local cell size; a wall may close at most a quarter of its distance to the
-wall it faces; and a step that would fold a cell over is shortened. Cells keep their
+classic model of a weathering surface. The curvature-driven part is taken semi-implicitly
+(Desbrun, Meyer, Schroeder & Barr 1999: each vertex moves toward where its neighbours will be,
+by the share of its depth below them that gives the wanted rate, at most ``MAX_RATE``), so it
+smooths and never overshoots, however fine the roughness; the tangential part of that pull
+keeps cells evenly spread. The mesh stays sound by construction: no step exceeds ``MAX_STEP``
+of the local cell size; a wall closes at most ``CLOSING`` of its distance to the wall it moves
+toward, and stops ``THINNEST`` cell sizes short of it (a stem wears thin, not through); and a
+step that would fold a cell over or make it a sliver is shortened. Cells keep their
 connectivity (no cell is added or removed), so a weathered rock corresponds vertex for vertex
 to the one it came from.
 
