@@ -11,7 +11,7 @@ from toolkit.morphogenesis.topology import Topology
 
 def _sphere_tissue(subdivisions: int, concentration=None) -> tuple[Tissue, Topology]:
     s = trimesh.creation.icosphere(subdivisions=subdivisions)
-    t = Tissue.from_mesh(Mesh(s.vertices, s.faces), 2)
+    t = Tissue.from_mesh(Mesh(s.vertices, s.faces), len(Genotype().species))
     if concentration is not None:
         t = t.with_(concentration=concentration(t))
     return t, Topology.of(t.faces, len(t.vertices))
@@ -23,11 +23,11 @@ def _areas(t: Tissue) -> np.ndarray:
 
 def test_diffusion_alone_conserves_the_total_amount_and_spreads_it():
     def spike(t):
-        c = np.zeros((len(t.faces), 2))
+        c = np.zeros((len(t.faces), len(Genotype().species)))
         c[0] = 10.0
         return c
     t, topo = _sphere_tissue(3, spike)
-    g = Genotype(species=(Species(0.05, 0.01), Species(0.05, 0.01)), sources=())
+    g = Genotype(species=(Species(0.05, 0.01),) * len(Genotype().species), sources=())
     total = (_areas(t) * t.concentration[:, 0]).sum()
     after = morphogens.step(t, topo, g)
     # Decay 0.01 per cycle, backward Euler: the amount shrinks by 1 / (1 + 0.01), up to the
@@ -38,7 +38,7 @@ def test_diffusion_alone_conserves_the_total_amount_and_spreads_it():
 
 
 def test_decay_without_sources_goes_to_zero():
-    t, topo = _sphere_tissue(2, lambda t: np.ones((len(t.faces), 2)))
+    t, topo = _sphere_tissue(2, lambda t: np.ones((len(t.faces), len(Genotype().species))))
     g = Genotype(sources=())
     for _ in range(60):
         t = morphogens.step(t, topo, g)

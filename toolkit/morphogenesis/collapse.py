@@ -21,6 +21,7 @@ def collapse_cells(tissue: Tissue, cells: np.ndarray) -> Tissue:
     """
     v = tissue.vertices.copy()
     mat = tissue.material.copy()
+    rest = tissue.rest.copy()
     faces = tissue.faces.copy()
     alive = np.ones(len(faces), dtype=bool)
     vertex_faces: list[set[int]] = [set() for _ in range(len(v))]
@@ -35,13 +36,14 @@ def collapse_cells(tissue: Tissue, cells: np.ndarray) -> Tissue:
         j = int(np.argmin(lengths))
         a, b = int(tri[j]), int(tri[(j + 1) % 3])
         if _can_collapse(a, b, v, faces, vertex_faces):
-            _collapse(a, b, v, mat, faces, alive, vertex_faces)
+            _collapse(a, b, v, mat, rest, faces, alive, vertex_faces)
     used = np.unique(faces[alive])
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     mat_used = mat[used]
     mat_used /= norms(mat_used)[:, None]
-    return Tissue(v[used], remap[faces[alive]], mat_used, tissue.concentration[alive])
+    return Tissue(v[used], remap[faces[alive]], mat_used, tissue.concentration[alive],
+                  rest[used])
 
 
 def _neighbours(x: int, faces: np.ndarray, vertex_faces: list[set[int]]) -> set[int]:
@@ -71,10 +73,11 @@ def _can_collapse(a: int, b: int, v: np.ndarray, faces: np.ndarray,
     return True
 
 
-def _collapse(a: int, b: int, v: np.ndarray, mat: np.ndarray, faces: np.ndarray,
-              alive: np.ndarray, vertex_faces: list[set[int]]) -> None:
+def _collapse(a: int, b: int, v: np.ndarray, mat: np.ndarray, rest: np.ndarray,
+              faces: np.ndarray, alive: np.ndarray, vertex_faces: list[set[int]]) -> None:
     shared = vertex_faces[a] & vertex_faces[b]
     v[a] = 0.5 * (v[a] + v[b])
+    rest[a] = 0.5 * (rest[a] + rest[b])
     mat[a] = mat[a] + mat[b]
     for fi in shared:
         alive[fi] = False
@@ -84,3 +87,52 @@ def _collapse(a: int, b: int, v: np.ndarray, mat: np.ndarray, faces: np.ndarray,
         faces[fi][faces[fi] == b] = a
         vertex_faces[a].add(fi)
     vertex_faces[b] = set()
+
+
+def remove_corners(tissue: Tissue, corners: np.ndarray) -> Tissue:
+    """Remove vertices of degree 3, each with its three cells, leaving one cell in their place.
+
+    Such a vertex is the apex of a low pyramid on three neighbours that are already joined to
+    each other; an edge collapse cannot take it (it would leave a neighbour with too few
+    cells), but the three cells can merge into the triangle of the three neighbours. Made
+    only when that triangle faces the way the three cells did; no two removed vertices may
+    share a cell.
+    """
+    faces = tissue.faces
+    v = tissue.vertices
+    alive = np.ones(len(faces), dtype=bool)
+    gone = np.zeros(len(v), dtype=bool)
+    new_faces, new_conc = [], []
+    for x in corners:
+        around = np.flatnonzero((faces == x).any(axis=1))
+        if len(around) != 3 or not alive[around].all() or gone[faces[around]].any():
+            continue
+        # Each cell (x, p, q), rotated to start at x, gives the ring edge p -> q.
+        ring = {}
+        for fi in around:
+            tri = faces[fi]
+            k = int(np.flatnonzero(tri == x)[0])
+            ring[int(tri[(k + 1) % 3])] = int(tri[(k + 2) % 3])
+        a = next(iter(ring))
+        b = ring[a]
+        c = ring.get(b)
+        if c is None or ring.get(c) != a:
+            continue
+        old = np.cross(v[faces[around, 1]] - v[faces[around, 0]],
+                       v[faces[around, 2]] - v[faces[around, 0]]).sum(axis=0)
+        new = np.cross(v[b] - v[a], v[c] - v[a])
+        if float(np.dot(old, new)) <= 0.0:
+            continue
+        alive[around] = False
+        gone[x] = True
+        gone[[a, b, c]] = False
+        new_faces.append((a, b, c))
+        new_conc.append(tissue.concentration[around].mean(axis=0))
+    if not new_faces:
+        return tissue
+    all_faces = np.concatenate([faces[alive], np.array(new_faces, dtype=faces.dtype)])
+    conc = np.concatenate([tissue.concentration[alive], np.array(new_conc)])
+    keep = np.flatnonzero(~gone)
+    remap = np.full(len(v), -1, dtype=np.int64)
+    remap[keep] = np.arange(len(keep))
+    return Tissue(v[keep], remap[all_faces], tissue.material[keep], conc, tissue.rest[keep])

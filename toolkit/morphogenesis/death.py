@@ -12,7 +12,7 @@ import numpy as np
 
 from toolkit.morphogenesis.collapse import collapse_cells
 from toolkit.morphogenesis.genotype import Death
-from toolkit.morphogenesis.mechanics import _capped, local_scale
+from toolkit.morphogenesis.mechanics import capped, local_scale
 from toolkit.morphogenesis.tissue import Tissue, face_cross, face_to_vertex, norms, vertex_normals
 from toolkit.morphogenesis.topology import Topology
 
@@ -39,7 +39,7 @@ def die(tissue: Tissue, topology: Topology, genes: Death) -> tuple[Tissue, Topol
     pull = face_to_vertex(genes.depth * fate, areas, topology.incidence)
     step = -vertex_normals(twice_area_normal, topology.incidence) * pull[:, None]
     tissue = tissue.with_(vertices=tissue.vertices
-                          + _capped(step, local_scale(tissue.vertices, topology)))
+                          + capped(step, local_scale(tissue.vertices, topology)))
     doomed = np.flatnonzero(fate > 0)
     n_remove = int(np.ceil(genes.rate * len(doomed))) if genes.rate > 0 else 0
     if n_remove == 0:

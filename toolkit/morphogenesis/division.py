@@ -71,10 +71,16 @@ def extrude_squeezed(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topolo
     if len(squeezed) == 0:
         return tissue, topology
     order = squeezed[np.lexsort((squeezed, -cos_min[squeezed]))]
-    from toolkit.morphogenesis.collapse import collapse_cells
+    from toolkit.morphogenesis.collapse import collapse_cells, remove_corners
 
     tissue = collapse_cells(tissue, order)
-    return tissue, Topology.of(tissue.faces, len(tissue.vertices))
+    topology = Topology.of(tissue.faces, len(tissue.vertices))
+    # A sliver at a vertex of only three cells cannot be collapsed: merge the three instead.
+    corners = np.flatnonzero(topology.degree == 3)
+    if len(corners):
+        tissue = remove_corners(tissue, corners)
+        topology = Topology.of(tissue.faces, len(tissue.vertices))
+    return tissue, topology
 
 
 FLAT = 0.9
@@ -197,4 +203,5 @@ def _bisect(tissue: Tissue, topology: Topology, split: np.ndarray) -> Tissue:
     faces[cells] = np.stack([p, m_idx, r], axis=1)
     faces = np.concatenate([faces, np.stack([m_idx, q, r], axis=1)])
     conc = np.concatenate([tissue.concentration, tissue.concentration[cells]])
-    return Tissue(new_vertices, faces, new_material, conc)
+    rest = np.concatenate([tissue.rest, 0.5 * (tissue.rest[a] + tissue.rest[b])])
+    return Tissue(new_vertices, faces, new_material, conc, rest)

@@ -63,14 +63,18 @@ class Source(_Genes):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        d = np.asarray(self.direction, dtype=np.float64)
-        norm = float(np.linalg.norm(d)) if d.shape == (3,) and np.all(np.isfinite(d)) else 0.0
-        if norm == 0.0:
-            raise GenotypeError(f"gene 'direction' = {list(self.direction)!r}; expected a "
-                                "non-zero 3-vector")
-        if abs(norm - 1.0) > 1e-12:  # normalizing a unit vector again would perturb its last bits
-            d = d / norm
-        object.__setattr__(self, "direction", tuple(float(x) for x in d))
+        object.__setattr__(self, "direction", _unit(self.direction, "direction"))
+
+
+def _unit(vector: tuple[float, float, float], name: str) -> tuple[float, float, float]:
+    """``vector`` as a unit 3-vector, or a GenotypeError naming gene ``name``."""
+    d = np.asarray(vector, dtype=np.float64)
+    norm = float(np.linalg.norm(d)) if d.shape == (3,) and np.all(np.isfinite(d)) else 0.0
+    if norm == 0.0:
+        raise GenotypeError(f"gene '{name}' = {list(vector)!r}; expected a non-zero 3-vector")
+    if abs(norm - 1.0) > 1e-12:  # normalizing a unit vector again would perturb its last bits
+        d = d / norm
+    return (float(d[0]), float(d[1]), float(d[2]))
 
 
 @dataclass(frozen=True)
@@ -93,9 +97,9 @@ class Growth(_Genes):
 
     enabled: bool = True
     morphogen: int = gene(0, 0, 7, "species that drives growth")
-    rate: float = gene(0.25, 0.0, 0.5, "outward growth per cycle per unit concentration")
-    basal: float = gene(0.002, 0.0, 0.05, "outward growth per cycle everywhere")
-    threshold: float = gene(0.05, 0.0, 5.0, "concentration a cell needs before it grows")
+    rate: float = gene(0.1, 0.0, 0.5, "outward growth per cycle per unit concentration")
+    basal: float = gene(0.004, 0.0, 0.05, "outward growth per cycle everywhere")
+    threshold: float = gene(0.15, 0.0, 5.0, "concentration a cell needs before it grows")
 
 
 @dataclass(frozen=True)
@@ -120,6 +124,89 @@ class Death(_Genes):
 
 
 @dataclass(frozen=True)
+class Elongation(_Genes):
+    """Oriented growth: tissue extends along the axis of its morphogen's region (limbs).
+
+    Where the morphogen passes the threshold, cells grow along the region's axis (the
+    concentration-weighted mean normal of the tissue within ``reach``) instead of along their
+    own normal. A dome's flanks would push sideways; these push along the axis, so the region
+    extends into a protrusion that keeps its width: a limb. The tissue is stretched along the
+    morphogen gradient, and longest-edge division then splits cells across it.
+    """
+
+    enabled: bool = True
+    morphogen: int = gene(2, 0, 7, "species that drives the extension")
+    rate: float = gene(0.2, 0.0, 0.5, "extension per cycle at full response, length")
+    threshold: float = gene(0.8, 0.0, 5.0, "concentration a cell needs before it extends")
+    saturation: float = gene(0.1, 0.01, 5.0, "concentration above the threshold that gives half "
+                                             "the full response")
+    reach: float = gene(0.6, 0.05, 3.0, "angular radius of a source's region on the ancestor, "
+                                        "radians")
+    span: float = gene(3.0, 0.1, 10.0, "how far a limb extends beyond the body, in body radii")
+
+
+@dataclass(frozen=True)
+class Flattening(_Genes):
+    """Growth confined to a sheet: the region grows out as a plate (wings, fins).
+
+    The region extends along its axis and spreads within the plane spanned by that axis and
+    the body axis (``axis``, projected), while its two faces are drawn toward that plane
+    until they are ``thickness`` apart.
+    """
+
+    enabled: bool = True
+    morphogen: int = gene(3, 0, 7, "species that drives the plate's growth")
+    rate: float = gene(0.12, 0.0, 0.3, "outgrowth per cycle at full response, length")
+    spread: float = gene(0.03, 0.0, 0.3, "widening within the plate per cycle at full response, "
+                                         "length")
+    squeeze: float = gene(0.15, 0.0, 0.5, "fraction of the excess thickness removed per cycle")
+    thickness: float = gene(0.12, 0.02, 1.0, "thickness the plate is squeezed to, length")
+    threshold: float = gene(0.75, 0.0, 5.0, "concentration a cell needs before it joins the "
+                                            "plate")
+    saturation: float = gene(0.1, 0.01, 5.0, "concentration above the threshold that gives half "
+                                             "the full response")
+    reach: float = gene(0.6, 0.05, 3.0, "angular radius of a source's region on the ancestor, "
+                                        "radians")
+    span: float = gene(2.0, 0.1, 10.0, "how far a plate extends beyond the body, in body radii")
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "axis", _unit(self.axis, "axis"))
+
+
+@dataclass(frozen=True)
+class Invagination(_Genes):
+    """Gastrulation: a region folds inward into a pocket deeper than it is wide.
+
+    Cells above the threshold sink along the inward axis of their region, the rim staying
+    where it is, so the region becomes a pocket with steep walls. Sinking stops short of the
+    far wall of the body.
+    """
+
+    enabled: bool = True
+    morphogen: int = gene(4, 0, 7, "species that drives the infolding")
+    rate: float = gene(0.05, 0.0, 0.3, "sinking per cycle at full response, length")
+    threshold: float = gene(0.45, 0.0, 5.0, "concentration a cell needs before it sinks")
+    saturation: float = gene(0.05, 0.01, 5.0, "concentration above the threshold that gives half "
+                                             "the full response")
+    reach: float = gene(0.6, 0.05, 3.0, "angular radius of a source's region on the ancestor, "
+                                        "radians")
+    depth: float = gene(0.7, 0.05, 0.95, "how deep a pocket reaches, in body radii")
+
+
+@dataclass(frozen=True)
+class Plant(_Genes):
+    """Plant-like development: growth only, as walled cells cannot move (the paper's §Discussion).
+
+    When enabled, cells neither migrate nor slide past each other: movement and the tangential
+    part of relaxation are off, and form comes from growth and division alone.
+    """
+
+    enabled: bool = False
+
+
+@dataclass(frozen=True)
 class Mechanics(_Genes):
     """Mechanical relaxation after each cycle: keeps cells well shaped and the surface smooth."""
 
@@ -129,6 +216,8 @@ class Mechanics(_Genes):
     folds: float = gene(3.0, 1.0, 8.0, "extra stiffness of concave folds (times bending)")
     contact: float = gene(1.0, 0.0, 3.0, "gap kept between touching surfaces, in cell sizes "
                                          "(0: no contact forces)")
+    plasticity: float = gene(0.2, 0.0, 1.0, "fraction by which the rest shape follows the "
+                                            "current shape each cycle")
 
 
 STRENGTHS = (0.2, 1.6)
@@ -136,6 +225,9 @@ STRENGTHS = (0.2, 1.6)
 
 
 def _default_sources() -> tuple[Source, ...]:
+    # The body plan: where each process acts. Genotype.random re-draws every direction and
+    # strength; with strengths drawn below a process's threshold that process stays silent,
+    # so random draws give compact, limbed, winged, pocketed and mixed body plans.
     return (
         Source(0, (0.0, 0.0, 1.0), 1.0),
         Source(0, (0.94, 0.0, -0.33), 0.8),
@@ -143,6 +235,13 @@ def _default_sources() -> tuple[Source, ...]:
         Source(0, (-0.47, -0.82, -0.33), 0.9),
         Source(1, (0.0, 0.9, 0.44), 1.0),
         Source(1, (0.0, -0.9, -0.44), 0.7),
+        Source(2, (0.0, 0.0, 1.0), 1.0, 0.35),
+        Source(2, (0.0, -0.94, -0.33), 0.6, 0.35),
+        Source(2, (0.8, 0.5, -0.33), 0.3, 0.35),
+        Source(2, (-0.8, 0.5, -0.33), 0.8, 0.35),
+        Source(3, (1.0, 0.0, 0.0), 1.0, 0.3),
+        Source(3, (-1.0, 0.0, 0.0), 0.4, 0.3),
+        Source(4, (0.0, 1.0, 0.0), 1.0, 0.2),
     )
 
 
@@ -156,16 +255,25 @@ class Genotype(_Genes):
         The morphogen species (at least two).
     sources : tuple of Source
         Where each species is secreted and how strongly.
-    division, growth, movement, death, mechanics
-        The four processes and the mechanics, each switchable and parameterized.
+    division, growth, movement, death, elongation, flattening, invagination, plant
+        The processes, each switchable and parameterized.
+    mechanics
+        The tissue's mechanics: relaxation, stiffness toward its rest shape, contact.
     """
 
-    species: tuple[Species, ...] = (Species(), Species(diffusion=0.04, decay=0.1))
+    species: tuple[Species, ...] = (
+        Species(), Species(diffusion=0.04, decay=0.1),
+        Species(diffusion=0.008, decay=0.3), Species(diffusion=0.008, decay=0.3),
+        Species(diffusion=0.005, decay=0.3))
     sources: tuple[Source, ...] = field(default_factory=_default_sources)
     division: Division = Division()
     growth: Growth = Growth()
     movement: Movement = Movement()
     death: Death = Death()
+    elongation: Elongation = Elongation()
+    flattening: Flattening = Flattening()
+    invagination: Invagination = Invagination()
+    plant: Plant = Plant()
     mechanics: Mechanics = Mechanics()
 
     def __post_init__(self) -> None:
@@ -176,7 +284,10 @@ class Genotype(_Genes):
         used = [("division.morphogen", self.division.morphogen),
                 ("growth.morphogen", self.growth.morphogen),
                 ("movement.morphogen", self.movement.morphogen),
-                ("death.morphogen", self.death.morphogen)]
+                ("death.morphogen", self.death.morphogen),
+                ("elongation.morphogen", self.elongation.morphogen),
+                ("flattening.morphogen", self.flattening.morphogen),
+                ("invagination.morphogen", self.invagination.morphogen)]
         used += [(f"sources[{i}].species", s.species) for i, s in enumerate(self.sources)]
         for name, index in used:
             if index >= n:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from toolkit.mesh import Mesh, icosahedron
-from toolkit.morphogenesis import death, division, mechanics, morphogens
+from toolkit.morphogenesis import death, division, mechanics, morphogens, polarity
 from toolkit.morphogenesis.genotype import Genotype
 from toolkit.morphogenesis.tissue import Tissue
 from toolkit.morphogenesis.topology import Topology
@@ -25,6 +25,11 @@ DEFAULT_CYCLES = 40
 
 FINAL_RELAXATION = 10
 """Relaxation steps after the last cycle, so the embryo leaves the simulation at rest."""
+
+ORIENTED_STEP = 1.5
+"""Largest displacement of the oriented processes in one cycle, in cell sizes. A region moving
+along its axis moves as a whole (its cells are not pushed through each other), so it may go
+further than an isotropic push (:data:`~toolkit.morphogenesis.mechanics.MAX_STEP`)."""
 
 RELAXATION_WITHOUT_DIVISION = 10
 """Relaxation steps per cycle (at least) when cells cannot divide: tissue that cannot add or
@@ -113,9 +118,15 @@ def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng:
         tissue, topology = develop(tissue, topology, genotype, rng)
         if on_cycle is not None:
             on_cycle(cycle, tissue)
-    tissue = mechanics.relax(tissue, topology, genotype.mechanics, FINAL_RELAXATION)
+    before = tissue.vertices
+    clear = mechanics.clearance(before, tissue.faces, topology,
+                                mechanics.local_scale(before, topology))
+    tissue = mechanics.relax(tissue, topology, genotype.mechanics, FINAL_RELAXATION,
+                             tangential=not genotype.plant.enabled)
     if genotype.mechanics.contact > 0:
         tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact)
+    tissue = tissue.with_(vertices=mechanics.within(before, tissue.vertices, clear, topology,
+                                                   tissue.faces))
     if genotype.division.enabled:
         tissue, topology = division.extrude_squeezed(tissue, topology)
     return Embryo(tissue.mesh(), genotype, cycles, tissue.concentration, tissue.material)
@@ -145,17 +156,63 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
         tissue, topology = division.extrude_squeezed(tissue, topology)
     if genotype.death.enabled:
         tissue, topology = death.die(tissue, topology, genotype.death)
-    if genotype.movement.enabled:
+    # From here on the cells stay as they are: every move of this cycle is kept clear of the
+    # embryo's other walls at once.
+    start = tissue.vertices
+    scale = mechanics.local_scale(start, topology)
+    clear = mechanics.clearance(start, tissue.faces, topology, scale)
+    push = oriented_growth(tissue, topology, genotype)
+    if genotype.movement.enabled and not genotype.plant.enabled:
         tissue = mechanics.move(tissue, topology, genotype.movement)
     if genotype.growth.enabled:
         tissue = mechanics.grow(tissue, topology, genotype.growth, genotype.mechanics.contact)
-    dents = death.dying_vertices(tissue, topology, genotype.death) if genotype.death.enabled \
-        else None
+    if push is not None:
+        tissue = tissue.with_(vertices=tissue.vertices
+                              + mechanics.capped(push, scale, ORIENTED_STEP))
+    dents = meant_dents(tissue, topology, genotype)
     steps = genotype.mechanics.iterations if genotype.division.enabled else max(
         genotype.mechanics.iterations, RELAXATION_WITHOUT_DIVISION)
-    tissue = mechanics.relax(tissue, topology, genotype.mechanics, steps, dents=dents)
+    tissue = mechanics.relax(tissue, topology, genotype.mechanics, steps, dents=dents,
+                             tangential=not genotype.plant.enabled)
     if not genotype.division.enabled and genotype.mechanics.contact > 0:
         # Tissue that cannot divide cannot extrude squeezed cells either: keep its walls
         # apart every cycle, not only at the end.
         tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact)
-    return tissue, topology
+    tissue = tissue.with_(vertices=mechanics.within(start, tissue.vertices, clear, topology,
+                                                   tissue.faces))
+    growth = polarity.body(tissue)[1] / polarity.body(tissue.with_(vertices=start))[1]
+    return mechanics.set_rest(tissue, topology, genotype.mechanics.plasticity, growth), topology
+
+
+def meant_dents(tissue: Tissue, topology: Topology, genotype: Genotype) -> np.ndarray | None:
+    """(n,) bool: vertices whose indentation is meant (dying or infolding cells), or None."""
+    dents = []
+    if genotype.death.enabled:
+        dents.append(death.dying_vertices(tissue, topology, genotype.death))
+    if genotype.invagination.enabled:
+        genes = genotype.invagination
+        dents.append(polarity.response(tissue, topology, genes.morphogen, genes.threshold,
+                                       genes.saturation) > 0)
+    return np.logical_or.reduce(dents) if dents else None
+
+
+def oriented_growth(tissue: Tissue, topology: Topology, genotype: Genotype
+                    ) -> np.ndarray | None:
+    """(n, 3) displacement of the oriented processes (limbs, plates, pockets), or None."""
+    parts = []
+    if genotype.elongation.enabled:
+        parts.append(polarity.elongate(tissue, topology, genotype.elongation,
+                                       genotype.sources))
+    if genotype.flattening.enabled:
+        parts.append(polarity.flatten(tissue, topology, genotype.flattening,
+                                     genotype.sources))
+    if genotype.invagination.enabled:
+        parts.append(polarity.invaginate(tissue, topology, genotype.invagination,
+                                        genotype.sources))
+    if not parts:
+        return None
+    push = np.sum(parts, axis=0)
+    # Averaged over each ring, twice: the push acts on regions, not on single cells.
+    for _ in range(2):
+        push = 0.5 * (push + topology.adjacency @ push / topology.degree[:, None])
+    return push

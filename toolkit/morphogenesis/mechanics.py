@@ -9,6 +9,8 @@ is never pushed through its neighbours in one step.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -19,6 +21,7 @@ from toolkit.morphogenesis.tissue import (
     face_cross,
     face_to_vertex,
     norms,
+    umbrella_curvature,
     vertex_normals,
 )
 from toolkit.morphogenesis.topology import Topology
@@ -36,9 +39,10 @@ def local_scale(vertices: np.ndarray, topology: Topology) -> np.ndarray:
     return total / topology.degree
 
 
-def _capped(step: np.ndarray, scale: np.ndarray) -> np.ndarray:
+def capped(step: np.ndarray, scale: np.ndarray, most: float = MAX_STEP) -> np.ndarray:
+    """``step`` with each vertex's displacement shortened to ``most`` times its ``scale``."""
     norm = norms(step)
-    limit = MAX_STEP * scale
+    limit = most * scale
     factor = np.where(norm > limit, limit / np.maximum(norm, 1e-300), 1.0)
     return step * factor[:, None]
 
@@ -62,7 +66,7 @@ def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0) ->
         i, dist = wall_ahead(tissue.vertices, normal, 2.0 * gap * scale, moving)
         speed = speed.copy()
         speed[i] *= (dist / (gap * scale[i]) - 1.0).clip(0.0, 1.0)  # 0 at gap, 1 at 2 gaps
-    return tissue.with_(vertices=tissue.vertices + _capped(normal * speed[:, None], scale))
+    return tissue.with_(vertices=tissue.vertices + capped(normal * speed[:, None], scale))
 
 
 def surface_gradient(tissue: Tissue, topology: Topology, values: np.ndarray) -> np.ndarray:
@@ -87,35 +91,179 @@ def surface_gradient(tissue: Tissue, topology: Topology, values: np.ndarray) -> 
 def move(tissue: Tissue, topology: Topology, genes: Movement) -> Tissue:
     """Slide cells along the surface up the gradient of the movement morphogen."""
     grad = surface_gradient(tissue, topology, tissue.concentration[:, genes.morphogen])
-    step = _capped(genes.speed * grad, local_scale(tissue.vertices, topology))
+    step = capped(genes.speed * grad, local_scale(tissue.vertices, topology))
     return tissue.with_(vertices=tissue.vertices + step)
 
 
 def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
-          iterations: int | None = None, dents: np.ndarray | None = None) -> Tissue:
-    """Let the tissue settle: even out cell shapes (tangential) and smooth the surface.
+          iterations: int | None = None, dents: np.ndarray | None = None,
+          tangential: bool = True) -> Tissue:
+    """Let the tissue settle: even out cell shapes (tangential) and bend toward the rest shape.
 
-    Concave folds are stiffer than convex bulges (``folds`` times the bending): where two
-    lobes grow side by side, the fold between them fills in instead of pinching shut, while
-    the lobes themselves keep their shape. Vertices marked in ``dents`` (where cells are dying)
-    keep plain bending: those indentations are meant.
+    The normal part is surface stiffness toward the tissue's rest curvature
+    (:attr:`Tissue.rest`), not toward a flat sheet: an ancestor keeps its own form, and what
+    growth made stays once plasticity has set it. Folds deeper than their rest shape are
+    stiffer than bulges (``folds`` times the bending): where two lobes grow side by side, the
+    fold between them fills in instead of pinching shut. Vertices marked in ``dents`` (where
+    cells are dying) keep plain bending: those indentations are meant. With ``tangential``
+    off (plants), cells do not slide past each other.
     """
     v = tissue.vertices
     inv_degree = 1.0 / topology.degree[:, None]
-    # Normals change little while the tissue settles; one set serves every step.
+    # Normals and cell sizes change little while the tissue settles; one set serves every step.
     n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
+    rest_depth = -tissue.rest * local_scale(v, topology) ** 2
+    slide = genes.relaxation if tangential else 0.0
     for _ in range(genes.iterations if iterations is None else iterations):
         lap = topology.adjacency @ v * inv_degree - v
         depth = np.einsum("ij,ij->i", lap, n)  # > 0 where the neighbours lie outside: a fold
-        normal_part = depth[:, None] * n
-        fold = depth > 0 if dents is None else (depth > 0) & ~dents
+        excess = depth - rest_depth
+        fold = excess > 0 if dents is None else (excess > 0) & ~dents
         stiffness = np.where(fold, genes.bending * genes.folds, genes.bending)
-        v = v + genes.relaxation * (lap - normal_part) + stiffness[:, None] * normal_part
+        v = v + slide * (lap - depth[:, None] * n) + (stiffness * excess)[:, None] * n
     return tissue.with_(vertices=v)
 
 
+def set_rest(tissue: Tissue, topology: Topology, plasticity: float, growth: float = 1.0
+             ) -> Tissue:
+    """Plasticity: the rest curvature moves a fraction ``plasticity`` toward the current one.
+
+    ``growth`` is how much the body's size grew this cycle: the rest shape grows with it
+    (a rest curvature fixed while the body grows would bend it outward without end).
+    """
+    tissue = tissue.with_(rest=tissue.rest / growth)
+    if plasticity == 0.0:
+        return tissue
+    now = umbrella_curvature(tissue.vertices, tissue.faces, topology)
+    # Averaged over each ring, so that the rest shape takes up form, not the noise of cells.
+    now = 0.5 * (now + topology.adjacency @ now / topology.degree)
+    return tissue.with_(rest=tissue.rest + plasticity * (now - tissue.rest))
+
+
+CLEARANCE = 0.4
+"""Largest share of the gap to another wall that a vertex may close in one cycle. Both walls
+together close at most 0.8 of it, so two parts of the surface cannot pass through each other
+(a point of a triangle moves no further than the furthest of its corners)."""
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """How far each vertex may move toward each nearby wall this cycle.
+
+    Vertex ``i`` may move at most ``limits[i, c]`` along ``directions[i, c]`` (toward wall
+    ``c``); moves along a wall, such as a limb's flanks as the limb extends, are free.
+
+    Attributes
+    ----------
+    directions : (n, c, 3) float64
+        Unit directions toward nearby walls.
+    limits : (n, c) float64
+        How far a vertex may move along each (``inf`` for unused slots).
+    """
+
+    directions: np.ndarray
+    limits: np.ndarray
+
+
+def clearance(vertices: np.ndarray, faces: np.ndarray, topology: Topology, scale: np.ndarray,
+              k: int = 12, probe: float = 5.0) -> Clearance:
+    """The walls near each vertex, and how far the vertex may move toward each this cycle.
+
+    The walls are the vertices among the ``k`` nearest that lie outside the vertex's two
+    rings of neighbours, and the facing walls straight ahead of it and behind it
+    (:func:`wall_ahead`, within ``probe`` cell sizes). A vertex may close :data:`CLEARANCE`
+    of the gap to each, less the most by which a triangle of that wall can come closer than
+    its corners (``0.6`` cell sizes).
+    """
+    n = len(vertices)
+    k = min(k, n)
+    tree = cKDTree(vertices, balanced_tree=False, compact_nodes=False)
+    dist, idx = tree.query(vertices, k=k)
+    near = (topology.adjacency + topology.adjacency @ topology.adjacency).tocsr()
+    near.sort_indices()
+    rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(near.indptr))
+    keys = rows * n + near.indices
+    query = np.repeat(np.arange(n, dtype=np.int64), k) * n + idx.ravel()
+    at = np.searchsorted(keys, query).clip(max=len(keys) - 1)
+    local = (keys[at] == query).reshape(n, k) | (idx == np.arange(n)[:, None])
+    directions = np.zeros((n, k + 2, 3))
+    gaps = np.full((n, k + 2), np.inf)
+    offset = vertices[idx] - vertices[:, None, :]
+    directions[:, :k] = offset / dist[:, :, None].clip(1e-300)
+    gaps[:, :k] = np.where(local, np.inf, dist)
+    normals = vertex_normals(face_cross(vertices, faces), topology.incidence)
+    for slot, side in ((k, normals), (k + 1, -normals)):
+        directions[:, slot] = side
+        hit, along = wall_ahead(vertices, side, probe * scale, tree=tree)
+        gaps[hit, slot] = along
+    limits = CLEARANCE * (gaps - 0.6 * scale[:, None]).clip(0.0)
+    return Clearance(directions, limits)
+
+
+def within(start: np.ndarray, end: np.ndarray, clear: Clearance, topology: Topology,
+           faces: np.ndarray) -> np.ndarray:
+    """``end``, with each vertex's move from ``start`` shortened to keep the surface sound.
+
+    Moves toward a nearby wall are shortened to respect ``clear``, by a factor that varies
+    smoothly over the surface (the tightest factor within two rings, averaged over each
+    ring: never more than a vertex's own), so a region held back near a wall stays smooth
+    instead of crumpling, and no triangle moves further than its tightest corner allows.
+    Then no cell may turn over or fold onto its neighbour: the moves of the corners of any
+    cell that turns by more than :data:`TURN` degrees, or of two cells whose fold closes past
+    :data:`FOLD` degrees, are halved until none does (and dropped if that does not suffice).
+    """
+    step = end - start
+    toward = np.einsum("ncj,nj->nc", clear.directions, step)
+    over = toward > clear.limits
+    factor = np.ones(len(start))
+    if over.any():
+        factor = np.where(over, clear.limits / np.where(over, toward, 1.0), 1.0).min(axis=1)
+        a = topology.adjacency
+        for _ in range(2):
+            factor = np.minimum(factor, np.minimum.reduceat(factor[a.indices], a.indptr[:-1]))
+        factor = a @ factor / topology.degree
+    before = _unit_normals(start, faces)
+    folded_before = _fold_cosines(before, topology) < np.cos(np.radians(FOLD))
+    for attempt in range(12):
+        moved = start + step * factor[:, None]
+        after = _unit_normals(moved, faces)
+        bad = np.einsum("ij,ij->i", before, after) < np.cos(np.radians(TURN))
+        folds = (_fold_cosines(after, topology) < np.cos(np.radians(FOLD))) & ~folded_before
+        bad[topology.edge_faces[folds].ravel()] = True
+        if not bad.any():
+            return moved
+        # Hold back the whole neighbourhood, smoothly: holding back single corners would fold
+        # the cells around them instead.
+        held = np.zeros(len(start))
+        held[faces[bad].ravel()] = 1.0
+        for _ in range(2):
+            held = np.maximum(held, topology.adjacency @ held / topology.degree)
+        factor *= 1.0 - (1.0 if attempt >= 8 else 0.5) * held
+    return start + step * factor[:, None]
+
+
+TURN = 60.0
+"""Most a cell may turn in one cycle, degrees."""
+
+FOLD = 150.0
+"""Most the normals of two neighbouring cells may come to differ, degrees (a fold closing
+further would bring them face to face)."""
+
+
+def _unit_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    n = face_cross(vertices, faces)
+    return n / norms(n)[:, None].clip(1e-300)
+
+
+def _fold_cosines(unit_normals: np.ndarray, topology: Topology) -> np.ndarray:
+    """(e,) cosine of the angle between the normals of the two cells of each edge."""
+    fa, fb = topology.edge_faces[:, 0], topology.edge_faces[:, 1]
+    return np.einsum("ij,ij->i", unit_normals[fa], unit_normals[fb])
+
+
 def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
-               among: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               among: np.ndarray | None = None, tree: cKDTree | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
     """Distance to the wall of the embryo that each vertex faces, if one is within ``reach``.
 
     For vertex ``i`` the question is: which vertex is nearest the point ``reach[i]`` ahead of
@@ -128,7 +276,8 @@ def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
     """
     idx = np.arange(len(vertices)) if among is None else among
     ahead = vertices[idx] + normals[idx] * reach[idx, None]
-    tree = cKDTree(vertices, balanced_tree=False, compact_nodes=False)
+    if tree is None:
+        tree = cKDTree(vertices, balanced_tree=False, compact_nodes=False)
     _, j = tree.query(ahead, k=1)
     d = vertices[j] - vertices[idx]
     along = np.einsum("ij,ij->i", d, normals[idx])

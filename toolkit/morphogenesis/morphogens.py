@@ -98,20 +98,26 @@ def conjugate_gradient(matrix: sp.csr_matrix, rhs: np.ndarray, x0: np.ndarray,
     """
     x = x0.copy()
     r = rhs - matrix @ x
-    stop = rtol**2 * float(rhs @ rhs)
+    stop = rtol**2 * _dot(rhs, rhs)
     inv_diag = 1.0 / diagonal
     z = r * inv_diag
     p = z.copy()
-    rz = float(r @ z)
+    rz = _dot(r, z)
     for _ in range(max_iter):
-        if float(r @ r) <= stop or rz == 0.0:
+        if _dot(r, r) <= stop or rz == 0.0:
             break
         q = matrix @ p
-        alpha = rz / float(p @ q)
+        alpha = rz / _dot(p, q)
         x += alpha * p
         r -= alpha * q
         z = r * inv_diag
-        rz_new = float(r @ z)
+        rz_new = _dot(r, z)
         p = z + (rz_new / rz) * p
         rz = rz_new
     return x
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    # einsum, not BLAS: a threaded BLAS dot of a few thousand numbers spins its threads
+    # against every other process on the machine (4x slower on a loaded 2-core machine).
+    return float(np.einsum("i,i->", a, b))

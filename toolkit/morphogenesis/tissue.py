@@ -13,6 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from toolkit.mesh import Mesh
+from toolkit.morphogenesis.topology import Topology
 
 
 @dataclass(frozen=True)
@@ -30,21 +31,34 @@ class Tissue:
         secrete by material direction, so they move with the tissue they belong to.
     concentration : (m, s) float64
         Concentration of each morphogen species in each cell.
+    rest : (n,) float64
+        Rest curvature of the tissue at each vertex: the depth of the vertex below the centroid
+        of its neighbours, over the square of its mean edge length (so that it does not change
+        when cells divide). Surface stiffness pulls the tissue toward this shape, not toward a
+        flat sheet, so an ancestor keeps its own form; plasticity lets the rest shape follow
+        what growth made.
     """
 
     vertices: np.ndarray
     faces: np.ndarray
     material: np.ndarray
     concentration: np.ndarray
+    rest: np.ndarray
 
     @classmethod
-    def from_mesh(cls, mesh: Mesh, n_species: int) -> Tissue:
-        """Fresh tissue on ``mesh``: material directions seen from its centroid, no morphogen."""
+    def from_mesh(cls, mesh: Mesh, n_species: int, rest: np.ndarray | None = None) -> Tissue:
+        """Fresh tissue on ``mesh``: material directions seen from its centroid, no morphogen.
+
+        ``rest`` is the rest curvature of each vertex; by default ``mesh``'s own shape.
+        """
         v = np.array(mesh.vertices)
         centred = v - mesh.vertices.mean(axis=0)
         material = centred / np.linalg.norm(centred, axis=1, keepdims=True).clip(1e-12)
         conc = np.zeros((len(mesh.faces), n_species))
-        return cls(v, np.array(mesh.faces), material, conc)
+        faces = np.array(mesh.faces)
+        if rest is None:
+            rest = umbrella_curvature(v, faces, Topology.of(faces, len(v)))
+        return cls(v, faces, material, conc, np.array(rest, dtype=np.float64))
 
     def with_(self, **changes: np.ndarray) -> Tissue:
         return replace(self, **changes)
@@ -84,3 +98,20 @@ def face_to_vertex(values: np.ndarray, areas: np.ndarray, incidence: sp.csr_matr
     weights = incidence @ areas
     weighted = incidence @ (values * (areas if values.ndim == 1 else areas[:, None]))
     return weighted / (weights if values.ndim == 1 else weights[:, None])
+
+
+def umbrella_curvature(vertices: np.ndarray, faces: np.ndarray, topology: Topology
+                       ) -> np.ndarray:
+    """(n,) depth of each vertex below its neighbours' centroid, over its squared edge length.
+
+    Positive where the surface is convex (a sphere of radius ``R`` gives about ``1 / (2 R)``
+    times the number of edges per unit length, i.e. a value that depends on shape, not on how
+    finely the surface is divided).
+    """
+    lap = topology.adjacency @ vertices / topology.degree[:, None] - vertices
+    normal = vertex_normals(face_cross(vertices, faces), topology.incidence)
+    e = topology.edges
+    length = norms(vertices[e[:, 0]] - vertices[e[:, 1]])
+    n = len(vertices)
+    scale = (np.bincount(e[:, 0], length, n) + np.bincount(e[:, 1], length, n)) / topology.degree
+    return -np.einsum("ij,ij->i", lap, normal) / scale.clip(1e-300) ** 2

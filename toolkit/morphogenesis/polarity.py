@@ -1,0 +1,146 @@
+"""Oriented growth: limbs, plates and pockets grown along the axis of a morphogen's region.
+
+Isotropic growth pushes each cell along its own normal, so a region that grows faster swells
+into a dome whose flanks push sideways: round forms (MORPHOGENESIS.md §1). Here a region's
+cells share one direction, its *axis*: the concentration-weighted mean normal of the tissue
+around a source of the morphogen (the flanks of a protrusion, whose normals cancel around it,
+take the axis of its tip). This is the polarity field of the growing-polarised-tissue
+framework (Kennaway & Coen 2011), taken from the morphogen itself:
+
+- :func:`elongate` moves the region along its axis, faster where the morphogen is higher:
+  the tissue is stretched along the gradient and extends into a limb that keeps its width;
+- :func:`flatten` also spreads the region within the plane of its axis and the body axis
+  and draws its two faces toward that plane: a plate, fin or wing;
+- :func:`invaginate` sinks the region against its axis: a pocket with steep walls.
+
+Each returns a displacement per vertex; the growth cycle adds them to the others and keeps
+the whole step clear of the embryo's other walls (:func:`toolkit.morphogenesis.mechanics.clear`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from toolkit.morphogenesis.genotype import Elongation, Flattening, Invagination, Source
+from toolkit.morphogenesis.tissue import Tissue, face_cross, face_to_vertex, norms, vertex_normals
+from toolkit.morphogenesis.topology import Topology
+
+
+def response(tissue: Tissue, topology: Topology, morphogen: int, threshold: float,
+             saturation: float) -> np.ndarray:
+    """(n,) each vertex's response to a morphogen, in [0, 1).
+
+    The concentration above ``threshold`` (area-weighted over the vertex's cells) acts by a
+    saturating law, ``x / (x + saturation)``: a region well above threshold moves as a whole
+    at nearly its full rate, and only its fringe lags behind.
+    """
+    areas = 0.5 * norms(face_cross(tissue.vertices, tissue.faces))
+    at_vertex = face_to_vertex(tissue.concentration[:, morphogen], areas, topology.incidence)
+    above = (at_vertex - threshold).clip(0.0)
+    return above / (above + saturation)
+
+
+def region_axes(tissue: Tissue, topology: Topology, weight: np.ndarray,
+                directions: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3) unit axis and (n, 3) centre of the region each vertex belongs to.
+
+    A source's region is the tissue within about ``reach`` radians of its direction on the
+    ancestor (material directions, so a region travels with its tissue however it grows).
+    Its axis is the mean normal, and its centre the mean position, of its tissue weighted
+    by ``weight`` (the response to the morphogen) and area; a vertex takes the blend of the regions
+    it belongs to, each by its membership and total weight.
+    """
+    twice_area_normal = face_cross(tissue.vertices, tissue.faces)
+    normals = vertex_normals(twice_area_normal, topology.incidence)
+    area = topology.incidence @ (0.5 * norms(twice_area_normal)) / 3.0
+    cosines = tissue.material @ directions.T  # (n, k)
+    member = np.exp((cosines - 1.0) / (0.5 * reach**2))
+    mass = member * (weight * area)[:, None]  # (n, k)
+    total = mass.sum(axis=0)  # (k,)
+    axes = mass.T @ normals
+    axes /= norms(axes)[:, None].clip(1e-300)
+    centres = (mass.T @ tissue.vertices) / total[:, None].clip(1e-300)
+    blend = member * total[None, :]
+    axis = blend @ axes
+    axis /= norms(axis)[:, None].clip(1e-300)
+    centre = (blend @ centres) / blend.sum(axis=1, keepdims=True).clip(1e-300)
+    return axis, centre
+
+
+def body(tissue: Tissue) -> tuple[np.ndarray, float]:
+    """The embryo's centre (of its volume) and the radius of the sphere of equal volume."""
+    v, f = tissue.vertices, tissue.faces
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    six_volumes = np.einsum("ij,ij->i", a, np.cross(b, c))
+    volume = six_volumes.sum() / 6.0
+    centre = (six_volumes[:, None] * (a + b + c)).sum(axis=0) / (24.0 * volume)
+    return centre, float(np.cbrt(3.0 * volume / (4.0 * np.pi)))
+
+
+def _within_span(tissue: Tissue, span: float) -> np.ndarray:
+    """(n,) 1 near the body, falling to 0 at ``span`` body radii beyond it: outgrowth that
+    reaches its length stops, as organs reach a set size."""
+    centre, radius = body(tissue)
+    r = norms(tissue.vertices - centre) / radius
+    return (1.0 - (r - 1.0) / span).clip(0.0, 1.0)
+
+
+def _directions(sources: tuple[Source, ...], species: int) -> np.ndarray:
+    return np.array([s.direction for s in sources if s.species == species]).reshape(-1, 3)
+
+
+def elongate(tissue: Tissue, topology: Topology, genes: Elongation,
+             sources: tuple[Source, ...]) -> np.ndarray:
+    """(n, 3) displacement extending each region along its axis."""
+    w = response(tissue, topology, genes.morphogen, genes.threshold, genes.saturation)
+    directions = _directions(sources, genes.morphogen)
+    if not w.any() or len(directions) == 0:
+        return np.zeros_like(tissue.vertices)
+    axis, _ = region_axes(tissue, topology, w, directions, genes.reach)
+    return (genes.rate * w * _within_span(tissue, genes.span))[:, None] * axis
+
+
+def invaginate(tissue: Tissue, topology: Topology, genes: Invagination,
+               sources: tuple[Source, ...]) -> np.ndarray:
+    """(n, 3) displacement sinking each region against its axis."""
+    w = response(tissue, topology, genes.morphogen, genes.threshold, genes.saturation)
+    directions = _directions(sources, genes.morphogen)
+    if not w.any() or len(directions) == 0:
+        return np.zeros_like(tissue.vertices)
+    axis, _ = region_axes(tissue, topology, w, directions, genes.reach)
+    centre, radius = body(tissue)
+    r = norms(tissue.vertices - centre) / radius
+    above_floor = ((r - (1.0 - genes.depth)) / genes.depth).clip(0.0, 1.0)
+    return -(genes.rate * w * above_floor)[:, None] * axis
+
+
+def flatten(tissue: Tissue, topology: Topology, genes: Flattening,
+            sources: tuple[Source, ...]) -> np.ndarray:
+    """(n, 3) displacement growing each region out as a plate.
+
+    The plate's plane holds the region's axis ``a`` and the body axis projected off it, ``b``;
+    its thickness direction is ``t = a x b``.
+    """
+    w = response(tissue, topology, genes.morphogen, genes.threshold, genes.saturation)
+    directions = _directions(sources, genes.morphogen)
+    if not w.any() or len(directions) == 0:
+        return np.zeros_like(tissue.vertices)
+    a, centre = region_axes(tissue, topology, w, directions, genes.reach)
+    body = np.asarray(genes.axis)
+    b = body[None, :] - (a @ body)[:, None] * a
+    # Where the region's axis is the body axis itself, any perpendicular serves.
+    other = np.where(np.abs(a[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]),
+                     np.array([[0.0, 1.0, 0.0]]))
+    fallback = other - np.einsum("ij,ij->i", other, a)[:, None] * a
+    b = np.where(norms(b)[:, None] > 0.1, b, fallback)
+    b /= norms(b)[:, None]
+    t = np.cross(a, b)
+    offset = tissue.vertices - centre
+    along_b = np.einsum("ij,ij->i", offset, b)
+    across = np.einsum("ij,ij->i", offset, t)
+    half = 0.5 * genes.thickness
+    squeeze = genes.squeeze * np.sign(across) * (np.abs(across) - half).clip(0.0)
+    acting = (w > 0).astype(np.float64)
+    return ((genes.rate * w * _within_span(tissue, genes.span))[:, None] * a
+            + (genes.spread * w * np.tanh(along_b / genes.thickness))[:, None] * b
+            - (acting * squeeze)[:, None] * t)
