@@ -194,7 +194,7 @@ def test_one_embryo_prints_its_shape_and_records_it(cli, tmp_path):
     status, out, err = cli("grow", "--seed", "2", "--cycles", "8", "--out",
                            str(tmp_path / "e.obj"))
     assert status == 0, err
-    assert re.fullmatch(r".*e\.obj: \d+ cells; sphericity 0\.\d\d, convexity [01]\.\d\d, "
+    assert re.fullmatch(r".*e\.obj: \d+ cells; sphericity [01]\.\d\d, convexity [01]\.\d\d, "
                         r"obb elongation \d+\.\d\d, lobes \d+\n", out), out
     assert "shape" in json.loads((tmp_path / "e.json").read_text())
 

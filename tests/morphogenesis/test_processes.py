@@ -8,12 +8,16 @@ from toolkit.meshcheck import check
 from toolkit.morphogenesis import (
     Death,
     Division,
+    Elongation,
     Genotype,
     Growth,
     Movement,
+    Plant,
     Source,
     grow,
 )
+from toolkit.morphogenesis.mechanics import wall_ahead
+from toolkit.phylogenesis.features import measure
 
 UP = (0.0, 0.0, 1.0)
 
@@ -104,3 +108,100 @@ def test_death_makes_an_inward_dent_and_the_mesh_stays_closed():
     report = check(dying.mesh)
     assert report.ok, report.problems()
     assert dying.cells < alive.cells  # dead cells were removed, not just moved
+
+
+# -- the oriented processes: each shows its own effect on a measure ----------------------------
+
+SIDE = (1.0, 0.0, 0.0)
+
+
+def _body(*sources, **genes) -> Genotype:
+    """A small body (one weak lobe, movement) plus the given sources."""
+    base = Genotype(sources=(Source(0, UP, 0.8), Source(1, (0.0, 0.9, 0.44), 1.0), *sources))
+    return base.with_(**genes)
+
+
+def test_elongation_grows_a_limb_that_keeps_its_width():
+    plain = grow(_body(), cycles=30, rng=0)
+    limbed = grow(_body(Source(2, SIDE, 2.0, 0.3)), cycles=30, rng=0)
+    length = limbed.mesh.vertices @ np.asarray(SIDE)
+    assert length.max() > 2.0 * (plain.mesh.vertices @ np.asarray(SIDE)).max()
+    # Far out along the limb its cross-section is narrow: a limb, not a dome.
+    tip = limbed.mesh.vertices[length > 0.6 * length.max()]
+    width = np.ptp(tip[:, 1:], axis=0).max()
+    assert width < 0.5 * (length.max() - length.min() - 2.0) + 1.0
+    assert measure(limbed.mesh)["obb_elongation"] > 1.5 * measure(plain.mesh)["obb_elongation"]
+    assert check(limbed.mesh).ok
+
+
+def test_elongation_switched_off_grows_no_limb():
+    off = grow(_body(Source(2, SIDE, 2.0, 0.3), elongation=Elongation(enabled=False)),
+               cycles=30, rng=0)
+    plain = grow(_body(), cycles=30, rng=0)
+    assert np.isclose(measure(off.mesh)["obb_elongation"],
+                      measure(plain.mesh)["obb_elongation"], rtol=0.05)
+
+
+def test_flattening_grows_a_thin_plate():
+    winged = grow(_body(Source(3, SIDE, 2.0, 0.3)), cycles=30, rng=0)
+    mesh = winged.mesh
+    out = mesh.vertices @ np.asarray(SIDE)
+    outer = np.flatnonzero(out > 0.5 * (out.max() + 1.0))  # the outer part of the outgrowth
+    # Thickness: from each vertex straight back through the solid to its other face.
+    hit, thickness = wall_ahead(mesh.vertices, -mesh.vertex_normals, np.full(len(out), 2.0),
+                                outer)
+    plate = mesh.vertices[outer]
+    width = np.linalg.svd(plate - plate.mean(axis=0), compute_uv=False)[:2] / np.sqrt(len(plate))
+    assert out.max() > 1.8
+    assert len(hit) > 0.8 * len(outer)
+    # Straight through the plate's faces (the lower quartile: at its rim the probe runs along
+    # the plate instead) it is well under half as thick as it is wide (4 s.d., about the width).
+    assert np.percentile(thickness, 25) < 0.4 * 4.0 * width.min()
+    assert check(mesh).ok
+
+
+def test_invagination_folds_a_pocket_deeper_than_it_is_wide():
+    embryo = grow(_body(Source(4, SIDE, 1.6, 0.2)), cycles=40, rng=1)
+    d = np.asarray(SIDE)
+    v = embryo.mesh.vertices
+    angle = _angle_to(embryo.material, SIDE)
+    surface = (v @ d)[(angle > 0.5) & (angle < 0.7)].mean()  # the surface around the mouth
+    pit = v[angle < 0.4]
+    depth = surface - (pit @ d).min()
+    half_way = pit[(pit @ d) < surface - 0.5 * depth]
+    lateral = half_way - np.outer(half_way @ d, d)
+    width = 2.0 * np.linalg.norm(lateral - lateral.mean(axis=0), axis=1).max()
+    assert depth > width > 0, (depth, width)
+    assert check(embryo.mesh).ok
+
+
+def test_plant_mode_moves_cells_only_by_growth():
+    start = _sphere()
+    genes = _body(division=Division(enabled=False), growth=Growth(),
+                  movement=Movement(speed=0.1))
+    plant = grow(genes.with_(plant=Plant(enabled=True)), cycles=1, start=start)
+    animal = grow(genes, cycles=1, start=start)
+    normals = Mesh(start.vertices, start.faces).vertex_normals
+
+    def sideways(embryo):
+        step = embryo.mesh.vertices - start.vertices
+        return np.linalg.norm(np.cross(step, normals), axis=1).max()
+
+    assert sideways(plant) < 1e-3 * sideways(animal)
+
+
+def test_death_with_default_genes_leaves_a_visible_dent():
+    site = (1.0, 0.0, 0.0)
+    base = _body(Source(1, site, 1.5))
+    alive = grow(base, cycles=40, rng=3)
+    dying = grow(base.with_(death=Death(enabled=True)), cycles=40, rng=3)
+
+    def radius_at(embryo, lo, hi):
+        v = embryo.mesh.vertices - embryo.mesh.vertices.mean(axis=0)
+        a = _angle_to(embryo.material, site)
+        return np.linalg.norm(v, axis=1)[(a >= lo) & (a < hi)].mean()
+
+    size = measure(alive.mesh)["size"]
+    # At 512 px for the object's size, 5 % is a dent of about 25 px.
+    assert radius_at(dying, 0, 0.25) < radius_at(alive, 0, 0.25) - 0.05 * size
+    assert check(dying.mesh).ok

@@ -3,15 +3,21 @@
 from toolkit.morphogenesis.genotype import (
     Death,
     Division,
+    Elongation,
+    Flattening,
     Genotype,
     GenotypeError,
     Growth,
+    Invagination,
     Mechanics,
     Movement,
+    Plant,
     Source,
     Species,
+    Weathering,
 )
 from toolkit.morphogenesis.grow import DEFAULT_CYCLES, Embryo, grow, seeded
 
-__all__ = ["DEFAULT_CYCLES", "Death", "Division", "Embryo", "Genotype", "GenotypeError",
-           "Growth", "Mechanics", "Movement", "Source", "Species", "grow", "seeded"]
+__all__ = ["DEFAULT_CYCLES", "Death", "Division", "Elongation", "Embryo", "Flattening",
+           "Genotype", "GenotypeError", "Growth", "Invagination", "Mechanics", "Movement",
+           "Plant", "Source", "Species", "Weathering", "grow", "seeded"]

@@ -157,7 +157,7 @@ class Flattening(_Genes):
     enabled: bool = True
     morphogen: int = gene(3, 0, 7, "species that drives the plate's growth")
     rate: float = gene(0.12, 0.0, 0.3, "outgrowth per cycle at full response, length")
-    spread: float = gene(0.03, 0.0, 0.3, "widening within the plate per cycle at full response, "
+    spread: float = gene(0.08, 0.0, 0.3, "widening within the plate per cycle at full response, "
                                          "length")
     squeeze: float = gene(0.15, 0.0, 0.5, "fraction of the excess thickness removed per cycle")
     thickness: float = gene(0.12, 0.02, 1.0, "thickness the plate is squeezed to, length")
@@ -186,7 +186,7 @@ class Invagination(_Genes):
 
     enabled: bool = True
     morphogen: int = gene(4, 0, 7, "species that drives the infolding")
-    rate: float = gene(0.05, 0.0, 0.3, "sinking per cycle at full response, length")
+    rate: float = gene(0.15, 0.0, 0.5, "sinking per cycle at full response, length")
     threshold: float = gene(0.45, 0.0, 5.0, "concentration a cell needs before it sinks")
     saturation: float = gene(0.05, 0.01, 5.0, "concentration above the threshold that gives half "
                                              "the full response")
@@ -207,6 +207,31 @@ class Plant(_Genes):
 
 
 @dataclass(frozen=True)
+class Weathering(_Genes):
+    """Erosion and sedimentation (off by default): the paper's first named limitation.
+
+    See :mod:`toolkit.morphogenesis.weathering`.
+
+    Rates are lengths per cycle where the surface is as curved as it is on average, so they
+    mean the same on a large rock as on a small one.
+    """
+
+    enabled: bool = False
+    retreat: float = gene(0.0, 0.0, 0.05, "inward retreat per cycle everywhere, length")
+    erosion: float = gene(0.002, 0.0, 0.1, "inward retreat per cycle where the surface is as "
+                                          "convex as it is on average, length")
+    curvature: float = gene(1.0, 0.0, 3.0, "how sharply erosion and deposition follow "
+                                           "curvature (exponent; 0: not at all)")
+    sedimentation: float = gene(0.001, 0.0, 0.1, "outward deposition per cycle in hollows as "
+                                                  "concave as the surface is convex on "
+                                                  "average, length")
+    durability: float = gene(0.0, 0.0, 2.0, "spread of the rock's hardness across its surface "
+                                            "(log-scale standard deviation; 0: even)")
+    grain: float = gene(0.5, 0.05, 3.0, "size of the hard and soft patches on the material "
+                                        "sphere, radians")
+
+
+@dataclass(frozen=True)
 class Mechanics(_Genes):
     """Mechanical relaxation after each cycle: keeps cells well shaped and the surface smooth."""
 
@@ -219,6 +244,10 @@ class Mechanics(_Genes):
     plasticity: float = gene(0.2, 0.0, 1.0, "fraction by which the rest shape follows the "
                                             "current shape each cycle")
 
+
+GROUPS = ("division", "growth", "movement", "death", "elongation", "flattening", "invagination",
+          "plant", "weathering", "mechanics")
+"""The genotype's gene groups other than its species and sources."""
 
 STRENGTHS = (0.2, 1.6)
 """Range of source strengths drawn by :meth:`Genotype.random`."""
@@ -255,7 +284,7 @@ class Genotype(_Genes):
         The morphogen species (at least two).
     sources : tuple of Source
         Where each species is secreted and how strongly.
-    division, growth, movement, death, elongation, flattening, invagination, plant
+    division, growth, movement, death, elongation, flattening, invagination, plant, weathering
         The processes, each switchable and parameterized.
     mechanics
         The tissue's mechanics: relaxation, stiffness toward its rest shape, contact.
@@ -274,6 +303,7 @@ class Genotype(_Genes):
     flattening: Flattening = Flattening()
     invagination: Invagination = Invagination()
     plant: Plant = Plant()
+    weathering: Weathering = Weathering()
     mechanics: Mechanics = Mechanics()
 
     def __post_init__(self) -> None:

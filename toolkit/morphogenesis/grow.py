@@ -15,7 +15,14 @@ from typing import Any
 import numpy as np
 
 from toolkit.mesh import Mesh, icosahedron
-from toolkit.morphogenesis import death, division, mechanics, morphogens, polarity
+from toolkit.morphogenesis import (
+    death,
+    division,
+    mechanics,
+    morphogens,
+    polarity,
+    weathering,
+)
 from toolkit.morphogenesis.genotype import Genotype
 from toolkit.morphogenesis.tissue import Tissue
 from toolkit.morphogenesis.topology import Topology
@@ -114,8 +121,10 @@ def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng:
     if material is not None:
         tissue = tissue.with_(material=np.array(material, dtype=np.float64))
     topology = Topology.of(tissue.faces, len(tissue.vertices))
+    # Drawn only when used, so that other embryos' streams are as they were.
+    weathering_seed = int(rng.integers(2**63)) if genotype.weathering.enabled else 0
     for cycle in range(cycles):
-        tissue, topology = develop(tissue, topology, genotype, rng)
+        tissue, topology = develop(tissue, topology, genotype, rng, weathering_seed)
         if on_cycle is not None:
             on_cycle(cycle, tissue)
     before = tissue.vertices
@@ -147,9 +156,12 @@ def seeded(seed: int, member: int | None = None, genotype: Genotype | None = Non
     return grow(genotype, cycles=cycles, rng=np.random.default_rng(growth_seq), start=start)
 
 
-def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.random.Generator
-            ) -> tuple[Tissue, Topology]:
-    """One growth cycle; returns the new tissue and its topology."""
+def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.random.Generator,
+            weathering_seed: int = 0) -> tuple[Tissue, Topology]:
+    """One growth cycle; returns the new tissue and its topology.
+
+    ``weathering_seed`` draws the rock's durability pattern, the same every cycle.
+    """
     tissue = morphogens.step(tissue, topology, genotype)
     if genotype.division.enabled:
         tissue, topology = division.divide(tissue, topology, genotype.division, rng)
@@ -180,6 +192,8 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
         tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact)
     tissue = tissue.with_(vertices=mechanics.within(start, tissue.vertices, clear, topology,
                                                    tissue.faces))
+    if genotype.weathering.enabled:
+        tissue = weathering.weather(tissue, topology, genotype.weathering, weathering_seed)
     growth = polarity.body(tissue)[1] / polarity.body(tissue.with_(vertices=start))[1]
     return mechanics.set_rest(tissue, topology, genotype.mechanics.plasticity, growth), topology
 

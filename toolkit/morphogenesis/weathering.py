@@ -43,13 +43,12 @@ not modelled.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from toolkit.morphogenesis.genotype import _Genes, gene
+from toolkit.morphogenesis.genotype import Weathering
 from toolkit.morphogenesis.tissue import Tissue, face_cross, norms, vertex_normals
 from toolkit.morphogenesis.topology import Topology
 
@@ -76,29 +75,6 @@ the tangent plane, that keeps cells evenly spread while the surface retreats."""
 
 BUMPS = 64
 """Random bumps summed into the durability field."""
-
-
-@dataclass(frozen=True)
-class Weathering(_Genes):
-    """Erosion and sedimentation (off by default): see :mod:`toolkit.morphogenesis.weathering`.
-
-    Rates are lengths per cycle where the surface is as curved as it is on average, so they
-    mean the same on a large rock as on a small one.
-    """
-
-    enabled: bool = False
-    retreat: float = gene(0.0, 0.0, 0.05, "inward retreat per cycle everywhere, length")
-    erosion: float = gene(0.002, 0.0, 0.1, "inward retreat per cycle where the surface is as "
-                                          "convex as it is on average, length")
-    curvature: float = gene(1.0, 0.0, 3.0, "how sharply erosion and deposition follow "
-                                           "curvature (exponent; 0: not at all)")
-    sedimentation: float = gene(0.001, 0.0, 0.1, "outward deposition per cycle in hollows as "
-                                                  "concave as the surface is convex on "
-                                                  "average, length")
-    durability: float = gene(0.0, 0.0, 2.0, "spread of the rock's hardness across its surface "
-                                            "(log-scale standard deviation; 0: even)")
-    grain: float = gene(0.5, 0.05, 3.0, "size of the hard and soft patches on the material "
-                                        "sphere, radians")
 
 
 def weather(tissue: Tissue, topology: Topology, genes: Weathering, rng: Any = None) -> Tissue:

@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from toolkit.errors import InputError
-from toolkit.morphogenesis.genotype import Genotype, Source
+from toolkit.morphogenesis.genotype import GROUPS, Genotype, Source
 from toolkit.params import Params, number
 
 MUTABLE = ("sources.strength", "sources.direction", "growth.rate", "growth.basal",
@@ -93,7 +93,7 @@ def _gene_names() -> set[str]:
     for f in fields(Source):
         if "range" in f.metadata and f.name != "species":
             names.add(f"sources.{f.name}")
-    for group in ("division", "growth", "movement", "death", "mechanics"):
+    for group in GROUPS:
         for f in fields(getattr(g, group)):
             if "range" in f.metadata and f.name != "morphogen":
                 names.add(f"{group}.{f.name}")
@@ -114,7 +114,7 @@ def mutate(genotype: Genotype, mutation: Mutation, rng: Any = None) -> Genotype:
     """
     rng = np.random.default_rng(rng)
     changes: dict[str, Any] = {}
-    for group in ("division", "growth", "movement", "death", "mechanics"):
+    for group in GROUPS:
         changes[group] = _mutate_genes(getattr(genotype, group), group, mutation, rng)
     changes["species"] = tuple(_mutate_genes(s, "species", mutation, rng)
                                for s in genotype.species)
