@@ -85,29 +85,35 @@ def _within_span(tissue: Tissue, span: float) -> np.ndarray:
     return (1.0 - (r - 1.0) / span).clip(0.0, 1.0)
 
 
-def _directions(sources: tuple[Source, ...], species: int) -> np.ndarray:
-    return np.array([s.direction for s in sources if s.species == species]).reshape(-1, 3)
+def _region(tissue: Tissue, topology: Topology, genes: Elongation | Flattening | Invagination,
+            sources: tuple[Source, ...]
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Response, axis and centre of the regions of ``genes``' morphogen; None if none acts."""
+    w = response(tissue, topology, genes.morphogen, genes.threshold, genes.saturation)
+    directions = np.array([s.direction for s in sources
+                           if s.species == genes.morphogen]).reshape(-1, 3)
+    if not w.any() or len(directions) == 0:
+        return None
+    return (w, *region_axes(tissue, topology, w, directions, genes.reach))
 
 
 def elongate(tissue: Tissue, topology: Topology, genes: Elongation,
              sources: tuple[Source, ...]) -> np.ndarray:
     """(n, 3) displacement extending each region along its axis."""
-    w = response(tissue, topology, genes.morphogen, genes.threshold, genes.saturation)
-    directions = _directions(sources, genes.morphogen)
-    if not w.any() or len(directions) == 0:
+    region = _region(tissue, topology, genes, sources)
+    if region is None:
         return np.zeros_like(tissue.vertices)
-    axis, _ = region_axes(tissue, topology, w, directions, genes.reach)
+    w, axis, _ = region
     return (genes.rate * w * _within_span(tissue, genes.span))[:, None] * axis
 
 
 def invaginate(tissue: Tissue, topology: Topology, genes: Invagination,
                sources: tuple[Source, ...]) -> np.ndarray:
     """(n, 3) displacement sinking each region against its axis."""
-    w = response(tissue, topology, genes.morphogen, genes.threshold, genes.saturation)
-    directions = _directions(sources, genes.morphogen)
-    if not w.any() or len(directions) == 0:
+    region = _region(tissue, topology, genes, sources)
+    if region is None:
         return np.zeros_like(tissue.vertices)
-    axis, _ = region_axes(tissue, topology, w, directions, genes.reach)
+    w, axis, _ = region
     centre, radius = body(tissue)
     r = norms(tissue.vertices - centre) / radius
     above_floor = ((r - (1.0 - genes.depth)) / genes.depth).clip(0.0, 1.0)
@@ -121,13 +127,12 @@ def flatten(tissue: Tissue, topology: Topology, genes: Flattening,
     The plate's plane holds the region's axis ``a`` and the body axis projected off it, ``b``;
     its thickness direction is ``t = a x b``.
     """
-    w = response(tissue, topology, genes.morphogen, genes.threshold, genes.saturation)
-    directions = _directions(sources, genes.morphogen)
-    if not w.any() or len(directions) == 0:
+    region = _region(tissue, topology, genes, sources)
+    if region is None:
         return np.zeros_like(tissue.vertices)
-    a, centre = region_axes(tissue, topology, w, directions, genes.reach)
-    body = np.asarray(genes.axis)
-    b = body[None, :] - (a @ body)[:, None] * a
+    w, a, centre = region
+    body_axis = np.asarray(genes.axis)
+    b = body_axis[None, :] - (a @ body_axis)[:, None] * a
     # Where the region's axis is the body axis itself, any perpendicular serves.
     other = np.where(np.abs(a[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]),
                      np.array([[0.0, 1.0, 0.0]]))
