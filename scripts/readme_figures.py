@@ -1,0 +1,159 @@
+"""The README's pictures of virtual morphogenesis, from a script anyone can rerun.
+
+Usage: ``.venv/bin/python scripts/readme_figures.py [--out docs/images] [--jobs N]``
+
+Writes (each a contact sheet of renders, labelled with the shape measures):
+
+- ``embryos.png``: a Figure-1 gallery, 16 random genotypes (``embryo grow --count 16``'s
+  seed 1), 40 cycles;
+- ``cycles.png``: one genotype grown for 10 to 120 cycles;
+- ``processes.png``: each process on its own on a small body (limb, two limbs, plate, pocket,
+  plant mode, programmed cell death, weathering of the rock ancestor);
+- ``complexity.png``: the complexity dial, growth cycles, over five levels, and on stdout the
+  mean convex deficiency (1 - convexity) and lobes of 20 genotypes at each level.
+
+The Figure-4 lineage is ``embryo evolve stimuli/recipes/figure4.toml``'s ``family-tree.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from toolkit.mesh import Mesh
+from toolkit.morphogenesis import (
+    Death,
+    Division,
+    Genotype,
+    Plant,
+    Source,
+    Weathering,
+    grow,
+    seeded,
+)
+from toolkit.parallel import map_processes
+from toolkit.phylogenesis.features import measure
+
+CYCLES = (10, 20, 40, 60, 80, 120)
+DIAL = (10, 20, 40, 60, 80)
+SIDE = (1.0, 0.0, 0.0)
+
+
+def _body(*sources: Source, **genes: object) -> Genotype:
+    base = Genotype(sources=(Source(0, (0.0, 0.0, 1.0), 0.8), Source(1, (0.0, 0.9, 0.44), 1.0),
+                             *sources))
+    return base.with_(**genes)
+
+
+def _processes() -> list[tuple[str, Genotype, Mesh | None]]:
+    from toolkit.io import read_mesh
+
+    rock = read_mesh(Path(__file__).resolve().parent.parent / "stimuli/ancestors/rock.obj")
+    still = Genotype(sources=(), division=Division(enabled=False))
+    still = replace(still, growth=replace(still.growth, enabled=False),
+                    movement=replace(still.movement, enabled=False))
+    return [
+        ("body only", _body(), None),
+        ("limb (elongation)", _body(Source(2, SIDE, 2.0, 0.3)), None),
+        ("two limbs", _body(Source(2, SIDE, 2.0, 0.3), Source(2, (-0.5, 0.3, -0.8), 1.8, 0.3)),
+         None),
+        ("plate (flattening)", _body(Source(3, SIDE, 2.0, 0.3)), None),
+        ("pocket (invagination)", _body(Source(4, SIDE, 1.6, 0.2)), None),
+        ("plant mode, limb", _body(Source(2, SIDE, 2.0, 0.3), plant=Plant(enabled=True)), None),
+        ("cell death (defaults)", _body(Source(1, SIDE, 1.5), death=Death(enabled=True)), None),
+        ("rock", still, rock),
+        ("rock weathered", still.with_(weathering=Weathering(enabled=True, erosion=0.01,
+                                                             durability=1.0)), rock),
+    ]
+
+
+def _grow_process(item: tuple[str, Genotype, Mesh | None]) -> Mesh:
+    _, genotype, start = item
+    return grow(genotype, cycles=40 if start is None else 30, rng=1, start=start).mesh
+
+
+def _grow_cycles(cycles: int) -> Mesh:
+    return seeded(1, member=4, cycles=cycles).mesh
+
+
+def _grow_dial(job: tuple[int, int]) -> dict[str, float]:
+    member, cycles = job
+    return measure(seeded(2, member=member, cycles=cycles).mesh)
+
+
+def _label(name: str, mesh: Mesh) -> str:
+    f = measure(mesh)
+    return (f"{name}: sph {f['compactness']:.2f}, conv {f['convexity']:.2f}, "
+            f"elong {f['obb_elongation']:.1f}, lobes {int(f['lobes'])}")
+
+
+def _sheet(meshes: list[Mesh], labels: list[str], title: str, path: Path,
+           columns: int = 4) -> None:
+    from PIL import Image
+
+    from toolkit.contactsheet import contact_sheet
+    from toolkit.io import atomic_path
+    from toolkit.rendering.renderer import render
+    from toolkit.rendering.scene import Background, Scene
+
+    scene = Scene(width=256, height=256, background=Background(color=(255, 255, 255)))
+    images = [Image.fromarray(render(m, scene).image[..., :3]) for m in meshes]
+    sheet = contact_sheet(images, labels, columns=columns, title=title)
+    with atomic_path(path) as tmp:
+        sheet.save(tmp, format="PNG")
+    print(f"wrote {path}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("docs/images"))
+    parser.add_argument("--jobs", type=int, default=None)
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    gallery = map_processes(seeded_member, list(range(16)), args.jobs, label="gallery")
+    _sheet(gallery, [_label(f"embryo-{i:03d}", m) for i, m in enumerate(gallery)],
+           "16 random genotypes, 40 cycles (embryo grow --count 16 --seed 1)",
+           args.out / "embryos.png")
+
+    strip = map_processes(_grow_cycles, list(CYCLES), args.jobs, label="cycles")
+    _sheet(strip, [_label(f"{c} cycles", m) for c, m in zip(CYCLES, strip, strict=True)],
+           "one genotype (seed 1, member 4) grown for 10 to 120 cycles", args.out / "cycles.png",
+           columns=6)
+
+    items = _processes()
+    panel = map_processes(_grow_process, items, args.jobs, label="processes")
+    _sheet(panel, [_label(name, m) for (name, _, _), m in zip(items, panel, strict=True)],
+           "each process on its own", args.out / "processes.png", columns=5)
+
+    jobs = [(member, cycles) for cycles in DIAL for member in range(20)]
+    measures = map_processes(_grow_dial, jobs, args.jobs, label="complexity dial")
+    print("cycles  1 - convexity  lobes  (mean of 20 genotypes, seed 2)")
+    means = []
+    for level, cycles in enumerate(DIAL):
+        rows = measures[level * 20:(level + 1) * 20]
+        deficiency = float(np.mean([1.0 - r["convexity"] for r in rows]))
+        lobes = float(np.mean([r["lobes"] for r in rows]))
+        means.append(deficiency)
+        print(f"{cycles:6d}  {deficiency:13.3f}  {lobes:5.2f}")
+    print("monotonic:", all(b > a for a, b in itertools.pairwise(means)))
+    dial = map_processes(_grow_dial_mesh, list(DIAL), args.jobs, label="dial strip")
+    _sheet(dial, [_label(f"{c} cycles", m) for c, m in zip(DIAL, dial, strict=True)],
+           "the complexity dial: growth cycles (seed 2, member 0)", args.out / "complexity.png",
+           columns=5)
+
+
+def seeded_member(member: int) -> Mesh:
+    return seeded(1, member=member).mesh
+
+
+def _grow_dial_mesh(cycles: int) -> Mesh:
+    return seeded(2, member=0, cycles=cycles).mesh
+
+
+if __name__ == "__main__":
+    main()
