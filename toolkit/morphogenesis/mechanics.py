@@ -95,6 +95,11 @@ def move(tissue: Tissue, topology: Topology, genes: Movement) -> Tissue:
     return tissue.with_(vertices=tissue.vertices + step)
 
 
+DEEPEST = 0.6
+"""Largest rest depth of a vertex below its neighbours, in cell sizes (an icosahedron's
+vertices lie 0.53 below theirs)."""
+
+
 def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
           iterations: int | None = None, dents: np.ndarray | None = None,
           tangential: bool = True) -> Tissue:
@@ -112,7 +117,11 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
     inv_degree = 1.0 / topology.degree[:, None]
     # Normals and cell sizes change little while the tissue settles; one set serves every step.
     n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
-    rest_depth = -tissue.rest * local_scale(v, topology) ** 2
+    scale = local_scale(v, topology)
+    # The rest depth scales with the square of the cell size (so it survives division), but a
+    # vertex pulled out stretches its own edges: capped at DEEPEST cell sizes, a sharp tip
+    # cannot pull itself out without end.
+    rest_depth = -(tissue.rest * scale**2).clip(-DEEPEST * scale, DEEPEST * scale)
     slide = genes.relaxation if tangential else 0.0
     for _ in range(genes.iterations if iterations is None else iterations):
         lap = topology.adjacency @ v * inv_degree - v
