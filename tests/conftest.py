@@ -18,6 +18,15 @@ def run_embryo(*args: str, cwd: Path | None = None) -> subprocess.CompletedProce
                           capture_output=True, text=True, timeout=600)
 
 
+def crossing_pair() -> Mesh:
+    """Two icosahedra that pass through each other: closed and outward, but not a sound solid."""
+    from toolkit.mesh import icosahedron
+
+    ico = icosahedron()
+    return Mesh(np.vstack([ico.vertices, ico.vertices + np.array([0.5, 0.2, 0.1])]),
+                np.vstack([ico.faces, ico.faces + len(ico.vertices)]))
+
+
 def pymeshlab_self_intersecting_faces(mesh: Mesh) -> int:
     """Faces that MeshLab finds intersecting others: the independent reference check."""
     import pymeshlab

@@ -126,3 +126,34 @@ def test_an_open_mesh_whose_faces_agree_is_not_called_inconsistently_wound():
     flipped = open_mesh.faces.copy()
     flipped[0] = flipped[0, ::-1]
     assert not check(Mesh(ico.vertices, flipped)).consistently_wound
+
+
+def test_sound_allows_any_genus_pieces_and_slivers_but_no_holes_inversions_or_crossings():
+    from conftest import crossing_pair
+
+    t = trimesh.creation.torus(major_radius=1.0, minor_radius=0.4)
+    s = _sphere()
+    v = np.array(s.vertices)
+    f = s.faces[0]
+    v[f[2]] = 0.5 * (v[f[0]] + v[f[1]]) + 1e-4 * (v[f[2]] - v[f[0]])
+    for solid in (Mesh(t.vertices, t.faces), Mesh(v, s.faces), icosahedron()):
+        assert check(solid).sound and check(solid).unsound() == []
+    ico = icosahedron()
+    for broken, problem in ((Mesh(ico.vertices, ico.faces[1:]), "not closed"),
+                            (Mesh(ico.vertices, ico.faces[:, ::-1]), "wound inward"),
+                            (crossing_pair(), "self-intersecting")):
+        report = check(broken)
+        assert not report.sound and problem in report.unsound()[0]
+    # A search that was not run cannot vouch for the mesh.
+    assert not check(ico, self_intersection=False).sound
+
+
+def test_require_sound_names_the_mesh_and_the_problem():
+    from conftest import crossing_pair
+    from toolkit.errors import UnsoundOutputError
+    from toolkit.meshcheck import require_sound
+
+    require_sound(icosahedron(), "ico.obj")
+    with pytest.raises(UnsoundOutputError, match=r"^pair.obj: \d+ self-intersecting face pairs; "
+                                                 "not written"):
+        require_sound(crossing_pair(), "pair.obj")

@@ -47,6 +47,25 @@ class MeshReport:
                 and self.degenerate_faces == 0 and self.sliver_faces == 0
                 and self.self_intersections in (0, None))
 
+    @property
+    def sound(self) -> bool:
+        """A solid that can be written: closed, manifold, outward-wound, no flat or crossing faces.
+
+        Weaker than :attr:`ok`: any genus, any number of pieces and thin triangles are allowed
+        (a user's torus or a slender morph is still a solid); what is never allowed is a
+        surface with holes, sheets, inverted or crossing faces (DESIGN.md §5). Unknown
+        self-intersections (``None``: not searched) do not count as sound.
+        """
+        return (self.closed and self.manifold and self.consistently_wound and self.outward
+                and self.degenerate_faces == 0 and self.self_intersections == 0)
+
+    def unsound(self) -> list[str]:
+        """The :meth:`problems` that make the mesh not :attr:`sound` (empty when sound)."""
+        if self.self_intersections is None:
+            return ["self-intersections not checked"]
+        allowed = ("separate pieces", "Euler characteristic", "sliver faces")
+        return [p for p in self.problems() if not any(a in p for a in allowed)]
+
     def problems(self) -> list[str]:
         """Plain-language list of what is wrong (empty when ``ok``)."""
         out = []
@@ -72,6 +91,20 @@ class MeshReport:
 
     def to_dict(self) -> dict[str, Any]:
         return {**asdict(self), "ok": self.ok}
+
+
+def require_sound(mesh: Mesh, name: str) -> None:
+    """Raise :class:`~toolkit.errors.UnsoundOutputError` unless ``mesh`` is sound.
+
+    See :attr:`MeshReport.sound`. The message is one line naming ``name`` and the first
+    problem.
+    """
+    from toolkit.errors import UnsoundOutputError
+
+    problems = check(mesh).unsound()
+    if problems:
+        raise UnsoundOutputError(f"{name}: {problems[0]}; not written (expected a closed, "
+                                 "outward-wound surface that does not cross itself)")
 
 
 def face_angles(mesh: Mesh) -> np.ndarray:

@@ -69,7 +69,7 @@ def test_similarity_refuses_a_tampered_lineage(cli, lineage_dir, tmp_path):
 )
 def test_bad_recipes_exit_2_with_one_line(cli, tmp_path, recipe, message):
     ico = icosahedron()
-    write_mesh(Mesh(ico.vertices, ico.faces[2:]), tmp_path / "open.obj")
+    write_mesh(Mesh(ico.vertices, ico.faces[2:]), tmp_path / "open.obj", refuse_unsound=False)
     path = tmp_path / "r.toml"
     path.write_text(recipe)
     status, _, err = cli("evolve", str(path), "--out", str(tmp_path / "out"), "--jobs", "1")

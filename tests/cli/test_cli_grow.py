@@ -131,7 +131,8 @@ def _open_mesh(tmp_path):
     from toolkit.mesh import Mesh, icosahedron
 
     ico = icosahedron()
-    return write_mesh(Mesh(ico.vertices, ico.faces[1:]), tmp_path / "open.obj")
+    return write_mesh(Mesh(ico.vertices, ico.faces[1:]), tmp_path / "open.obj",
+                      refuse_unsound=False)
 
 
 def test_usage_errors_exit_2(cli, tmp_path):
@@ -147,7 +148,8 @@ def test_check_reports_sound_and_broken_meshes(cli, tmp_path):
 
     ico = icosahedron()
     good = write_mesh(ico, tmp_path / "good.obj")
-    bad = write_mesh(Mesh(ico.vertices, ico.faces[:, ::-1]), tmp_path / "bad.obj")
+    bad = write_mesh(Mesh(ico.vertices, ico.faces[:, ::-1]), tmp_path / "bad.obj",
+                     refuse_unsound=False)
     status, out, _ = cli("check", str(good))
     assert status == 0 and "ok" in out
     status, out, _ = cli("check", str(good), str(bad))

@@ -27,7 +27,7 @@ def test_morph_writes_the_series_with_normals_and_a_strip(cli, tmp_path):
 def test_morph_refuses_meshes_that_do_not_correspond(cli, tmp_path):
     a = write_mesh(icosahedron(), tmp_path / "a.obj")
     ico = icosahedron()
-    b = write_mesh(Mesh(ico.vertices, ico.faces[:, ::-1]), tmp_path / "b.obj")
+    b = write_mesh(Mesh(ico.vertices, ico.faces[:, ::-1]), tmp_path / "b.obj", refuse_unsound=False)
     status, _, err = cli("morph", str(a), str(b), "--out", str(tmp_path / "m"))
     assert status == 2 and "faces differ" in err and "embryo evolve" in err
     assert not (tmp_path / "m").exists()
@@ -50,3 +50,15 @@ def test_morph_refuses_to_write_over_its_inputs(cli, tmp_path):
     status, _, err = cli("morph", str(a), str(b), "--steps", "3", "--out", str(tmp_path))
     assert status == 2 and "would overwrite the input" in err
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_a_morph_that_is_no_solid_is_refused_and_nothing_is_written(cli, tmp_path):
+    # Halfway between a mesh and its half-turned copy every vertex lies on the axis: the
+    # morph collapses to a line, and must not be written as if it were an object.
+    ico = icosahedron()
+    a = write_mesh(ico, tmp_path / "a.obj")
+    b = write_mesh(ico.with_vertices(ico.vertices * [-1.0, -1.0, 1.0]), tmp_path / "b.obj")
+    status, _, err = cli("morph", str(a), str(b), "--steps", "3", "--out", str(tmp_path / "m"))
+    assert status == 1 and len(err.strip().splitlines()) == 1, err
+    assert "morph-001.obj" in err and "not written" in err
+    assert not (tmp_path / "m").exists()

@@ -104,3 +104,14 @@ def test_pca_fit_and_sample_refuse_to_write_over_their_inputs(cli, tmp_path, mes
     status, _, err = cli("pca", "fit", *map(str, meshes), "--out", str(tmp_path / "m1.npz"))
     assert status == 2 and "would overwrite the input" in err and "m1.json" in err
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+
+
+def test_a_sample_far_outside_the_space_that_crosses_itself_is_refused(cli, tmp_path, meshes):
+    space = tmp_path / "space.npz"
+    assert cli("pca", "fit", *map(str, meshes), "--scale", "sd", "--out", str(space))[0] == 0
+    before = sorted(p.name for p in tmp_path.iterdir())
+    status, _, err = cli("pca", "sample", str(space), "--strip", "1", "--weights", "0", "40",
+                         "--out", str(tmp_path / "s"))
+    assert status == 1 and len(err.strip().splitlines()) == 1, err
+    assert "pc1-01.obj" in err and "not written" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before

@@ -6,7 +6,7 @@ import pytest
 import trimesh
 
 import toolkit.cli.print as cli_print
-from toolkit.errors import InputError
+from toolkit.errors import InputError, UnsoundOutputError
 from toolkit.io import read_mesh, sha256_of, write_mesh
 from toolkit.io.stl import read_stl
 from toolkit.mesh import Mesh
@@ -55,10 +55,12 @@ def test_a_thin_plate_or_an_open_mesh_exits_1(embryo_obj, tmp_path, capsys):
     assert len(lines) == 2 and lines[0].endswith(": printable")
     assert "NOT printable: thinnest wall 0.3 mm" in lines[1]
     ball = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
-    open_obj = write_mesh(Mesh(ball.vertices, ball.faces[1:]), tmp_path / "open.obj")
-    assert run(str(open_obj), "--out", str(tmp_path / "o")) == 1
-    record = json.loads((tmp_path / "o" / "open.json").read_text())
-    assert not record["report"]["watertight"] and not record["report"]["printable"]
+    open_obj = write_mesh(Mesh(ball.vertices, ball.faces[1:]), tmp_path / "open.obj",
+                          refuse_unsound=False)
+    # An open mesh is no solid: refused before anything is written, with the reason.
+    with pytest.raises(UnsoundOutputError, match=r"open\.obj: not closed"):
+        run(str(embryo_obj), str(open_obj), "--out", str(tmp_path / "p"))
+    assert not (tmp_path / "p").exists()
 
 
 @pytest.mark.parametrize("extra, message", [

@@ -107,3 +107,19 @@ def test_a_failed_write_leaves_nothing_behind(tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["m.obj"]
     with pytest.raises(InputError, match=r"folder .* does not exist"):
         write_text(tmp_path / "missing" / "x.txt", "x")
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".stl", ".ply"])
+def test_an_unsound_mesh_is_never_written(tmp_path, suffix):
+    from conftest import crossing_pair
+    from toolkit.errors import UnsoundOutputError
+
+    ico = icosahedron()
+    for broken in (crossing_pair(), Mesh(ico.vertices, ico.faces[2:]),
+                   Mesh(ico.vertices, ico.faces[:, ::-1])):
+        with pytest.raises(UnsoundOutputError, match=rf"m{re.escape(suffix)}: .*not written"):
+            write_mesh(broken, tmp_path / f"m{suffix}", {"seed": 1})
+    assert list(tmp_path.iterdir()) == []
+    # Tests that need a broken file on purpose say so.
+    write_mesh(crossing_pair(), tmp_path / f"m{suffix}", refuse_unsound=False)
+    assert [p.name for p in tmp_path.iterdir()] == [f"m{suffix}"]

@@ -135,7 +135,8 @@ def test_any_closed_mesh_can_found_a_lineage(tmp_path):
 
 def test_an_open_mesh_is_refused_clearly_and_a_split_stl_is_repaired(tmp_path):
     rock = _rock(tmp_path)
-    open_path = write_mesh(Mesh(rock.vertices, rock.faces[40:]), tmp_path / "open.obj")
+    open_path = write_mesh(Mesh(rock.vertices, rock.faces[40:]), tmp_path / "open.obj",
+                           refuse_unsound=False)
     recipe = Recipe(ancestor=Ancestor(kind="mesh", path=str(open_path)),
                     generations=(Generation(children=1, cycles=2),))
     with pytest.raises(InputError, match=r"open.obj: not closed .*expected one closed"):

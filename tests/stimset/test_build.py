@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from stimset_recipes import write_tiny
 
-from conftest import run_embryo
+from conftest import crossing_pair, run_embryo
 from toolkit.io import read_mesh
 from toolkit.stimset.build import BuildError, build
 from toolkit.stimset.executors import Dask, Local
@@ -272,7 +272,10 @@ _REFUSED = {
                               "no mesh file matches"),
     "open mesh as a category": ('[[categories]]\nname = "Q"\nsource = "meshes"\n'
                                 'paths = ["open.obj"]\nexemplars = 1\ntrain = 1\n',
-                                "not a closed triangle mesh"),
+                                "open.obj: not closed"),
+    "self-intersecting mesh as a category": ('[[categories]]\nname = "Q"\nsource = "meshes"\n'
+                                             'paths = ["crossing.obj"]\nexemplars = 1\n'
+                                             'train = 1\n', "self-intersecting face pairs"),
     "more exemplars than the lineage has": None,
     "morph of an unknown specimen": ('[[categories]]\nname = "Q"\nsource = "morph"\n'
                                      'between = ["G2-0", "G9-9"]\nexemplars = 2\ntrain = 1\n',
@@ -286,7 +289,8 @@ def test_a_refused_build_leaves_nothing_and_the_corrected_recipe_builds(tmp_path
     from toolkit.mesh import Mesh, icosahedron
 
     ico = icosahedron()
-    write_mesh(Mesh(ico.vertices, ico.faces[1:]), tmp_path / "open.obj")
+    write_mesh(Mesh(ico.vertices, ico.faces[1:]), tmp_path / "open.obj", refuse_unsound=False)
+    write_mesh(crossing_pair(), tmp_path / "crossing.obj", refuse_unsound=False)
     if _REFUSED[case] is None:
         recipe = write_tiny(tmp_path, body=Path(write_tiny(tmp_path)).read_text().replace(
             "exemplars = 4\ntrain = 3\n[rendering]", "exemplars = 40\ntrain = 3\n[rendering]"))

@@ -10,7 +10,9 @@ import argparse
 import math
 from pathlib import Path
 
+from toolkit.cli.usage import examples
 from toolkit.errors import InputError
+from toolkit.progress import say
 
 MAX_SIZE_MM = 1e6
 """The largest size accepted, mm: a kilometre (beyond any printer, well within STL's 32-bit
@@ -23,7 +25,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="For each mesh: optionally Taubin-smooth it (keeping its volume), scale "
                     "its largest extent to --size-mm, and write OUT/<name>.stl (binary), "
                     "OUT/<name>.obj and OUT/<name>.json (printability report and settings). "
-                    "Exit status 0 when all are printable, 1 when any is not, 2 on bad input.")
+                    "Exit status 0 when all are printable; 1 when any is not (a mesh that is "
+                    "not a sound solid, open or crossing itself, is refused and nothing is "
+                    "written); 2 on bad input.")
+    p.epilog = examples(
+        "embryo print lineage/meshes/G3-0.obj lineage/meshes/G3-59.obj --size-mm 60 --out print/",
+        "embryo print e.obj --smooth 10 --size-mm 40 --min-wall-mm 1.5 --out print-e/")
     p.add_argument("meshes", nargs="+", type=Path, metavar="MESH")
     p.add_argument("--size-mm", type=float, default=60.0,
                    help="largest extent in millimetres (default 60, as in the paper)")
@@ -57,16 +64,22 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.fabrication.smoothing import smooth
     from toolkit.io import read_mesh, sha256_of, staged, write_mesh, write_sidecar
     from toolkit.io.stl import write_stl
+    from toolkit.meshcheck import require_sound
 
     _validate(args)
-    # Read everything first, so that a bad file stops the run before anything is written.
-    meshes = [(path, read_mesh(path)) for path in args.meshes]
+    # Read and prepare everything first, so that a bad file or an unsound result stops the
+    # run before anything is written.
+    prepared = []
+    for path in args.meshes:
+        mesh = read_mesh(path)
+        if args.smooth:
+            mesh = smooth(mesh, args.smooth, preserve_volume=True)
+        mesh = scale_to(mesh, args.size_mm)
+        require_sound(mesh, path.name)
+        prepared.append((path, mesh))
     printable, lines = True, []
     with staged(args.out, inputs=args.meshes) as stage:
-        for path, mesh in meshes:
-            if args.smooth:
-                mesh = smooth(mesh, args.smooth, preserve_volume=True)
-            mesh = scale_to(mesh, args.size_mm)
+        for path, mesh in prepared:
             stl = write_stl(mesh, stage / f"{path.stem}.stl",
                             name=f"embryo-toolkit {path.stem}")
             obj = write_mesh(mesh, stage / f"{path.stem}.obj")
@@ -80,8 +93,12 @@ def run(args: argparse.Namespace) -> int:
             ext = " x ".join(f"{x:.1f}" for x in result.extent_mm)
             verdict = "printable" if result.printable else "NOT printable: " + "; ".join(
                 result.problems())
-            lines.append(f"{args.out / stl.name}: {ext} mm, thinnest wall "
-                         f"{result.thinnest_mm:.2f} mm: {verdict}")
+            lines.append((result.printable, f"{args.out / stl.name}: {ext} mm, thinnest wall "
+                                            f"{result.thinnest_mm:.2f} mm: {verdict}"))
             printable &= result.printable
-    print("\n".join(lines))
+    for ok, line in lines:
+        if ok:
+            say(line)  # -q: only the meshes that are not printable
+        else:
+            print(line)
     return 0 if printable else 1

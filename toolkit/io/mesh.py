@@ -122,8 +122,12 @@ def obj_text(mesh: Mesh, normals: bool = True, comment: str | None = None,
 
 def write_mesh(mesh: Mesh, path: str | os.PathLike[str],
                provenance: dict[str, Any] | None = None, normals: bool = True,
-               vertex_normals: np.ndarray | None = None) -> Path:
+               vertex_normals: np.ndarray | None = None, refuse_unsound: bool = True) -> Path:
     """Write ``mesh`` to ``path`` (format from the extension) and its provenance sidecar.
+
+    Every command writes its meshes through here, so this is where the rule "no command writes
+    an unsound mesh" (DESIGN.md §5) is kept: an open, inverted or self-intersecting ``mesh``
+    raises :class:`~toolkit.errors.UnsoundOutputError` before anything is written.
 
     Parameters
     ----------
@@ -133,12 +137,19 @@ def write_mesh(mesh: Mesh, path: str | os.PathLike[str],
         or ``.glb``.
     provenance : dict, optional
         Fields for the JSON sidecar written beside the file; no sidecar when None.
+    refuse_unsound : bool
+        Check the mesh first (:func:`toolkit.meshcheck.require_sound`). Only a test that
+        needs a broken file on purpose turns this off.
     """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in MESH_FORMATS:
         raise InputError(f"{path}: unsupported mesh format '{suffix}'; expected one of "
                          f"{', '.join(MESH_FORMATS)}")
+    if refuse_unsound:
+        from toolkit.meshcheck import require_sound
+
+        require_sound(mesh, path.name)
     if suffix == ".obj":
         write_text(path, obj_text(mesh, normals=normals, comment="written by embryo-toolkit",
                                   vertex_normals=vertex_normals))

@@ -20,13 +20,16 @@ MAX_HOLE_EDGES = 12
 
 
 def require_closed(mesh: Mesh, name: str) -> None:
-    """Raise :class:`InputError` unless ``mesh`` is one closed, outward 2-manifold."""
-    report = check(mesh, self_intersection=False)
+    """Raise :class:`InputError` unless ``mesh`` is one closed, outward 2-manifold solid.
+
+    Growth cannot untangle a surface that already crosses itself, so that is refused too.
+    """
+    report = check(mesh)
     problems = [p for p in report.problems() if "sliver" not in p and "Euler" not in p]
     if problems:
         raise InputError(f"{name}: {problems[0]}; expected one closed, consistently wound "
-                         "triangle mesh (repair = true fixes duplicate vertices, winding and "
-                         "small holes)")
+                         "triangle mesh that does not cross itself (repair = true fixes "
+                         "duplicate vertices, winding and small holes)")
 
 
 def repair(mesh: Mesh, name: str) -> tuple[Mesh, list[str]]:

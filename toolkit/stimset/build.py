@@ -339,10 +339,10 @@ def _mesh_files(source: RecipeFile, category: Source) -> list[tuple[Mesh, dict[s
     made = []
     for path in paths[:category.exemplars]:
         mesh = read_mesh(path)
-        report = check(mesh, self_intersection=False)
-        if not report.closed:
-            raise RecipeError(f"{path}: not a closed triangle mesh ({report.problems()[0]}); "
-                              "expected a closed mesh")
+        problems = check(mesh).unsound()
+        if problems:
+            raise RecipeError(f"{path}: {problems[0]}; expected a closed, outward-wound "
+                              "triangle mesh that does not cross itself")
         made.append((mesh, {"file": path.name, "sha256": sha256_of(path)}))
     return made
 
