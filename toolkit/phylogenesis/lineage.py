@@ -21,6 +21,12 @@ category (K and L in Figure 3).
 
 Every specimen's randomness comes from ``SeedSequence(seed, spawn_key=(generation, index))``,
 so a lineage is the same whatever the number of worker processes.
+
+A child whose growth leaves no sound solid (its surface crosses itself) is not viable: its
+mutation and growth are drawn again from ``spawn_key=(generation, index, attempt)``, up to
+:data:`REDRAWS` times, and the specimen records how many draws it took (``redraws``). Only a
+lineage that cannot be made sound that way is refused
+(:class:`~toolkit.errors.UnsoundOutputError`), so no lineage is saved with an unsound mesh.
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from toolkit.errors import InputError
+from toolkit.errors import InputError, UnsoundOutputError
 from toolkit.mesh import Mesh, icosahedron
 from toolkit.morphogenesis import DEFAULT_CYCLES, Genotype, grow
 from toolkit.parallel import Mapper
@@ -201,12 +207,16 @@ class Specimen:
     mesh: Mesh
     material: np.ndarray = field(repr=False)
     genotype: Genotype | None
+    redraws: int = 0  # unviable draws (unsound growth) before this one
 
     def record(self) -> dict[str, Any]:
-        return {"id": self.id, "generation": self.generation, "parent": self.parent,
-                "founder": self.founder, "cells": len(self.mesh.faces),
-                "vertices": len(self.mesh.vertices),
-                "genotype": self.genotype.to_dict() if self.genotype else None}
+        out = {"id": self.id, "generation": self.generation, "parent": self.parent,
+               "founder": self.founder, "cells": len(self.mesh.faces),
+               "vertices": len(self.mesh.vertices),
+               "genotype": self.genotype.to_dict() if self.genotype else None}
+        if self.redraws:
+            out["redraws"] = self.redraws
+        return out
 
 
 @dataclass(frozen=True)
@@ -278,17 +288,33 @@ class Trunk:
 
 def develop_trunk(trunk: Trunk) -> tuple[Mesh, np.ndarray]:
     """Grow a parent further with division (module level, for worker processes)."""
-    sequence = np.random.SeedSequence(trunk.seed, spawn_key=(trunk.generation, 2**30,
-                                                             trunk.index))
     parent = trunk.parent
     genotype = parent.genotype or trunk.switches
     # A parent grown without division (a later generation) divides again if the recipe says so.
     genotype = replace(genotype, division=replace(genotype.division,
                                                   enabled=trunk.switches.division.enabled),
                        death=replace(genotype.death, enabled=trunk.switches.death.enabled))
-    embryo = grow(genotype, cycles=trunk.cycles, rng=np.random.default_rng(sequence),
-                  start=parent.mesh, material=parent.material)
-    return embryo.mesh, embryo.material
+    for attempt in range(REDRAWS + 1):
+        key = (trunk.generation, 2**30, trunk.index) + ((attempt,) if attempt else ())
+        sequence = np.random.SeedSequence(trunk.seed, spawn_key=key)
+        embryo = grow(genotype, cycles=trunk.cycles, rng=np.random.default_rng(sequence),
+                      start=parent.mesh, material=parent.material)
+        problems = _unsound(embryo.mesh)
+        if not problems:
+            return embryo.mesh, embryo.material
+    raise UnsoundOutputError(f"{parent.id}: its growth with division leaves {problems[0]} in "
+                             f"each of {REDRAWS + 1} draws; expected a sound solid (fewer "
+                             "cycles, or gentler growth genes)")
+
+
+REDRAWS = 4
+"""How many times an unviable child (or trunk) is drawn again before the lineage is refused."""
+
+
+def _unsound(mesh: Mesh) -> list[str]:
+    from toolkit.meshcheck import check
+
+    return check(mesh).unsound()
 
 
 @dataclass(frozen=True)
@@ -310,16 +336,22 @@ class Birth:
 
 def give_birth(birth: Birth) -> Specimen:
     """Mutate and grow one child without division (module level, for worker processes)."""
-    sequence = np.random.SeedSequence(birth.seed, spawn_key=(birth.generation, birth.index))
-    mutation_seq, growth_seq = sequence.spawn(2)
-    genotype = mutate(birth.genotype, birth.mutation, np.random.default_rng(mutation_seq))
-    # Death changes the cells too: neither happens here, so siblings keep corresponding.
-    still = replace(genotype, division=replace(genotype.division, enabled=False),
-                    death=replace(genotype.death, enabled=False))
-    embryo = grow(still, cycles=birth.cycles, rng=np.random.default_rng(growth_seq),
-                  start=birth.mesh, material=birth.material)
-    return Specimen(birth.id, birth.generation, birth.parent, birth.founder, embryo.mesh,
-                    embryo.material, still)
+    for attempt in range(REDRAWS + 1):
+        key = (birth.generation, birth.index) + ((attempt,) if attempt else ())
+        mutation_seq, growth_seq = np.random.SeedSequence(birth.seed, spawn_key=key).spawn(2)
+        genotype = mutate(birth.genotype, birth.mutation, np.random.default_rng(mutation_seq))
+        # Death changes the cells too: neither happens here, so siblings keep corresponding.
+        still = replace(genotype, division=replace(genotype.division, enabled=False),
+                        death=replace(genotype.death, enabled=False))
+        embryo = grow(still, cycles=birth.cycles, rng=np.random.default_rng(growth_seq),
+                      start=birth.mesh, material=birth.material)
+        problems = _unsound(embryo.mesh)
+        if not problems:
+            return Specimen(birth.id, birth.generation, birth.parent, birth.founder,
+                            embryo.mesh, embryo.material, still, redraws=attempt)
+    raise UnsoundOutputError(f"{birth.id}: growing it from {birth.parent} leaves {problems[0]} "
+                             f"in each of {REDRAWS + 1} draws of its mutation; expected a sound "
+                             "solid (fewer cycles, a smaller mutation, or gentler growth genes)")
 
 
 def evolve(recipe: Recipe, jobs: int | None = 1, mapper: Mapper | None = None) -> Lineage:
