@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from toolkit.morphogenesis import kernels
 from toolkit.morphogenesis.genotype import Growth, Mechanics, Movement
 from toolkit.morphogenesis.tissue import (
     Tissue,
@@ -63,7 +63,8 @@ def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0) ->
     if gap > 0 and speed.max() > 0:
         # Only vertices that really grow can run into a wall.
         moving = np.flatnonzero(speed > 0.1 * speed.max())
-        i, dist = wall_ahead(tissue.vertices, normal, 2.0 * gap * scale, moving)
+        i, dist = wall_ahead(tissue.vertices, normal, 2.0 * gap * scale, moving,
+                             float(scale.mean()))
         speed = speed.copy()
         speed[i] *= (dist / (gap * scale[i]) - 1.0).clip(0.0, 1.0)  # 0 at gap, 1 at 2 gaps
     return tissue.with_(vertices=tissue.vertices + capped(normal * speed[:, None], scale))
@@ -149,6 +150,12 @@ def set_rest(tissue: Tissue, topology: Topology, plasticity: float, growth: floa
     return tissue.with_(rest=tissue.rest + plasticity * (now - tissue.rest))
 
 
+BUCKETS = 2.0
+"""Side of the neighbour search's buckets, in mean edge lengths (speed only, not results)."""
+
+CORNER_SLACK = 0.6
+"""Most by which a triangle of a wall can come closer than its corners, in cell sizes."""
+
 CLEARANCE = 0.4
 """Largest share of the gap to another wall that a vertex may close in one cycle. Both walls
 together close at most 0.8 of it, so two parts of the surface cannot pass through each other
@@ -160,7 +167,8 @@ class Clearance:
     """How far each vertex may move toward each nearby wall this cycle.
 
     Vertex ``i`` may move at most ``limits[i, c]`` along ``directions[i, c]`` (toward wall
-    ``c``); moves along a wall, such as a limb's flanks as the limb extends, are free.
+    ``c``); moves along a wall, such as a limb's flanks as the limb extends, are free. The
+    order of the slots carries no meaning.
 
     Attributes
     ----------
@@ -182,30 +190,19 @@ def clearance(vertices: np.ndarray, faces: np.ndarray, topology: Topology, scale
     rings of neighbours, and the facing walls straight ahead of it and behind it
     (:func:`wall_ahead`, within ``probe`` cell sizes). A vertex may close :data:`CLEARANCE`
     of the gap to each, less the most by which a triangle of that wall can come closer than
-    its corners (``0.6`` cell sizes).
+    its corners (:data:`CORNER_SLACK` cell sizes).
+
+    The neighbours are found on a grid of buckets (:mod:`toolkit.morphogenesis.kernels`),
+    exactly as a k-d tree finds them.
     """
-    n = len(vertices)
-    k = min(k, n)
-    tree = cKDTree(vertices, balanced_tree=False, compact_nodes=False)
-    dist, idx = tree.query(vertices, k=k)
-    near = (topology.adjacency + topology.adjacency @ topology.adjacency).tocsr()
-    near.sort_indices()
-    rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(near.indptr))
-    keys = rows * n + near.indices
-    query = np.repeat(np.arange(n, dtype=np.int64), k) * n + idx.ravel()
-    at = np.searchsorted(keys, query).clip(max=len(keys) - 1)
-    local = (keys[at] == query).reshape(n, k) | (idx == np.arange(n)[:, None])
-    directions = np.zeros((n, k + 2, 3))
-    gaps = np.full((n, k + 2), np.inf)
-    offset = vertices[idx] - vertices[:, None, :]
-    directions[:, :k] = offset / dist[:, :, None].clip(1e-300)
-    gaps[:, :k] = np.where(local, np.inf, dist)
+    k = min(k, len(vertices))
     normals = vertex_normals(face_cross(vertices, faces), topology.incidence)
-    for slot, side in ((k, normals), (k + 1, -normals)):
-        directions[:, slot] = side
-        hit, along = wall_ahead(vertices, side, probe * scale, tree=tree)
-        gaps[hit, slot] = along
-    limits = CLEARANCE * (gaps - 0.6 * scale[:, None]).clip(0.0)
+    a = topology.adjacency
+    directions, limits = kernels.clearance(
+        np.ascontiguousarray(vertices, dtype=np.float64), normals,
+        np.ascontiguousarray(scale, dtype=np.float64), a.indptr.astype(np.int64),
+        a.indices.astype(np.int64), k, probe, BUCKETS * float(scale.mean()), CLEARANCE,
+        CORNER_SLACK)
     return Clearance(directions, limits)
 
 
@@ -271,7 +268,7 @@ def _fold_cosines(unit_normals: np.ndarray, topology: Topology) -> np.ndarray:
 
 
 def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
-               among: np.ndarray | None = None, tree: cKDTree | None = None
+               among: np.ndarray | None = None, spacing: float | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
     """Distance to the wall of the embryo that each vertex faces, if one is within ``reach``.
 
@@ -281,18 +278,20 @@ def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
     counts when it faces back (normals opposed) and lies ahead; its distance along the normal
     is returned. One nearest-neighbour query per vertex, instead of every pair within reach.
 
+    ``spacing`` (the mean edge length, by default the mean reach) sizes the buckets the
+    search uses; it changes how fast the answer comes, not the answer.
+
     Returns the vertices ``i`` (of ``among``, default all) that face a wall, and its distance.
     """
-    idx = np.arange(len(vertices)) if among is None else among
-    ahead = vertices[idx] + normals[idx] * reach[idx, None]
-    if tree is None:
-        tree = cKDTree(vertices, balanced_tree=False, compact_nodes=False)
-    _, j = tree.query(ahead, k=1)
-    d = vertices[j] - vertices[idx]
-    along = np.einsum("ij,ij->i", d, normals[idx])
-    hit = (np.einsum("ij,ij->i", normals[idx], normals[j]) < -0.3) & (along > 0) & (
-        along < reach[idx])
-    return idx[hit], along[hit]
+    idx = np.arange(len(vertices)) if among is None else np.asarray(among, dtype=np.int64)
+    if len(idx) == 0:
+        return idx, np.zeros(0)
+    if spacing is None:
+        spacing = float(reach[idx].mean())
+    return kernels.wall_ahead(np.ascontiguousarray(vertices, dtype=np.float64),
+                              np.ascontiguousarray(normals, dtype=np.float64),
+                              np.ascontiguousarray(reach, dtype=np.float64), idx,
+                              BUCKETS * spacing)
 
 
 def keep_apart(tissue: Tissue, topology: Topology, gap: float) -> Tissue:
@@ -303,8 +302,9 @@ def keep_apart(tissue: Tissue, topology: Topology, gap: float) -> Tissue:
     """
     v = tissue.vertices
     n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
-    want = gap * local_scale(v, topology)
-    i, dist = wall_ahead(v, n, want)
+    scale = local_scale(v, topology)
+    want = gap * scale
+    i, dist = wall_ahead(v, n, want, spacing=float(scale.mean()))
     if len(i) == 0:
         return tissue
     shift = np.zeros(len(v))

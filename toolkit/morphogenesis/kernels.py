@@ -1,0 +1,466 @@
+"""Compiled kernels for the hottest loops of the growth cycle (numba, cached on disk).
+
+Nearest-neighbour queries on a uniform grid of buckets, for the walls that a move must keep
+clear of (:func:`clearance`, :func:`wall_ahead`):
+
+- the ``k`` nearest vertices of every vertex: its two rings of neighbours are the first
+  candidates, and only the buckets that could hold a nearer vertex are searched;
+- the vertex nearest a point probed ahead of a vertex, which matters only if it faces that
+  vertex: a coarser grid keeps, per bucket, a cone holding its vertices' normals, and a probe
+  with no bucket in reach whose cone could face it is answered at once (most are: a smooth
+  sheet does not face itself). The others search exactly.
+
+They return what :class:`scipy.spatial.cKDTree` and NumPy returned before them: distances
+are computed as cKDTree computes them (``sqrt(dx*dx + dy*dy + dz*dz)``, left to right), dot
+products of 3-vectors as ``np.einsum("ij,ij->i")`` does (``(x0*y0 + x2*y2) + x1*y1``), so
+the growth cycle's results are the same to the last bit. The one freedom is which of two
+vertices at exactly the same distance wins: the lower index here (cKDTree: whichever its tree
+visits first); exact ties do not arise in a jittered mesh, and the k nearest are used as a
+set.
+
+Compiled on first use in a process and cached on disk beside this file (``__pycache__``), so
+a later process loads them instead of compiling (``benchmarks/bench_grow.py`` reports both).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+# Relative slack on every "nothing unvisited can be nearer" test: a bucket's bounds and a
+# vertex's computed distance are each a rounding or two away from exact, and missing a vertex
+# would change the result, while visiting one bucket too many costs nothing.
+_SLACK = 1e-9
+
+
+@njit(cache=True)
+def build_grid(points: np.ndarray, size: float, most_buckets: int
+               ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray]:
+    """Bucket ``points`` on a uniform grid of cubes of side ``size`` (grown if the box would
+    need more than ``most_buckets``).
+
+    Returns the grid's lower corner (3,), its shape (3,) int64, the cube side, the first
+    sorted slot of each bucket (b + 1,), the point index of each sorted slot (n,), and the
+    points in sorted order (n, 3).
+    """
+    n = points.shape[0]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for a in range(3):
+        lo[a] = points[0, a]
+        hi[a] = points[0, a]
+    for i in range(1, n):
+        for a in range(3):
+            x = points[i, a]
+            if x < lo[a]:
+                lo[a] = x
+            elif x > hi[a]:
+                hi[a] = x
+    h = size
+    shape = np.empty(3, dtype=np.int64)
+    while True:
+        total = 1
+        for a in range(3):
+            shape[a] = int((hi[a] - lo[a]) / h) + 1
+            total *= shape[a]
+        if total <= most_buckets:
+            break
+        h *= 1.25
+    bucket = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c0 = min(int((points[i, 0] - lo[0]) / h), shape[0] - 1)
+        c1 = min(int((points[i, 1] - lo[1]) / h), shape[1] - 1)
+        c2 = min(int((points[i, 2] - lo[2]) / h), shape[2] - 1)
+        bucket[i] = (c0 * shape[1] + c1) * shape[2] + c2
+    start = np.zeros(total + 1, dtype=np.int64)
+    for i in range(n):
+        start[bucket[i] + 1] += 1
+    for b in range(total):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        order[fill[bucket[i]]] = i
+        fill[bucket[i]] += 1
+    sorted_points = np.empty((n, 3))
+    for s in range(n):
+        for a in range(3):
+            sorted_points[s, a] = points[order[s], a]
+    return lo, shape, h, start, order, sorted_points
+
+
+@njit(cache=True)
+def _insert(d2: float, j: int, best_d2: np.ndarray, best_j: np.ndarray, count: int) -> int:
+    """Insert (d2, j) into the ascending list of the ``count`` best (ties: lower index first),
+    keeping at most ``len(best_d2)``; returns the new count."""
+    k = best_d2.shape[0]
+    if count == k and (d2 > best_d2[k - 1] or (d2 == best_d2[k - 1] and j > best_j[k - 1])):
+        return count
+    pos = count if count < k else k - 1
+    while pos > 0 and (best_d2[pos - 1] > d2 or (best_d2[pos - 1] == d2 and best_j[pos - 1] > j)):
+        best_d2[pos] = best_d2[pos - 1]
+        best_j[pos] = best_j[pos - 1]
+        pos -= 1
+    best_d2[pos] = d2
+    best_j[pos] = j
+    return count + 1 if count < k else count
+
+
+@njit(cache=True)
+def _box(q: float, bound: float, lo: float, h: float, n: int) -> tuple[int, int]:
+    """First and last bucket along one axis that the interval ``q +- bound`` meets."""
+    return (max(int(np.floor((q - bound - lo) / h)), 0),
+            min(int(np.floor((q + bound - lo) / h)), n - 1))
+
+
+@njit(cache=True)
+def _gap(q: float, b: int, lo: float, h: float) -> float:
+    """Distance along one axis from ``q`` to bucket ``b``'s slab (0 inside it)."""
+    return max(lo + b * h - q, q - (lo + (b + 1) * h), 0.0)
+
+
+@njit(cache=True)
+def _scan(q0: float, q1: float, q2: float, lo: np.ndarray, shape: np.ndarray, h: float,
+          start: np.ndarray, order: np.ndarray, sorted_points: np.ndarray, skip: np.ndarray,
+          stamp: int, best_d2: np.ndarray, best_j: np.ndarray, count: int) -> int:
+    """Insert into the ``count`` best (ascending ``best_d2``, full) every nearer point whose
+    ``skip`` is not ``stamp``, searching only the buckets that can hold one. Returns the
+    count."""
+    k = best_d2.shape[0]
+    worst = best_d2[k - 1]
+    bound = np.sqrt(worst) * (1.0 + _SLACK) + _SLACK * h
+    l0, h0 = _box(q0, bound, lo[0], h, shape[0])
+    l1, h1 = _box(q1, bound, lo[1], h, shape[1])
+    l2, h2 = _box(q2, bound, lo[2], h, shape[2])
+    slack_d2 = _SLACK * h * h
+    for b0 in range(l0, h0 + 1):
+        g0 = _gap(q0, b0, lo[0], h)
+        for b1 in range(l1, h1 + 1):
+            g1 = _gap(q1, b1, lo[1], h)
+            g01 = g0 * g0 + g1 * g1
+            if g01 > worst * (1.0 + _SLACK) + slack_d2:
+                continue
+            row = (b0 * shape[1] + b1) * shape[2]
+            for b2 in range(l2, h2 + 1):
+                g2 = _gap(q2, b2, lo[2], h)
+                if g01 + g2 * g2 > worst * (1.0 + _SLACK) + slack_d2:
+                    continue
+                for s in range(start[row + b2], start[row + b2 + 1]):
+                    d0 = sorted_points[s, 0] - q0
+                    d1 = sorted_points[s, 1] - q1
+                    d2 = sorted_points[s, 2] - q2
+                    dd = d0 * d0 + d1 * d1 + d2 * d2
+                    if dd <= worst:
+                        j = order[s]
+                        if skip[j] != stamp:
+                            count = _insert(dd, j, best_d2, best_j, count)
+                            worst = best_d2[k - 1]
+    return count
+
+
+@njit(cache=True)
+def _nearest(q0: float, q1: float, q2: float, first: int, first_d2: float, lo: np.ndarray,
+             shape: np.ndarray, h: float, start: np.ndarray, order: np.ndarray,
+             sorted_points: np.ndarray) -> int:
+    """The point nearest ``q``, given one point ``first`` at squared distance ``first_d2``:
+    only the buckets within that distance are searched."""
+    best_j = first
+    best_d2 = first_d2
+    bound = np.sqrt(first_d2) * (1.0 + _SLACK) + _SLACK * h
+    l0, h0 = _box(q0, bound, lo[0], h, shape[0])
+    l1, h1 = _box(q1, bound, lo[1], h, shape[1])
+    l2, h2 = _box(q2, bound, lo[2], h, shape[2])
+    slack_d2 = _SLACK * h * h
+    for b0 in range(l0, h0 + 1):
+        g0 = _gap(q0, b0, lo[0], h)
+        for b1 in range(l1, h1 + 1):
+            g1 = _gap(q1, b1, lo[1], h)
+            g01 = g0 * g0 + g1 * g1
+            if g01 > best_d2 * (1.0 + _SLACK) + slack_d2:
+                continue
+            row = (b0 * shape[1] + b1) * shape[2]
+            for b2 in range(l2, h2 + 1):
+                g2 = _gap(q2, b2, lo[2], h)
+                if g01 + g2 * g2 > best_d2 * (1.0 + _SLACK) + slack_d2:
+                    continue
+                for s in range(start[row + b2], start[row + b2 + 1]):
+                    d0 = sorted_points[s, 0] - q0
+                    d1 = sorted_points[s, 1] - q1
+                    d2 = sorted_points[s, 2] - q2
+                    dd = d0 * d0 + d1 * d1 + d2 * d2
+                    if dd <= best_d2:
+                        j = order[s]
+                        if dd < best_d2 or j < best_j:
+                            best_d2 = dd
+                            best_j = j
+    return best_j
+
+
+FACING = -0.3
+"""Two vertices face each other when the cosine between their normals is below this."""
+
+
+@njit(cache=True)
+def _unit_or_zero(normals: np.ndarray) -> bool:
+    """Whether every normal is of unit length (or zero): the cone test below relies on it."""
+    for i in range(normals.shape[0]):
+        nn = normals[i, 0] ** 2 + normals[i, 1] ** 2 + normals[i, 2] ** 2
+        if nn != 0.0 and abs(nn - 1.0) > 1e-9:
+            return False
+    return True
+
+
+@njit(cache=True)
+def build_cones(normals: np.ndarray, start: np.ndarray, order: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """For each bucket, a cone holding the normals of its vertices: its axis (b, 3) and the
+    cosine (b,) that a vertex's normal must fall below against the axis for some vertex of the
+    bucket to face it (``2.0``: any might, as in an empty or a folded bucket)."""
+    b = start.shape[0] - 1
+    axis = np.zeros((b, 3))
+    below = np.full(b, 2.0)
+    facing_angle = np.arccos(FACING)
+    for c in range(b):
+        if start[c + 1] == start[c]:
+            continue
+        u0 = 0.0
+        u1 = 0.0
+        u2 = 0.0
+        for s in range(start[c], start[c + 1]):
+            j = order[s]
+            u0 += normals[j, 0]
+            u1 += normals[j, 1]
+            u2 += normals[j, 2]
+        length = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        if length < 1e-6:
+            continue
+        u0 /= length
+        u1 /= length
+        u2 /= length
+        widest = 1.0
+        for s in range(start[c], start[c + 1]):
+            j = order[s]
+            widest = min(widest, normals[j, 0] * u0 + normals[j, 1] * u1 + normals[j, 2] * u2)
+        # A normal within angle w of the axis faces n only if n is more than
+        # (facing angle - w) from the axis; 1e-6 radians of slack for rounding.
+        room = facing_angle - np.arccos(max(min(widest, 1.0), -1.0)) - 1e-6
+        if room <= 0.0:
+            continue
+        axis[c, 0] = u0
+        axis[c, 1] = u1
+        axis[c, 2] = u2
+        below[c] = np.cos(room)
+    return axis, below
+
+
+@njit(cache=True)
+def _may_face(q0: float, q1: float, q2: float, bound: float, n0: float, n1: float, n2: float,
+              vertices: np.ndarray, normals: np.ndarray, lo: np.ndarray, shape: np.ndarray,
+              h: float, start: np.ndarray, order: np.ndarray, sorted_points: np.ndarray,
+              axis: np.ndarray, below: np.ndarray) -> bool:
+    """Whether any vertex within ``bound`` of ``q`` faces the normal ``n`` (conservatively:
+    a true answer may be wrong, a false one never is). Most probes find none: their
+    nearest vertex cannot be a facing wall, and the exact search is not needed."""
+    l0, h0 = _box(q0, bound, lo[0], h, shape[0])
+    l1, h1 = _box(q1, bound, lo[1], h, shape[1])
+    l2, h2 = _box(q2, bound, lo[2], h, shape[2])
+    bound_d2 = bound * bound
+    for b0 in range(l0, h0 + 1):
+        g0 = _gap(q0, b0, lo[0], h)
+        for b1 in range(l1, h1 + 1):
+            g1 = _gap(q1, b1, lo[1], h)
+            g01 = g0 * g0 + g1 * g1
+            if g01 > bound_d2:
+                continue
+            row = (b0 * shape[1] + b1) * shape[2]
+            for b2 in range(l2, h2 + 1):
+                g2 = _gap(q2, b2, lo[2], h)
+                if g01 + g2 * g2 > bound_d2:
+                    continue
+                c = row + b2
+                if start[c + 1] == start[c]:
+                    continue
+                if axis[c, 0] * n0 + axis[c, 1] * n1 + axis[c, 2] * n2 >= below[c]:
+                    continue
+                for s in range(start[c], start[c + 1]):
+                    d0 = sorted_points[s, 0] - q0
+                    d1 = sorted_points[s, 1] - q1
+                    d2 = sorted_points[s, 2] - q2
+                    if d0 * d0 + d1 * d1 + d2 * d2 > bound_d2:
+                        continue
+                    j = order[s]
+                    if (n0 * normals[j, 0] + n2 * normals[j, 2]) + n1 * normals[j, 1] < (
+                            FACING + 1e-9):
+                        return True
+    return False
+
+
+@njit(cache=True)
+def _ahead(vertices: np.ndarray, normals: np.ndarray, i: int, sign: float, reach: float,
+           grid: tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray],
+           coarse: tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray],
+           axis: np.ndarray, below: np.ndarray, screen: bool) -> float:
+    """Distance along ``sign`` times its normal from vertex ``i`` to the facing wall that the
+    vertex nearest the point ``reach`` ahead belongs to; ``inf`` if there is none.
+
+    With ``screen``, the coarse grid's normal cones first rule out (most) probes whose ball
+    holds no facing vertex."""
+    s0 = sign * normals[i, 0]
+    s1 = sign * normals[i, 1]
+    s2 = sign * normals[i, 2]
+    v0, v1, v2 = vertices[i, 0], vertices[i, 1], vertices[i, 2]
+    q0 = v0 + s0 * reach
+    q1 = v1 + s1 * reach
+    q2 = v2 + s2 * reach
+    e0, e1, e2 = v0 - q0, v1 - q1, v2 - q2
+    first_d2 = e0 * e0 + e1 * e1 + e2 * e2
+    lo, shape, h, start, order, sorted_points = grid
+    if screen:
+        c_lo, c_shape, c_h, c_start, c_order, c_points = coarse
+        bound = np.sqrt(first_d2) * (1.0 + _SLACK) + _SLACK * h
+        if not _may_face(q0, q1, q2, bound, normals[i, 0], normals[i, 1], normals[i, 2],
+                         vertices, normals, c_lo, c_shape, c_h, c_start, c_order, c_points,
+                         axis, below):
+            return np.inf
+    j = _nearest(q0, q1, q2, i, first_d2, lo, shape, h, start, order, sorted_points)
+    # einsum's order for three terms: (x0*y0 + x2*y2) + x1*y1.
+    along = ((vertices[j, 0] - v0) * s0 + (vertices[j, 2] - v2) * s2) + (
+        vertices[j, 1] - v1) * s1
+    facing = (s0 * (sign * normals[j, 0]) + s2 * (sign * normals[j, 2])) + s1 * (
+        sign * normals[j, 1])
+    if facing < FACING and along > 0 and along < reach:
+        return along
+    return np.inf
+
+
+@njit(cache=True)
+def _screen(vertices: np.ndarray, normals: np.ndarray, size: float
+            ) -> tuple[tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray],
+                       np.ndarray, np.ndarray, bool]:
+    """The coarse grid (buckets of side ``size``) and normal cones that screen probes."""
+    coarse = build_grid(vertices, size, vertices.shape[0] + 64)
+    axis, below = build_cones(normals, coarse[3], coarse[4])
+    return coarse, axis, below, _unit_or_zero(normals)
+
+
+@njit(cache=True)
+def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
+               among: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each vertex ``i`` of ``among``: the vertex nearest the point ``reach[i]`` along
+    ``normals[i]``, if it is a facing wall ahead (see
+    :func:`toolkit.morphogenesis.mechanics.wall_ahead`). Returns the vertices that face a wall
+    and the wall's distance along the normal. ``size`` is the side of the search's buckets."""
+    grid = build_grid(vertices, size, 4 * vertices.shape[0] + 64)
+    m = among.shape[0]
+    mean_reach = 0.0
+    for t in range(m):
+        mean_reach += reach[among[t]] / m
+    coarse, axis, below, screen = _screen(vertices, normals, max(size, mean_reach))
+    hit = np.empty(m, dtype=np.int64)
+    along = np.empty(m)
+    count = 0
+    for t in range(m):
+        i = among[t]
+        x = _ahead(vertices, normals, i, 1.0, reach[i], grid, coarse, axis, below, screen)
+        if x < np.inf:
+            hit[count] = i
+            along[count] = x
+            count += 1
+    return hit[:count], along[:count]
+
+
+@njit(cache=True)
+def clearance(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
+              adj_indptr: np.ndarray, adj_indices: np.ndarray, k: int, probe: float,
+              size: float, share: float, corner_slack: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Directions (n, c + 2, 3) toward, and limits (n, c + 2) of moves toward, each vertex's
+    nearby walls (see :func:`toolkit.morphogenesis.mechanics.clearance`).
+
+    The first ``c`` slots hold those of the ``k`` nearest vertices (ties: lower index) that
+    lie outside the vertex's two rings of neighbours; the ``k`` nearest that lie within them
+    would be unlimited, so they are left out, and so ``c`` is at most ``k`` (at least 1;
+    unused slots are unlimited, ``inf``). The last two slots are the walls faced ahead along
+    the normal and behind it, within ``probe`` times the vertex's ``scale``. A limit is
+    ``share`` of the gap less ``corner_slack`` times the scale.
+    """
+    n = vertices.shape[0]
+    grid = build_grid(vertices, size, 4 * n + 64)
+    lo, shape, h, start, order, sorted_points = grid
+    mean_scale = 0.0
+    for i in range(n):
+        mean_scale += scale[i] / n
+    coarse, axis, below, screen = _screen(vertices, normals, max(size, probe * mean_scale))
+    directions = np.zeros((n, k + 2, 3))
+    limits = np.full((n, k + 2), np.inf)
+    mark = np.full(n, -1, dtype=np.int64)
+    best_d2 = np.empty(k)
+    best_j = np.empty(k, dtype=np.int64)
+    widest = 1
+    # Vertices in bucket order: neighbouring queries read the same buckets.
+    for i in order:
+        v0, v1, v2 = vertices[i, 0], vertices[i, 1], vertices[i, 2]
+        # The vertex and its two rings of neighbours are its own sheet, not a wall. They are
+        # the first candidates for the k nearest (usually more than k of them); the buckets
+        # then supply any other vertex nearer than the k-th.
+        count = 0
+        for s in range(-1, adj_indptr[i + 1] - adj_indptr[i]):
+            a = i if s < 0 else adj_indices[adj_indptr[i] + s]
+            for t in range(-1, adj_indptr[a + 1] - adj_indptr[a]):
+                b = a if t < 0 else adj_indices[adj_indptr[a] + t]
+                if mark[b] != i:
+                    mark[b] = i
+                    e0 = vertices[b, 0] - v0
+                    e1 = vertices[b, 1] - v1
+                    e2 = vertices[b, 2] - v2
+                    count = _insert(e0 * e0 + e1 * e1 + e2 * e2, b, best_d2, best_j, count)
+        if count < k:
+            _scan_all(v0, v1, v2, sorted_points, order, best_d2, best_j)
+        else:
+            _scan(v0, v1, v2, lo, shape, h, start, order, sorted_points, mark, i, best_d2,
+                  best_j, count)
+        c = 0
+        for slot in range(k):
+            j = best_j[slot]
+            if mark[j] == i:
+                continue
+            dist = np.sqrt(best_d2[slot])
+            for a in range(3):
+                directions[i, c, a] = (vertices[j, a] - vertices[i, a]) / max(dist, 1e-300)
+            limits[i, c] = share * max(dist - corner_slack * scale[i], 0.0)
+            c += 1
+        widest = max(widest, c)
+        reach = probe * scale[i]
+        for slot in range(k, k + 2):
+            sign = 1.0 if slot == k else -1.0
+            for a in range(3):
+                directions[i, slot, a] = sign * normals[i, a]
+            gap = _ahead(vertices, normals, i, sign, reach, grid, coarse, axis, below, screen)
+            limits[i, slot] = share * max(gap - corner_slack * scale[i], 0.0)
+    keep = np.empty(widest + 2, dtype=np.int64)
+    keep[:widest] = np.arange(widest)
+    keep[widest] = k
+    keep[widest + 1] = k + 1
+    out_directions = np.empty((n, widest + 2, 3))
+    out_limits = np.empty((n, widest + 2))
+    for i in range(n):
+        for c in range(widest + 2):
+            out_limits[i, c] = limits[i, keep[c]]
+            for a in range(3):
+                out_directions[i, c, a] = directions[i, keep[c], a]
+    return out_directions, out_limits
+
+
+@njit(cache=True)
+def _scan_all(q0: float, q1: float, q2: float, sorted_points: np.ndarray, order: np.ndarray,
+              best_d2: np.ndarray, best_j: np.ndarray) -> int:
+    """The ``len(best_d2)`` points nearest ``q``, from all points (for meshes so small that a
+    vertex's two rings hold fewer than ``k``)."""
+    count = 0
+    for s in range(order.shape[0]):
+        d0 = sorted_points[s, 0] - q0
+        d1 = sorted_points[s, 1] - q1
+        d2 = sorted_points[s, 2] - q2
+        count = _insert(d0 * d0 + d1 * d1 + d2 * d2, order[s], best_d2, best_j, count)
+    return count
+
