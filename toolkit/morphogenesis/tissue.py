@@ -81,16 +81,61 @@ def norms(a: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->i", a, a))
 
 
+class _Recent:
+    """The results of a function for the last few argument arrays, known by identity.
+
+    One growth cycle asks for the same tissue's face cross products and vertex normals many
+    times over (each process on its own); a tissue's arrays are never changed in place (a
+    :class:`Tissue` is replaced, not edited), so the same array objects give the same answer.
+    Results are read-only, so no caller can change what the next one gets.
+    """
+
+    def __init__(self, size: int = 4) -> None:
+        self._size = size
+        self._items: list[tuple[tuple[object, ...], np.ndarray]] = []
+
+    def get(self, *arguments: object) -> np.ndarray | None:
+        for key, result in self._items:
+            if all(a is b for a, b in zip(key, arguments, strict=True)):
+                return result
+        return None
+
+    def put(self, arguments: tuple[object, ...], result: np.ndarray) -> np.ndarray:
+        result.flags.writeable = False
+        # A new list, not an edit: a thread reading the old one still sees whole entries.
+        self._items = [(arguments, result), *self._items[: self._size - 1]]
+        return result
+
+
+_FACE_CROSSES = _Recent()
+_VERTEX_NORMALS = _Recent()
+
+
 def face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(m, 3): cross product of each face's two edges (twice the area times the normal)."""
+    """(m, 3): cross product of each face's two edges (twice the area times the normal).
+
+    Read-only; the last few are remembered by the identity of ``vertices`` and ``faces``,
+    which must therefore not be changed in place after the call (a tissue's never are).
+    """
+    known = _FACE_CROSSES.get(vertices, faces)
+    if known is not None:
+        return known
     a = vertices[faces[:, 0]]
-    return cross(vertices[faces[:, 1]] - a, vertices[faces[:, 2]] - a)
+    return _FACE_CROSSES.put((vertices, faces),
+                             cross(vertices[faces[:, 1]] - a, vertices[faces[:, 2]] - a))
 
 
 def vertex_normals(face_crosses: np.ndarray, incidence: sp.csr_matrix) -> np.ndarray:
-    """(n, 3): area-weighted unit vertex normals from face cross products."""
+    """(n, 3): area-weighted unit vertex normals from face cross products.
+
+    Read-only, and remembered as :func:`face_cross` is.
+    """
+    known = _VERTEX_NORMALS.get(face_crosses, incidence)
+    if known is not None:
+        return known
     acc = incidence @ face_crosses
-    return acc / norms(acc)[:, None].clip(1e-300)
+    return _VERTEX_NORMALS.put((face_crosses, incidence),
+                               acc / norms(acc)[:, None].clip(1e-300))
 
 
 def face_to_vertex(values: np.ndarray, areas: np.ndarray, incidence: sp.csr_matrix) -> np.ndarray:
