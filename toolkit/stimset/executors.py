@@ -21,6 +21,9 @@ from toolkit.progress import Progress
 T = TypeVar("T")
 R = TypeVar("R")
 
+PROBE_TIMEOUT = 2.0
+"""Seconds to wait for a scheduler's address to accept a connection (:func:`probe`)."""
+
 CHUNKS_PER_WORKER = 4
 """Dask tasks per worker for one map: enough to balance the load, few enough to be cheap."""
 
@@ -80,18 +83,23 @@ class Dask:
     def __init__(self, address: Any, timeout: float = 10.0) -> None:
         try:
             from distributed import Client
-        except ImportError:  # pragma: no cover - the cluster extra is not installed
+        except ImportError:
             raise InputError("--scheduler needs Dask: pip install 'embryo-toolkit[cluster]'"
                              ) from None
         if isinstance(address, Client):
             self.client, self._own = address, False
         else:
+            probe(str(address))
             try:
                 self.client = Client(address, timeout=timeout)
             except (OSError, TimeoutError, ValueError) as exc:
                 raise InputError(f"cannot reach the Dask scheduler at {address!r} ({exc}); "
                                  "expected a running scheduler, e.g. tcp://host:8786"
                                  ) from None
+            except Exception as exc:  # something answers there, but it does not speak Dask
+                raise InputError(f"no Dask scheduler answers at {address!r} "
+                                 f"({type(exc).__name__}); expected a running scheduler, "
+                                 "e.g. tcp://host:8786") from None
             self._own = True
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
 
@@ -134,6 +142,53 @@ class Dask:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def probe(address: str, timeout: float = PROBE_TIMEOUT) -> None:
+    """Refuse at once a scheduler address that nothing answers at.
+
+    A Dask client waits its whole timeout (10 s and more) for a scheduler that is not there;
+    a plain TCP connection to a ``tcp://`` or ``tls://`` address (``HOST:PORT`` alone means
+    ``tcp://``; no port means Dask's 8786) says so within ``timeout``. Other protocols are
+    left to the client.
+
+    Parameters
+    ----------
+    address : str
+        The scheduler's address, e.g. ``tcp://host:8786``.
+    timeout : float
+        Seconds to wait for the connection.
+
+    Raises
+    ------
+    InputError
+        The address is malformed, its host unknown, or nothing accepts a connection at it.
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    expected = "expected a running scheduler, e.g. tcp://host:8786"
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme not in ("tcp", "tls"):
+        return
+    try:
+        host, port = parts.hostname, parts.port or 8786
+    except ValueError:
+        host, port = None, 0
+    if not host:
+        raise InputError(f"--scheduler {address!r} is not a scheduler address; {expected}")
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except socket.gaierror:
+        raise InputError(f"cannot reach the Dask scheduler at {address!r} (unknown host "
+                         f"{host!r}); {expected}") from None
+    except TimeoutError:
+        raise InputError(f"cannot reach the Dask scheduler at {address!r} (no answer in "
+                         f"{timeout:g} s); {expected}") from None
+    except OSError as exc:
+        raise InputError(f"cannot reach the Dask scheduler at {address!r} "
+                         f"({exc.strerror or exc}); {expected}") from None
 
 
 def _on_worker(fn: Callable[[T], R], chunk: list[T], threads: int) -> list[R]:
