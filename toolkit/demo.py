@@ -48,7 +48,9 @@ class Demo:
 
 
 def say(message: str) -> None:
-    print(f"embryo demo: {message}", file=sys.stderr, flush=True)
+    from toolkit.progress import say as line
+
+    line(f"embryo demo: {message}", sys.stderr)  # nothing under embryo -q
 
 
 def run_demo(out: str | Path = "out/demo", recipe: str | Path = DEMO_RECIPE,

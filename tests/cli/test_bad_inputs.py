@@ -3,8 +3,8 @@
 The corpus holds malformed, binary and empty files, NaN and infinite coordinates, a folder
 where a file belongs, a unicode path that does not exist, and bad numbers (NaN, infinite,
 negative, huge, not a number). Each case runs ``embryo`` in this process and asserts exit
-status 2, no traceback, one error line on stderr (argparse's own errors come after its usage
-lines, which are not counted), and a file tree exactly as it was.
+status 2, no traceback, one error line on stderr (argparse's usage errors too: the parser
+prints no usage block), and a file tree exactly as it was.
 """
 
 from __future__ import annotations
@@ -250,11 +250,8 @@ def tree(root: Path) -> dict[str, bytes | None]:
 
 
 def error_lines(err: str) -> list[str]:
-    """stderr without argparse's usage block (the lines before its ``error:`` line)."""
-    lines = err.strip().splitlines()
-    if lines and lines[0].startswith("usage:"):
-        lines = [line for line in lines if ": error: " in line]
-    return lines
+    """The lines on stderr (a usage error is one line, like any other bad input)."""
+    return err.strip().splitlines()
 
 
 @pytest.mark.parametrize("argv", [pytest.param(argv, id=name) for name, argv in CASES])

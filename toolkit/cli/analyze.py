@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from toolkit.cli.usage import examples
+from toolkit.progress import say
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -14,6 +17,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "predicted by Bayes' rule, and the prediction compared with the choice "
                     "(agreement, kappa, a softmax-with-lapse fit, baselines). Writes "
                     "REPORT_DIR/index.html with figures and CSV tables.")
+    p.epilog = examples(
+        "embryo analyze --data experiments/category_learning/data --stimuli stimuli/sets/pilot "
+        "--fragments fragments/ --out report/",
+        "embryo analyze --data experiments/category_learning/data --stimuli stimuli/sets/pilot "
+        "--fragments fragments/ --priors flat --out report-flat/")
     p.add_argument("--data", type=Path, required=True, metavar="DATA_DIR",
                    help="the experiment's data folder")
     p.add_argument("--stimuli", type=Path, required=True, metavar="STIMULI",
@@ -50,5 +58,5 @@ def run(args: argparse.Namespace) -> int:
     with staged(args.out, inputs=[args.fragments]) as stage:
         path = analyze_study(args.data, stimset, selection, stage, args.priors, args.alpha,
                              cache=kept if kept.is_dir() else None)
-    print(f"report: {args.out / path.relative_to(stage)}")
+    say(f"report: {args.out / path.relative_to(stage)}")
     return 0

@@ -6,6 +6,9 @@ import argparse
 from collections import Counter
 from pathlib import Path
 
+from toolkit.cli.usage import examples
+from toolkit.progress import say
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -14,6 +17,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "(response key per category, training blocks in a balanced Latin-square "
                     "order, test order). The design comes from the recipe's [counterbalance] "
                     "table unless given here. Sessions then take the next free slot.")
+    p.epilog = examples(
+        "embryo assign stimuli/sets/pilot --participants 24",
+        "embryo assign stimuli/sets/pilot --participants 8 --keys f,j --blocks 2 --seed 3")
     p.add_argument("folder", type=Path, metavar="DIR")
     p.add_argument("--participants", type=int, required=True, help="slots to write")
     p.add_argument("--keys", help="response keys, one per category, comma-separated (f,j)")
@@ -41,8 +47,8 @@ def run(args: argparse.Namespace) -> int:
     chosen = [cb.assignment(stimset, design, slot) for slot in range(args.participants)]
     mappings = Counter(", ".join(f"{c}={k}" for c, k in a.keys.items()) for a in chosen)
     orders = Counter("-".join(map(str, a.block_order)) for a in chosen)
-    print(f"{paths[0].parent}: {len(paths)} assignments; one cycle is "
-          f"{cb.cycle(stimset, design)} participants")
-    print("  keys: " + "; ".join(f"{m} x{n}" for m, n in sorted(mappings.items())))
-    print("  block orders: " + "; ".join(f"{o} x{n}" for o, n in sorted(orders.items())))
+    say(f"{paths[0].parent}: {len(paths)} assignments; one cycle is "
+        f"{cb.cycle(stimset, design)} participants")
+    say("  keys: " + "; ".join(f"{m} x{n}" for m, n in sorted(mappings.items())))
+    say("  block orders: " + "; ".join(f"{o} x{n}" for o, n in sorted(orders.items())))
     return 0

@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from toolkit.cli.usage import examples
+from toolkit.progress import say
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -13,6 +16,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "masks/, sheets/<category>.png, lineage/ and manifest.json (every file "
                     "with its sha256, every seed, the recipe). Deterministic and resumable: "
                     "run it again after an interruption and it finishes the same set.")
+    p.epilog = examples(
+        "embryo build stimuli/recipes/pilot.toml --out stimuli/sets/pilot",
+        "embryo build stimuli/recipes/demo.toml --out stimuli/sets/demo --workers 8",
+        "embryo build stimuli/recipes/demo.toml --out stimuli/sets/demo --scheduler "
+        "tcp://HOST:8786")
     p.add_argument("recipe", type=Path, metavar="RECIPE.toml")
     p.add_argument("--out", type=Path, required=True, help="the set's folder")
     p.add_argument("--seed", type=int, help="override the recipe's seed")
@@ -34,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
         stimset = build(source, args.out, executor)
         ran_on = executor.describe()
     counts = ", ".join(f"{c}: {len(stimset.select(c))}" for c in stimset.categories)
-    print(f"{args.out}: stimulus set '{stimset.name}' (seed {stimset.seed}), "
-          f"{len(stimset.stimuli)} images ({counts}) on {ran_on}; manifest sha256 "
-          f"{stimset.sha256[:12]}")
+    say(f"{args.out}: stimulus set '{stimset.name}' (seed {stimset.seed}), "
+        f"{len(stimset.stimuli)} images ({counts}) on {ran_on}; manifest sha256 "
+        f"{stimset.sha256[:12]}")
     return 0

@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from toolkit.cli.usage import examples
+from toolkit.progress import say
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     from toolkit.demo import DEMO_CONFIG, DEMO_RECIPE
@@ -15,6 +18,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "informative fragments, run simulated participants through the real "
                     "PsychoPy task (each on its own virtual screen), analyse them and write "
                     "the HTML report. A rerun reuses everything already finished.")
+
+    p.epilog = examples(
+
+        "embryo demo --out out/demo",
+
+        "embryo -q demo --out out/demo-4 --participants 4 --parallel 2")
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
     p.add_argument("--recipe", type=Path, default=DEMO_RECIPE, help="stimulus-set recipe")
     p.add_argument("--config", type=Path, default=DEMO_CONFIG, help="session settings")
@@ -29,5 +38,5 @@ def run(args: argparse.Namespace) -> int:
 
     report = run_demo(args.out, args.recipe, args.config, args.participants, args.parallel,
                       args.seed)
-    print(f"report: {report.resolve()}")
+    say(f"report: {report.resolve()}")
     return 0

@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from toolkit.cli.usage import examples
+from toolkit.progress import say
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -12,6 +15,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Grow the lineage RECIPE.toml describes into OUT: lineage.json (tree, "
                     "genotypes, categories, mesh hashes), meshes/<id>.obj and "
                     "family-tree.png.")
+    p.epilog = examples(
+        "embryo evolve stimuli/recipes/figure3.toml --out lineage/",
+        "embryo evolve stimuli/recipes/rock.toml --out rock/ --jobs 2 --no-figure")
     p.add_argument("recipe", type=Path, metavar="RECIPE.toml")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--seed", type=int, help="override the recipe's seed")
@@ -42,5 +48,5 @@ def run(args: argparse.Namespace) -> int:
             family_tree(lineage, stage / "family-tree.png",
                         title=f"{args.recipe.name}, seed {recipe.seed}")
     sizes = ", ".join(f"{k}: {len(v)}" for k, v in lineage.categories.items())
-    print(f"{args.out / 'lineage.json'}: {len(lineage.specimens)} specimens; categories {sizes}")
+    say(f"{args.out / 'lineage.json'}: {len(lineage.specimens)} specimens; categories {sizes}")
     return 0

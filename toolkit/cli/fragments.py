@@ -5,11 +5,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from toolkit.cli.usage import examples
+from toolkit.progress import say
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "fragments", help="informative fragments (Ullman et al. 2002) of a stimulus set",
         description="Fragments of the training images of a stimulus set.")
+    p.epilog = examples(
+        "embryo fragments select stimuli/sets/pilot --out fragments/")
     inner = p.add_subparsers(dest="action", metavar="ACTION", required=True)
     s = inner.add_parser(
         "select", help="choose the k most informative fragments, and matched controls",
@@ -20,6 +25,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "chosen. Writes OUT/selection.json with one PNG per fragment, "
                     "OUT/fragments.png (like the paper's Figure 8), and matched uninformative "
                     "controls in OUT/controls/.")
+    s.epilog = examples(
+        "embryo fragments select stimuli/sets/pilot --out fragments/",
+        "embryo fragments select stimuli/sets/pilot --k 4 --sizes 48,64 --no-controls --out "
+        "fragments-4/")
     s.add_argument("stimuli", type=Path, metavar="STIMULI", help="stimulus set folder")
     s.add_argument("--out", type=Path, required=True,
                    help="output folder (or its selection.json)")
@@ -69,6 +78,6 @@ def run(args: argparse.Namespace) -> int:
     with staged(out, inputs=[stimset.path(f) for f in stimset.files]) as stage:
         path = out / save_fragments(stage, stimset, informative, controls).relative_to(stage)
     bits = ", ".join(f"{mi:.3f}" for mi in informative.mi)
-    print(f"{path}: {len(informative)} fragments (MI {bits} bits)"
-          + (f"; {len(controls)} controls in {out / 'controls'}" if controls else ""))
+    say(f"{path}: {len(informative)} fragments (MI {bits} bits)"
+        + (f"; {len(controls)} controls in {out / 'controls'}" if controls else ""))
     return 0

@@ -18,9 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from toolkit.cli.usage import examples
 from toolkit.errors import InputError, UnsoundOutputError
 from toolkit.mesh import Mesh
 from toolkit.morphogenesis import DEFAULT_CYCLES, Embryo, Genotype, seeded
+from toolkit.progress import say
 
 MAX_CYCLES = 400
 MAX_SEED = 2**32 - 1
@@ -39,6 +41,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "\"shape\"); with --count, a folder of embryos and a contact sheet, and "
                     "prints each embryo's sphericity, convexity, oriented-box elongation and "
                     "lobes. An embryo whose mesh is unsound is not written (exit status 1).")
+    p.epilog = examples(
+        "embryo grow --seed 7 --out e.obj",
+        "embryo grow --count 4 --seed 1 --out batch/",
+        "embryo grow --genotype e.json --seed 1 --cycles 60 --out e1.obj")
     p.add_argument("--seed", type=int, default=0, help=f"root seed, 0..{MAX_SEED} (default 0)")
     p.add_argument("--member", type=int, default=None,
                    help="grow only member I (>= 0) of the batch that --seed names")
@@ -193,9 +199,9 @@ def run(args: argparse.Namespace) -> int:
                                  f"{_cycles(args.cycles)}; nothing written")
     write_mesh(grown.embryo.mesh, args.out, grown.record)
     shape = grown.shape
-    print(f"{args.out}: {grown.embryo.cells} cells; "
-          + ", ".join(f"{heading} {_value(name, shape[name])}"
-                      for heading, name in SHAPE_COLUMNS))
+    say(f"{args.out}: {grown.embryo.cells} cells; "
+        + ", ".join(f"{heading} {_value(name, shape[name])}"
+                    for heading, name in SHAPE_COLUMNS))
     return 0
 
 
@@ -251,8 +257,8 @@ def grow_batch(out: Path, count: int, seed: int, genotype: Genotype | None, cycl
         write_mesh(g.embryo.mesh, out / f"{name}.obj", g.record)
     with atomic_path(out / "contact-sheet.png") as tmp:
         sheet.save(tmp, format="PNG")
-    print(shape_table(names, [g.embryo.cells for g in grown], [g.shape for g in grown]))
-    print(f"{out}: {count} embryos and contact-sheet.png")
+    say(shape_table(names, [g.embryo.cells for g in grown], [g.shape for g in grown]))
+    say(f"{out}: {count} embryos and contact-sheet.png")
     return 0
 
 

@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from toolkit.cli.usage import examples
+from toolkit.progress import say
+
 MAX_STEPS = 100_000
 """The most morphs one command writes."""
 
@@ -14,6 +17,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "morph", help="morph between two corresponding meshes",
         description="Write OUT/morph-NNN.obj (vertices and normals interpolated) with a "
                     "provenance sidecar each, and OUT/strip.png (as in Figure 5).")
+    p.epilog = examples(
+        "embryo morph lineage/meshes/G3-0.obj lineage/meshes/G3-59.obj --steps 9 --out morphs/",
+        "embryo morph lineage/meshes/G3-0.obj lineage/meshes/G3-1.obj --schedule ease-in-out "
+        "--region 0.5 0 0 0.6 --out m/")
     p.add_argument("a", type=Path, metavar="A")
     p.add_argument("b", type=Path, metavar="B")
     p.add_argument("--steps", type=int, default=9, help="morphs, both ends included")
@@ -71,5 +78,5 @@ def run(args: argparse.Namespace) -> int:
 
             strip(meshes, [f"t = {v:.2f}" for v in t], stage / "strip.png",
                   title=f"morph {args.a.name} -> {args.b.name} ({how})")
-    print(f"{args.out}: {len(meshes)} morphs ({how})")
+    say(f"{args.out}: {len(meshes)} morphs ({how})")
     return 0

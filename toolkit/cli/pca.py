@@ -7,6 +7,9 @@ import json
 from pathlib import Path
 from typing import Any
 
+from toolkit.cli.usage import examples
+from toolkit.progress import say
+
 MAX_COUNT = 100_000
 """The most objects one ``pca sample`` writes."""
 
@@ -15,10 +18,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("pca", help="principal-component shape spaces: fit, then sample",
                        description="Fit a shape space to corresponding meshes, then make "
                                    "new objects from it.")
+    p.epilog = examples(
+        "embryo pca fit --lineage lineage/ --category K --scale sd --out space.npz",
+        "embryo pca sample space.npz --strip 1 --out pc1/")
     verbs = p.add_subparsers(dest="verb", metavar="VERB", required=True)
     fit = verbs.add_parser("fit", help="fit a shape space to corresponding meshes",
                            description="Fit a shape space and write SPACE (.npz) with a "
                                        "summary SPACE.json and the average object.")
+    fit.epilog = examples(
+        "embryo pca fit --lineage lineage/ --category K --scale sd --out space.npz",
+        "embryo pca fit lineage/meshes/G3-0.obj lineage/meshes/G3-1.obj lineage/meshes/G3-2.obj "
+        "--out three.npz")
     fit.add_argument("meshes", nargs="*", type=Path, metavar="MESH")
     fit.add_argument("--lineage", type=Path, help="take the meshes from this lineage")
     fit.add_argument("--category", action="append",
@@ -33,6 +43,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                               description="Write new objects from SPACE into OUT: a strip "
                                           "along one component (Figure 6), a grid over two, "
                                           "or a random sample.")
+    sample.epilog = examples(
+        "embryo pca sample space.npz --strip 1 --out pc1/",
+        "embryo pca sample space.npz --grid 1 2 --weights 2 0 -2 --out grid/",
+        "embryo pca sample space.npz --count 50 --distribution normal --seed 3 --out sample/")
     sample.add_argument("space", type=Path, metavar="SPACE")
     how = sample.add_mutually_exclusive_group(required=True)
     how.add_argument("--strip", type=int, metavar="C", help="component (1 = first)")
@@ -95,7 +109,7 @@ def run_fit(args: argparse.Namespace) -> int:
                    {"space": path.name, "what": "average object"},
                    vertex_normals=space.mean_normals)
     top = ", ".join(f"PC{i + 1} {100 * r:.0f}%" for i, r in enumerate(ratio[:3]))
-    print(f"{args.out}: {len(meshes)} objects, {len(ratio)} components ({top})")
+    say(f"{args.out}: {len(meshes)} objects, {len(ratio)} components ({top})")
     return 0
 
 
@@ -169,5 +183,5 @@ def run_sample(args: argparse.Namespace) -> int:
             name, settings = figure
             strip([m for _, m, _ in objects], settings.pop("labels"), stage / name,
                   **settings)
-    print(f"{args.out}: {len(objects)} objects")
+    say(f"{args.out}: {len(objects)} objects")
     return 0

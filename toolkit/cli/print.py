@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         mesh = scale_to(mesh, args.size_mm)
         require_sound(mesh, path.name)
         prepared.append((path, mesh))
-    printable, lines = True, []
+    printable, lines = True, list[tuple[bool, str]]()
     with staged(args.out, inputs=args.meshes) as stage:
         for path, mesh in prepared:
             stl = write_stl(mesh, stage / f"{path.stem}.stl",

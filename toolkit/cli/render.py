@@ -7,7 +7,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from toolkit.cli.usage import examples
 from toolkit.errors import InputError
+from toolkit.progress import say
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -16,6 +18,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Render each MESH into OUT/<name>.png with its object mask "
                     "OUT/<name>-mask.png and provenance OUT/<name>.json. Settings come from "
                     "--scene SCENE.toml (if given), then the options below.")
+    p.epilog = examples(
+        "embryo render batch/*.obj --out images/ --sheet",
+        "embryo render e.obj --out img/ --size-deg 6 --monitor 1920 53 57",
+        "embryo render e.obj --out img/ --scene stimuli/scenes/example.toml")
     p.add_argument("meshes", nargs="+", type=Path, metavar="MESH")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--scene", type=Path, help="scene TOML file (see toolkit.rendering.scene)")
@@ -165,7 +171,7 @@ def run(args: argparse.Namespace) -> int:
         done = map_processes(render_job, jobs, args.jobs, label="rendering")
         if args.sheet:
             write_sheet(stage, [stem for stem, _ in done])
-    print(f"{args.out}: {len(done)} images")
+    say(f"{args.out}: {len(done)} images")
     return 0
 
 

@@ -12,6 +12,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from toolkit.cli.usage import Parser, examples
+from toolkit.progress import say
+
 DESCRIPTION = (
     "Run one session of the category-learning experiment on the stimulus set STIMULI: "
     "instructions, training blocks with feedback, test blocks without, and an end screen. "
@@ -48,6 +51,10 @@ def add_arguments(p: argparse.ArgumentParser, config: Path | None = None,
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run a category-learning session in PsychoPy",
                        description=DESCRIPTION)
+    p.epilog = examples(
+        "embryo run --participant P01 --stimuli stimuli/sets/pilot",
+        "embryo run --participant S01 --stimuli stimuli/sets/pilot --simulate bayes",
+        "embryo run --participant P01 --stimuli stimuli/sets/pilot --resume")
     add_arguments(p)
     p.set_defaults(run=run, rerun=None)
 
@@ -78,13 +85,13 @@ def run(args: argparse.Namespace) -> int:
     trials, part = record["trials_on_disk"], record["parts"][-1]
     timing = part.get("timing") or {}
     if timing:
-        print(f"frames: {timing['intervals'] + 1} at {timing['refresh_hz']:.2f} Hz "
-              f"({timing['pacing']}), {timing['dropped_frames']} dropped; image frames: "
-              f"{timing['stimulus_frames']}, {timing['stimulus_dropped_frames']} dropped; "
-              f"frame work median {timing['work_ms']['median']} ms, max "
-              f"{timing['work_ms']['max']} ms", file=sys.stderr)
+        say(f"frames: {timing['intervals'] + 1} at {timing['refresh_hz']:.2f} Hz "
+            f"({timing['pacing']}), {timing['dropped_frames']} dropped; image frames: "
+            f"{timing['stimulus_frames']}, {timing['stimulus_dropped_frames']} dropped; "
+            f"frame work median {timing['work_ms']['median']} ms, max "
+            f"{timing['work_ms']['max']} ms", sys.stderr)
     if record["completed"]:
-        print(f"{path}: {trials} trials; session complete")
+        say(f"{path}: {trials} trials; session complete")
         return 0
     print(f"{path}: {trials} trials saved; the session ended early ({part['ended_by']}); "
           "continue it with --resume", file=sys.stderr)
@@ -97,7 +104,10 @@ def main(argv: Sequence[str] | None = None, *, prog: str, config: Path | None = 
 
     ``rerun`` is the command that starts the script again (to re-run it under xvfb-run).
     """
-    p = argparse.ArgumentParser(prog=prog, description=DESCRIPTION)
+    p = Parser(prog=prog, description=DESCRIPTION, epilog=examples(
+        f"{prog} --participant P01 --stimuli stimuli/sets/pilot",
+        f"{prog} --participant S01 --stimuli stimuli/sets/pilot --simulate bayes",
+        f"{prog} --participant P01 --stimuli stimuli/sets/pilot --resume"))
     add_arguments(p, config=config, data=data)
     args = p.parse_args(argv)
     args.rerun = list(rerun) if rerun else None

@@ -10,6 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from toolkit.cli.usage import examples
+from toolkit.progress import say
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -20,6 +23,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "regrown from its recipe (and checked against its files); OUT receives "
                     "the lineage with any new candidates, selection.json and "
                     "distribution.png.")
+    p.epilog = examples(
+        "embryo select lineage/ --category K --feature size --target bimodal --count 30 --out "
+        "sizes/",
+        "embryo select lineage/ --category L --feature elongation --target uniform --count 20 "
+        "--out long/")
     p.add_argument("lineage", type=Path, metavar="LINEAGE",
                    help="lineage.json or the folder that holds it")
     p.add_argument("--category", required=True)
@@ -94,9 +102,9 @@ def run(args: argparse.Namespace) -> int:
                    json.dumps(report, indent=2, sort_keys=True) + "\n")
     s = report["selected_statistics"]
     bc = s["bimodality_coefficient"]
-    print(f"{args.out}/selection.json: {args.count} of {len(chosen.pool)} ({chosen.grown} "
-          f"grown); KS {report['ks_distance']:.3f}; mid-dip {s['mid_dip']:.2f}, bimodality "
-          f"coefficient {'n/a (4 or more members needed)' if bc is None else f'{bc:.2f}'}")
+    say(f"{args.out}/selection.json: {args.count} of {len(chosen.pool)} ({chosen.grown} "
+        f"grown); KS {report['ks_distance']:.3f}; mid-dip {s['mid_dip']:.2f}, bimodality "
+        f"coefficient {'n/a (4 or more members needed)' if bc is None else f'{bc:.2f}'}")
     return 0
 
 

@@ -6,6 +6,9 @@ import argparse
 import json
 from pathlib import Path
 
+from toolkit.cli.usage import examples
+from toolkit.progress import say
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -14,6 +17,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "OUT/similarity.json (within- and between-category distances, the height "
                     "at which categories merge, the cophenetic correlation with the true "
                     "family tree) and OUT/dendrogram.png.")
+    p.epilog = examples(
+        "embryo similarity lineage/ --out similarity/",
+        "embryo similarity lineage/ --method descriptor --linkage complete --out similarity-d2/")
     p.add_argument("lineage", type=Path, metavar="LINEAGE",
                    help="lineage.json or the folder that holds it")
     p.add_argument("--out", type=Path, required=True, help="output folder")
@@ -46,6 +52,6 @@ def run(args: argparse.Namespace) -> int:
         write_text(stage / "similarity.json",
                    json.dumps(report, indent=2, sort_keys=True) + "\n")
     pairs = "; ".join(f"{k}: merge at {v['merge_height']:.3f}" for k, v in report["pairs"].items())
-    print(f"{args.out}/similarity.json: {pairs}; genealogy correlation "
-          f"{report['genealogy_correlation']:.3f}")
+    say(f"{args.out}/similarity.json: {pairs}; genealogy correlation "
+        f"{report['genealogy_correlation']:.3f}")
     return 0
