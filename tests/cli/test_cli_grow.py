@@ -84,6 +84,26 @@ def test_grow_from_a_genotype_file_and_from_a_start_mesh(cli, tmp_path):
     assert json.loads((tmp_path / "f.json").read_text())["start"].endswith("e.obj")
 
 
+def test_a_grown_embryos_sidecar_serves_as_its_genotype(cli, tmp_path):
+    status, _, err = cli("grow", "--seed", "6", "--cycles", "8", "--out",
+                         str(tmp_path / "e.obj"))
+    assert status == 0, err
+    sidecar = json.loads((tmp_path / "e.json").read_text())
+    status, _, err = cli("grow", "--genotype", str(tmp_path / "e.json"), "--seed", "6",
+                         "--cycles", "8", "--out", str(tmp_path / "again.obj"))
+    assert status == 0, err
+    # the same genotype and seed: the same embryo, byte for byte
+    assert (tmp_path / "again.obj").read_bytes() == (tmp_path / "e.obj").read_bytes()
+    assert json.loads((tmp_path / "again.json").read_text())["genotype"] == sidecar["genotype"]
+    sidecar["genotype"]["growth"]["speeed"] = 1
+    (tmp_path / "bad.json").write_text(json.dumps(sidecar))
+    status, _, err = cli("grow", "--genotype", str(tmp_path / "bad.json"), "--out",
+                         str(tmp_path / "no.obj"))
+    assert status == 2 and len(err.splitlines()) == 1
+    assert "bad.json: \"genotype\": unknown gene 'growth.speeed'" in err
+    assert not (tmp_path / "no.obj").exists()
+
+
 def _genotype_with(tmp_path, edit):
     data = Genotype().to_dict()
     edit(data)

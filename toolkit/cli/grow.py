@@ -12,6 +12,7 @@ made. Each sidecar records the embryo's shape measures under ``"shape"``
 from __future__ import annotations
 
 import argparse
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,7 +49,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help=f"root seed, 0..{MAX_SEED} (default 0)")
     p.add_argument("--member", type=int, default=None,
                    help="grow only member I (>= 0) of the batch that --seed names")
-    p.add_argument("--genotype", type=Path, help="genotype JSON (default: drawn from the seed)")
+    p.add_argument("--genotype", type=Path,
+                   help="genotype JSON, or a grown embryo's sidecar X.json (its \"genotype\" "
+                        "is used; --seed and --cycles still come from here); default: drawn "
+                        "from the seed")
     p.add_argument("--cycles", type=int, default=DEFAULT_CYCLES,
                    help=f"growth cycles (default {DEFAULT_CYCLES})")
     p.add_argument("--start", type=Path, help="closed triangle mesh to grow from")
@@ -141,7 +145,30 @@ def read_start(path: Path) -> Mesh:
 
 
 def read_genotype(path: Path) -> Genotype:
-    """The genotype in the JSON file ``path``; one-line :class:`InputError` if unusable."""
+    """The genotype in the JSON file ``path``: a genotype, or a grown embryo's sidecar.
+
+    A sidecar (``X.json`` beside ``X.obj``, written by ``embryo grow``) holds its embryo's
+    genotype under ``"genotype"`` (no gene group has that name), and that is what is used;
+    its other fields (seed, cycles, shape) are not.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The JSON file.
+
+    Returns
+    -------
+    Genotype
+        The genotype, validated.
+
+    Raises
+    ------
+    InputError
+        Missing, not UTF-8, not JSON, an unknown gene or a value out of range (one line,
+        naming the file).
+    """
+    from toolkit.morphogenesis.genotype import GenotypeError
+
     if not path.is_file():
         raise InputError(f"genotype file not found: {path}")
     try:
@@ -149,6 +176,15 @@ def read_genotype(path: Path) -> Genotype:
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a UTF-8 text file; expected a genotype in "
                          "JSON") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError:
+        data = None  # from_json names the fault
+    if isinstance(data, dict) and isinstance(data.get("genotype"), dict):
+        try:
+            return Genotype.from_dict(data["genotype"])
+        except GenotypeError as exc:
+            raise GenotypeError(f"{path}: \"genotype\": {exc}") from None
     return Genotype.from_json(text, str(path))
 
 
