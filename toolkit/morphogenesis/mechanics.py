@@ -16,6 +16,7 @@ import numpy as np
 from toolkit.morphogenesis import kernels
 from toolkit.morphogenesis.genotype import Growth, Mechanics, Movement
 from toolkit.morphogenesis.tissue import (
+    Recent,
     Tissue,
     cross,
     face_cross,
@@ -30,13 +31,20 @@ MAX_STEP = 0.3
 """Largest displacement in one step, as a fraction of the mean length of a vertex's edges."""
 
 
+_SCALES: Recent[np.ndarray] = Recent()
+
+
 def local_scale(vertices: np.ndarray, topology: Topology) -> np.ndarray:
-    """(n,) mean length of the edges at each vertex."""
+    """(n,) mean length of the edges at each vertex (read-only; remembered for the last few
+    ``vertices`` and ``topology``, as :func:`~toolkit.morphogenesis.tissue.face_cross` is)."""
+    known = _SCALES.get(vertices, topology)
+    if known is not None:
+        return known
     e = topology.edges
     length = norms(vertices[e[:, 0]] - vertices[e[:, 1]])
     total = np.bincount(e[:, 0], length, len(vertices)) + np.bincount(e[:, 1], length,
                                                                        len(vertices))
-    return total / topology.degree
+    return _SCALES.put((vertices, topology), total / topology.degree)
 
 
 def capped(step: np.ndarray, scale: np.ndarray, most: float = MAX_STEP) -> np.ndarray:

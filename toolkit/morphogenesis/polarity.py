@@ -22,7 +22,14 @@ from __future__ import annotations
 import numpy as np
 
 from toolkit.morphogenesis.genotype import Elongation, Flattening, Invagination, Source
-from toolkit.morphogenesis.tissue import Tissue, face_cross, face_to_vertex, norms, vertex_normals
+from toolkit.morphogenesis.tissue import (
+    Recent,
+    Tissue,
+    face_cross,
+    face_to_vertex,
+    norms,
+    vertex_normals,
+)
 from toolkit.morphogenesis.topology import Topology
 
 
@@ -67,14 +74,24 @@ def region_axes(tissue: Tissue, topology: Topology, weight: np.ndarray,
     return axis, centre
 
 
+_BODIES: Recent[tuple[np.ndarray, float]] = Recent()
+
+
 def body(tissue: Tissue) -> tuple[np.ndarray, float]:
-    """The embryo's centre (of its volume) and the radius of the sphere of equal volume."""
+    """The embryo's centre (of its volume) and the radius of the sphere of equal volume.
+
+    Remembered for the last few vertex and face arrays (a growth cycle asks four times for
+    the body before its moves); the centre is read-only.
+    """
     v, f = tissue.vertices, tissue.faces
+    known = _BODIES.get(v, f)
+    if known is not None:
+        return known
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     six_volumes = np.einsum("ij,ij->i", a, np.cross(b, c))
     volume = six_volumes.sum() / 6.0
     centre = (six_volumes[:, None] * (a + b + c)).sum(axis=0) / (24.0 * volume)
-    return centre, float(np.cbrt(3.0 * volume / (4.0 * np.pi)))
+    return _BODIES.put((v, f), (centre, float(np.cbrt(3.0 * volume / (4.0 * np.pi)))))
 
 
 def _within_span(tissue: Tissue, span: float) -> np.ndarray:

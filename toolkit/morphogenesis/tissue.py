@@ -8,6 +8,7 @@ behind anyone's back.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Generic, TypeVar
 
 import numpy as np
 import scipy.sparse as sp
@@ -81,34 +82,42 @@ def norms(a: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->i", a, a))
 
 
-class _Recent:
+Result = TypeVar("Result")
+
+
+class Recent(Generic[Result]):
     """The results of a function for the last few argument arrays, known by identity.
 
-    One growth cycle asks for the same tissue's face cross products and vertex normals many
-    times over (each process on its own); a tissue's arrays are never changed in place (a
-    :class:`Tissue` is replaced, not edited), so the same array objects give the same answer.
-    Results are read-only, so no caller can change what the next one gets.
+    One growth cycle asks for the same tissue's face cross products, vertex normals, cell
+    sizes and body many times over (each process on its own); a tissue's arrays are never
+    changed in place (a :class:`Tissue` is replaced, not edited), so the same array objects
+    give the same answer. Arrays in results are made read-only, so no caller can change what
+    the next one gets.
     """
 
     def __init__(self, size: int = 4) -> None:
         self._size = size
-        self._items: list[tuple[tuple[object, ...], np.ndarray]] = []
+        self._items: list[tuple[tuple[object, ...], Result]] = []
 
-    def get(self, *arguments: object) -> np.ndarray | None:
+    def get(self, *arguments: object) -> Result | None:
+        """The result remembered for these very objects, or None."""
         for key, result in self._items:
             if all(a is b for a, b in zip(key, arguments, strict=True)):
                 return result
         return None
 
-    def put(self, arguments: tuple[object, ...], result: np.ndarray) -> np.ndarray:
-        result.flags.writeable = False
+    def put(self, arguments: tuple[object, ...], result: Result) -> Result:
+        """Remember ``result`` for ``arguments`` (forgetting the oldest); returns it."""
+        for part in result if isinstance(result, tuple) else (result,):
+            if isinstance(part, np.ndarray):
+                part.flags.writeable = False
         # A new list, not an edit: a thread reading the old one still sees whole entries.
         self._items = [(arguments, result), *self._items[: self._size - 1]]
         return result
 
 
-_FACE_CROSSES = _Recent()
-_VERTEX_NORMALS = _Recent()
+_FACE_CROSSES: Recent[np.ndarray] = Recent()
+_VERTEX_NORMALS: Recent[np.ndarray] = Recent()
 
 
 def face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
