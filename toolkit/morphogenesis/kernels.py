@@ -391,8 +391,10 @@ def clearance(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
     for i in range(n):
         mean_scale += scale[i] / n
     coarse, axis, below, screen = _screen(vertices, normals, max(size, probe * mean_scale))
-    directions = np.zeros((n, k + 2, 3))
-    limits = np.full((n, k + 2), np.inf)
+    # Filled only where used; the slots a vertex leaves unused are set when packing below.
+    directions = np.empty((n, k, 3))
+    limits = np.empty((n, k + 2))
+    used = np.empty(n, dtype=np.int64)
     mark = np.full(n, -1, dtype=np.int64)
     best_d2 = np.empty(k)
     best_j = np.empty(k, dtype=np.int64)
@@ -429,25 +431,30 @@ def clearance(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
                 directions[i, c, a] = (vertices[j, a] - vertices[i, a]) / max(dist, 1e-300)
             limits[i, c] = share * max(dist - corner_slack * scale[i], 0.0)
             c += 1
+        used[i] = c
         widest = max(widest, c)
         reach = probe * scale[i]
-        for slot in range(k, k + 2):
-            sign = 1.0 if slot == k else -1.0
-            for a in range(3):
-                directions[i, slot, a] = sign * normals[i, a]
+        for side in range(2):
+            sign = 1.0 if side == 0 else -1.0
             gap = _ahead(vertices, normals, i, sign, reach, grid, coarse, axis, below, screen)
-            limits[i, slot] = share * max(gap - corner_slack * scale[i], 0.0)
-    keep = np.empty(widest + 2, dtype=np.int64)
-    keep[:widest] = np.arange(widest)
-    keep[widest] = k
-    keep[widest + 1] = k + 1
+            limits[i, k + side] = share * max(gap - corner_slack * scale[i], 0.0)
     out_directions = np.empty((n, widest + 2, 3))
     out_limits = np.empty((n, widest + 2))
     for i in range(n):
-        for c in range(widest + 2):
-            out_limits[i, c] = limits[i, keep[c]]
+        for c in range(widest):
+            if c < used[i]:
+                out_limits[i, c] = limits[i, c]
+                for a in range(3):
+                    out_directions[i, c, a] = directions[i, c, a]
+            else:
+                out_limits[i, c] = np.inf
+                for a in range(3):
+                    out_directions[i, c, a] = 0.0
+        for side in range(2):
+            sign = 1.0 if side == 0 else -1.0
+            out_limits[i, widest + side] = limits[i, k + side]
             for a in range(3):
-                out_directions[i, c, a] = directions[i, keep[c], a]
+                out_directions[i, widest + side, a] = sign * normals[i, a]
     return out_directions, out_limits
 
 

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from toolkit.morphogenesis import kernels
 from toolkit.morphogenesis.genotype import Growth, Mechanics, Movement
 from toolkit.morphogenesis.tissue import (
     Recent,
@@ -203,6 +202,8 @@ def clearance(vertices: np.ndarray, faces: np.ndarray, topology: Topology, scale
     The neighbours are found on a grid of buckets (:mod:`toolkit.morphogenesis.kernels`),
     exactly as a k-d tree finds them.
     """
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo, not before
+
     k = min(k, len(vertices))
     normals = vertex_normals(face_cross(vertices, faces), topology.incidence)
     a = topology.adjacency
@@ -291,6 +292,8 @@ def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
 
     Returns the vertices ``i`` (of ``among``, default all) that face a wall, and its distance.
     """
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo, not before
+
     idx = np.arange(len(vertices)) if among is None else np.asarray(among, dtype=np.int64)
     if len(idx) == 0:
         return idx, np.zeros(0)
