@@ -171,7 +171,7 @@ def run(args: argparse.Namespace) -> int:
         done = map_processes(render_job, jobs, args.jobs, label="rendering")
         if args.sheet:
             write_sheet(stage, [stem for stem, _ in done])
-    say(f"{args.out}: {len(done)} images")
+    say(f"{args.out}: {len(done)} image{'' if len(done) == 1 else 's'}")
     return 0
 
 
