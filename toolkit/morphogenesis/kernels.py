@@ -18,6 +18,10 @@ vertices at exactly the same distance wins: the lower index here (cKDTree: which
 visits first); exact ties do not arise in a jittered mesh, and the k nearest are used as a
 set.
 
+The connectivity of a mesh (:func:`topology`, for
+:meth:`toolkit.morphogenesis.topology.Topology.of`) is integer work: counting sorts instead
+of NumPy's sorts and SciPy's sparse constructors, with the same arrays as the result.
+
 Compiled on first use in a process and cached on disk beside this file (``__pycache__``), so
 a later process loads them instead of compiling (``benchmarks/bench_grow.py`` reports both).
 """
@@ -471,3 +475,129 @@ def _scan_all(q0: float, q1: float, q2: float, sorted_points: np.ndarray, order:
         count = _insert(d0 * d0 + d1 * d1 + d2 * d2, order[s], best_d2, best_j, count)
     return count
 
+
+
+@njit(cache=True)
+def _by_rows(rows: np.ndarray, cols: np.ndarray, n_rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR ``indptr`` and ``indices`` (int32) of entries ``(rows[t], cols[t])``, each row's
+    entries in the order given (a stable counting sort)."""
+    indptr = np.zeros(n_rows + 1, dtype=np.int32)
+    for r in rows:
+        indptr[r + 1] += 1
+    for r in range(n_rows):
+        indptr[r + 1] += indptr[r]
+    fill = indptr[:-1].copy()
+    indices = np.empty(rows.shape[0], dtype=np.int32)
+    for t in range(rows.shape[0]):
+        r = rows[t]
+        indices[fill[r]] = cols[t]
+        fill[r] += 1
+    return indptr, indices
+
+
+@njit(cache=True)
+def _key_order(low: np.ndarray, high: np.ndarray, n: int) -> np.ndarray:
+    """``np.argsort(low * n + high)`` for distinct pairs (``low < n``): a counting sort by
+    ``low``, then each low's few entries sorted by ``high`` in place."""
+    start = np.zeros(n + 1, dtype=np.int64)
+    for v in low:
+        start[v + 1] += 1
+    for v in range(n):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    order = np.empty(low.shape[0], dtype=np.int64)
+    for t in range(low.shape[0]):
+        v = low[t]
+        order[fill[v]] = t
+        fill[v] += 1
+    for v in range(n):
+        for a in range(start[v] + 1, start[v + 1]):
+            t = order[a]
+            b = a
+            while b > start[v] and high[order[b - 1]] > high[t]:
+                order[b] = order[b - 1]
+                b -= 1
+            order[b] = t
+    return order
+
+
+@njit(cache=True)
+def topology(faces: np.ndarray, n: int) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray]:
+    """The connectivity of :meth:`toolkit.morphogenesis.topology.Topology.of`, as its NumPy
+    code computed it: whether the mesh is closed, 2-manifold at its edges and consistently
+    wound; the edges (e, 2), each face's edge per slot (m, 3), each edge's two half-edges
+    (e, 2: face * 3 + slot), and the CSR structure of the vertex adjacency (indices sorted
+    within each row) and of the vertex-face incidence (faces in order)."""
+    m = faces.shape[0]
+    # Half-edge h = 3 * face + slot runs from faces[face, slot] to the next corner.
+    forward = np.empty(3 * m, dtype=np.int64)
+    f_low = np.empty(3 * m, dtype=np.int64)
+    f_high = np.empty(3 * m, dtype=np.int64)
+    backward = np.empty(3 * m, dtype=np.int64)
+    b_low = np.empty(3 * m, dtype=np.int64)
+    b_high = np.empty(3 * m, dtype=np.int64)
+    n_forward = 0
+    n_backward = 0
+    for f in range(m):
+        for j in range(3):
+            tail = faces[f, j]
+            head = faces[f, 2 if j == 1 else (1 if j == 0 else 0)]
+            if tail < head:
+                forward[n_forward] = 3 * f + j
+                f_low[n_forward] = tail
+                f_high[n_forward] = head
+                n_forward += 1
+            elif tail > head:
+                backward[n_backward] = 3 * f + j
+                b_low[n_backward] = head
+                b_high[n_backward] = tail
+                n_backward += 1
+    e = n_forward
+    empty = np.empty((0, 2), dtype=np.int64)
+    nothing = np.empty(0, dtype=np.int32)
+    if n_forward != n_backward:
+        return False, empty, np.empty((0, 3), dtype=np.int64), empty, nothing, nothing, \
+            nothing, nothing
+    # Keys are distinct in a valid mesh, so any sort gives NumPy's order.
+    order = _key_order(f_low[:e], f_high[:e], n)
+    back_order = _key_order(b_low[:e], b_high[:e], n)
+    for t in range(e):
+        a = order[t]
+        b = back_order[t]
+        if f_low[a] != b_low[b] or f_high[a] != b_high[b]:
+            return False, empty, np.empty((0, 3), dtype=np.int64), empty, nothing, nothing, \
+                nothing, nothing
+        if t > 0 and f_low[a] == f_low[order[t - 1]] and f_high[a] == f_high[order[t - 1]]:
+            return False, empty, np.empty((0, 3), dtype=np.int64), empty, nothing, nothing, \
+                nothing, nothing
+    edges = np.empty((e, 2), dtype=np.int64)
+    halves = np.empty((e, 2), dtype=np.int64)
+    edge_of = np.empty((m, 3), dtype=np.int64)
+    flat_edge_of = edge_of.ravel()
+    for t in range(e):
+        a = order[t]
+        edges[t, 0] = f_low[a]
+        edges[t, 1] = f_high[a]
+        halves[t, 0] = forward[a]
+        flat_edge_of[forward[a]] = t
+        h = backward[back_order[t]]
+        halves[t, 1] = h
+        flat_edge_of[h] = t
+    # Each row's neighbours ascending: those below it (the edges whose high end it is, in
+    # edge order: lows ascending), then those above it (highs ascending).
+    rows = np.empty(2 * e, dtype=np.int64)
+    cols = np.empty(2 * e, dtype=np.int64)
+    for t in range(e):
+        rows[t] = edges[t, 1]
+        cols[t] = edges[t, 0]
+        rows[e + t] = edges[t, 0]
+        cols[e + t] = edges[t, 1]
+    adj_indptr, adj_indices = _by_rows(rows, cols, n)
+    corner_faces = np.empty(3 * m, dtype=np.int64)
+    for f in range(m):
+        for j in range(3):
+            corner_faces[3 * f + j] = f
+    inc_indptr, inc_indices = _by_rows(faces.ravel(), corner_faces, n)
+    return True, edges, edge_of, halves, adj_indptr, adj_indices, inc_indptr, inc_indices

@@ -52,37 +52,29 @@ class Topology:
         consistently wound: then every edge is one half-edge from low to high vertex in one
         face and one from high to low in the other.
         """
+        from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+        faces = np.ascontiguousarray(faces, dtype=np.int64)
         m = len(faces)
-        tail = faces.ravel()
-        head = faces[:, [1, 2, 0]].ravel()
-        forward = np.flatnonzero(tail < head)
-        backward = np.flatnonzero(tail > head)
-        keys = tail[forward] * n_vertices + head[forward]
-        back_keys = head[backward] * n_vertices + tail[backward]
-        # In a valid mesh both key lists hold every edge once, so sorting both pairs them up.
-        # Keys are distinct, so the (unstable) quicksort order is still deterministic.
-        order = np.argsort(keys)
-        back_order = np.argsort(back_keys)
-        keys = keys[order]
-        if (len(forward) != len(backward) or np.any(keys[1:] == keys[:-1])
-                or not np.array_equal(keys, back_keys[back_order])):
+        if faces.ndim != 2 or faces.shape[1] != 3:
+            raise InputError(f"faces have shape {faces.shape}; expected (m, 3)")
+        # The compiled kernel indexes by these without checking: check them here.
+        if m and (faces.min() < 0 or faces.max() >= n_vertices):
+            bad = int(faces.min()) if faces.min() < 0 else int(faces.max())
+            raise InputError(f"a face uses vertex {bad}; expected indices in "
+                             f"[0, {n_vertices})")
+        # In a valid mesh each edge is one half-edge from low to high vertex and one back;
+        # sorting both lists of keys pairs them up (see kernels.topology).
+        sound, edges, edge_of, halves, adj_indptr, adj_indices, inc_indptr, inc_indices = (
+            kernels.topology(faces, int(n_vertices)))
+        if not sound:
             raise InputError(_why_not_manifold(faces, n_vertices))
-        match = np.empty(len(keys), dtype=np.int64)
-        match[back_order] = np.arange(len(keys))
-        edge_of = np.empty(3 * m, dtype=np.int64)
-        edge_of[forward[order]] = np.arange(len(keys))
-        edge_of[backward] = match
-        halves = np.stack([forward[order], np.empty_like(order)], axis=1)
-        halves[match, 1] = backward
-        edges = np.stack([keys // n_vertices, keys % n_vertices], axis=1)
-        rows = np.concatenate([edges[:, 0], edges[:, 1]])
-        cols = np.concatenate([edges[:, 1], edges[:, 0]])
-        adjacency = sp.csr_matrix((np.ones(len(rows)), (rows, cols)),
+        adjacency = sp.csr_matrix((np.ones(len(adj_indices)), adj_indices, adj_indptr),
                                   shape=(n_vertices, n_vertices))
-        incidence = sp.csr_matrix((np.ones(3 * m), (tail, np.repeat(np.arange(m), 3))),
+        incidence = sp.csr_matrix((np.ones(3 * m), inc_indices, inc_indptr),
                                   shape=(n_vertices, m))
-        degree = np.bincount(rows, minlength=n_vertices).astype(np.float64)
-        return cls(edges=edges, face_edges=edge_of.reshape(m, 3), edge_faces=halves // 3,
+        degree = np.diff(adj_indptr).astype(np.float64)
+        return cls(edges=edges, face_edges=edge_of, edge_faces=halves // 3,
                    edge_slots=halves % 3, adjacency=adjacency, degree=degree,
                    incidence=incidence)
 
