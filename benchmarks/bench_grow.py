@@ -1,12 +1,22 @@
-"""How fast does a default embryo grow? (one core)
+"""How fast does an embryo grow? (one core)
 
-Prints the median wall time to grow the default 40-cycle embryo (which has at least 5,000
-cells), microseconds per cell per cycle, and the ratio to the goal (0.2 s). No public
-implementation of virtual morphogenesis exists to compare with, so the reference run side by
-side is the closest standard mesh workload: trimesh's Laplacian smoothing of the same final
+Two goals (the morphogenesis issue): the default 40-cycle embryo (about 5,500 cells) in at most
+0.2 s, and an 80-cycle embryo of at least 20,000 cells in at most 2 s. The 80-cycle embryo is
+the default genotype grown for 80 cycles (about 70,000 cells: more than the goal asks). Each is
+grown several times; the median wall time is printed, with microseconds per cell per cycle
+(the time over the sum, over cycles, of the cells alive in that cycle) and the ratio to its
+goal.
+
+No public implementation of virtual morphogenesis exists to compare with, so the peer run side
+by side is the closest standard mesh workload: trimesh's Laplacian smoothing of the same final
 mesh, one pass per cycle, timed the same way and reported in the same unit.
 
-Run: ``.venv/bin/python benchmarks/bench_grow.py [--repeats N]``
+The compiled kernels (:mod:`toolkit.morphogenesis.kernels`) cost a fresh process time before
+its first embryo: loading them from numba's disk cache (every run after the first), or
+compiling them (the first run, or after the cache is cleared). Both are measured in fresh
+processes and printed apart from the growth times, which are taken once the kernels are in.
+
+Run: ``.venv/bin/python benchmarks/bench_grow.py [--repeats N] [--repeats-80 N] [--skip-80]``
 """
 
 from __future__ import annotations
@@ -14,78 +24,111 @@ from __future__ import annotations
 import os
 
 # One core, one thread: set before numpy loads its BLAS.
-for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
     os.environ[var] = "1"
 if hasattr(os, "sched_setaffinity"):
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
 
 import argparse  # noqa: E402
 import statistics  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 
-import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 
-from toolkit.morphogenesis import DEFAULT_CYCLES, grow  # noqa: E402
-from toolkit.morphogenesis.grow import develop  # noqa: E402
-from toolkit.morphogenesis.tissue import Tissue  # noqa: E402
-from toolkit.morphogenesis.topology import Topology  # noqa: E402
+from toolkit.morphogenesis import DEFAULT_CYCLES, Embryo, grow  # noqa: E402
 
-GOAL_SECONDS = 0.2
+GOALS = {DEFAULT_CYCLES: (0.2, 0), 80: (2.0, 20_000)}
+"""Cycles: (most seconds, fewest cells at the end)."""
+
+FIRST_EMBRYO = """
+import time
+start = time.perf_counter()
+from toolkit.morphogenesis import grow
+grow(rng=0, cycles=2)
+print(time.perf_counter() - start)
+"""
 
 
-def cell_cycles(rng: int) -> int:
-    """Sum over cycles of the cells alive in that cycle (the work the growth loop does)."""
-    from toolkit.mesh import icosahedron
-    from toolkit.morphogenesis import Genotype
+def fresh_process_seconds(cache_dir: str | None) -> float:
+    """Seconds a fresh process takes to import the toolkit and grow a 2-cycle embryo: with
+    numba's cache in ``cache_dir`` (a new, empty folder forces every kernel to compile), or
+    the kernels' own cache when None."""
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run([sys.executable, "-c", FIRST_EMBRYO], env=env, check=True,
+                         capture_output=True, text=True)
+    return float(out.stdout.strip().splitlines()[-1])
 
-    g = Genotype()
-    gen = np.random.default_rng(rng)
-    tissue = Tissue.from_mesh(icosahedron(), len(g.species))
-    topology = Topology.of(tissue.faces, len(tissue.vertices))
-    total = 0
-    for _ in range(DEFAULT_CYCLES):
-        total += len(tissue.faces)
-        tissue, topology = develop(tissue, topology, g, gen)
-    return total
+
+def timed_growth(cycles: int, repeats: int) -> tuple[list[float], Embryo, int]:
+    """Wall times of ``repeats`` growths, the embryo, and its cell-cycles."""
+    alive = []
+
+    def count(cycle: int, tissue: object) -> None:
+        alive.append(len(tissue.faces))  # type: ignore[attr-defined]
+
+    embryo = grow(rng=0, cycles=cycles, on_cycle=count)
+    # Cells alive in cycle c: those the previous cycle left (20 on the icosahedron).
+    work = 20 + sum(alive[:-1])
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        grow(rng=0, cycles=cycles)
+        times.append(time.perf_counter() - start)
+    return times, embryo, work
+
+
+def peer_seconds(embryo: Embryo, cycles: int, repeats: int) -> float:
+    """Median seconds of trimesh's Laplacian smoothing of ``embryo``, one pass per cycle."""
+    tm = embryo.mesh.to_trimesh()
+    times = []
+    for _ in range(repeats):
+        copy = tm.copy()
+        start = time.perf_counter()
+        trimesh.smoothing.filter_laplacian(copy, iterations=cycles)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def report(cycles: int, repeats: int) -> None:
+    goal, fewest = GOALS[cycles]
+    times, embryo, work = timed_growth(cycles, repeats)
+    median = statistics.median(times)
+    ours_us = median / work * 1e6
+    peer = peer_seconds(embryo, cycles, repeats)
+    peer_us = peer / (embryo.cells * cycles) * 1e6
+    size = f"{embryo.cells} cells" + (f" (goal: at least {fewest:,})" if fewest else "")
+    print(f"{cycles}-cycle default embryo: {size}, {repeats} runs on one core")
+    print(f"  grow median        {median:8.3f} s   (min {min(times):.3f}, max {max(times):.3f})")
+    print(f"  per cell per cycle {ours_us:8.2f} us  ({work} cell-cycles)")
+    print(f"  goal               {goal:8.3f} s   ratio grow/goal = {median / goal:.2f}")
+    print(f"  peer: trimesh filter_laplacian, {cycles} passes over the final mesh: "
+          f"{peer:.3f} s, {peer_us:.2f} us per cell per pass")
+    print(f"  ratio ours/peer per cell per cycle = {ours_us / peer_us:.2f}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=11)
+    parser.add_argument("--repeats", type=int, default=11, help="runs of the 40-cycle embryo")
+    parser.add_argument("--repeats-80", type=int, default=3, help="runs of the 80-cycle embryo")
+    parser.add_argument("--skip-80", action="store_true", help="only the 40-cycle goal")
     args = parser.parse_args()
 
-    grow(rng=0)  # warm caches and imports
-    times = []
-    embryo = None
-    for _ in range(args.repeats):
-        start = time.perf_counter()
-        embryo = grow(rng=0)
-        times.append(time.perf_counter() - start)
-    assert embryo is not None
-    median = statistics.median(times)
-    work = cell_cycles(0)
-    ours_us = median / work * 1e6
+    with tempfile.TemporaryDirectory() as empty:
+        compiling = fresh_process_seconds(empty)
+    cached = fresh_process_seconds(None)
+    print("fresh process, import and a 2-cycle embryo (not in the times below):")
+    print(f"  kernels compiled   {compiling:8.3f} s   (first run, or numba cache cleared)")
+    print(f"  kernels from cache {cached:8.3f} s")
 
-    tm = embryo.mesh.to_trimesh()
-    peer = []
-    for _ in range(args.repeats):
-        copy = tm.copy()
-        start = time.perf_counter()
-        trimesh.smoothing.filter_laplacian(copy, iterations=DEFAULT_CYCLES)
-        peer.append(time.perf_counter() - start)
-    peer_median = statistics.median(peer)
-    peer_us = peer_median / (len(tm.faces) * DEFAULT_CYCLES) * 1e6
-
-    print(f"default embryo: {embryo.cells} cells, {DEFAULT_CYCLES} cycles, "
-          f"{args.repeats} runs on one core")
-    print(f"grow median        {median:8.3f} s   (min {min(times):.3f}, max {max(times):.3f})")
-    print(f"per cell per cycle {ours_us:8.2f} us  ({work} cell-cycles)")
-    print(f"goal               {GOAL_SECONDS:8.3f} s   "
-          f"ratio grow/goal = {median / GOAL_SECONDS:.2f}")
-    print(f"peer: trimesh filter_laplacian, {DEFAULT_CYCLES} passes over the final mesh: "
-          f"{peer_median:.3f} s, {peer_us:.2f} us per cell per pass")
-    print(f"ratio ours/peer per cell per cycle = {ours_us / peer_us:.2f}")
+    grow(rng=0, cycles=2)  # kernels and imports in
+    report(DEFAULT_CYCLES, args.repeats)
+    if not args.skip_80:
+        report(80, args.repeats_80)
 
 
 if __name__ == "__main__":
