@@ -60,16 +60,17 @@ def build_grid(points: np.ndarray, size: float, most_buckets: int
                 lo[a] = x
             elif x > hi[a]:
                 hi[a] = x
-    h = size
-    shape = np.empty(3, dtype=np.int64)
-    while True:
-        total = 1
-        for a in range(3):
-            shape[a] = int((hi[a] - lo[a]) / h) + 1
-            total *= shape[a]
-        if total <= most_buckets:
-            break
+    widest = max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2])
+    h = size if size > 0.0 else max(widest, 1e-300)
+    # Counted in floats: a tiny side over a wide box would overflow an integer count.
+    while ((hi[0] - lo[0]) / h + 1.0) * ((hi[1] - lo[1]) / h + 1.0) * (
+            (hi[2] - lo[2]) / h + 1.0) > most_buckets:
         h *= 1.25
+    shape = np.empty(3, dtype=np.int64)
+    total = 1
+    for a in range(3):
+        shape[a] = int((hi[a] - lo[a]) / h) + 1
+        total *= shape[a]
     bucket = np.empty(n, dtype=np.int64)
     for i in range(n):
         c0 = min(int((points[i, 0] - lo[0]) / h), shape[0] - 1)
