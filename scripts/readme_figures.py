@@ -12,7 +12,11 @@ Writes (each a contact sheet of renders, labelled with the shape measures):
 - ``complexity.png``: the complexity dial, growth cycles, over five levels, and on stdout the
   mean convex deficiency (1 - convexity) and lobes of 20 genotypes at each level.
 
-The Figure-4 lineage is ``embryo evolve stimuli/recipes/figure4.toml``'s ``family-tree.png``.
+- ``figure4.png``: the Figure-4 lineage, ``embryo evolve stimuli/recipes/figure4.toml``'s
+  family tree: the six ancestors as G1, the rock's children (G2) and grandchildren (G3).
+
+``--only NAME`` draws one of them (``embryos``, ``cycles``, ``processes``, ``complexity``,
+``figure4``).
 """
 
 from __future__ import annotations
@@ -49,7 +53,7 @@ def _body(*sources: Source, **genes: object) -> Genotype:
     return base.with_(**genes)
 
 
-def _processes() -> list[tuple[str, Genotype, Mesh | None]]:
+def _process_bodies() -> list[tuple[str, Genotype, Mesh | None]]:
     from toolkit.io import read_mesh
 
     rock = read_mesh(Path(__file__).resolve().parent.parent / "stimuli/ancestors/rock.obj")
@@ -112,24 +116,47 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("docs/images"))
     parser.add_argument("--jobs", type=int, default=None)
+    parser.add_argument("--only", choices=list(FIGURES), help="draw only this figure")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    for name in [args.only] if args.only else FIGURES:
+        FIGURES[name](args)
 
+
+def _figure4(args: argparse.Namespace) -> None:
+    from toolkit.phylogenesis.familytree import family_tree
+    from toolkit.phylogenesis.lineage import Recipe, evolve
+
+    recipe = Path(__file__).resolve().parent.parent / "stimuli" / "recipes" / "figure4.toml"
+    lineage = evolve(Recipe.from_toml(recipe), jobs=args.jobs)
+    path = family_tree(lineage, args.out / "figure4.png", thumbnail=150,
+                       title="Figure 4: six ancestors (G1); the rock's children (G2) and "
+                             "grandchildren (G3), no cell division")
+    print(f"wrote {path}")
+
+
+def _embryos(args: argparse.Namespace) -> None:
     gallery = map_processes(seeded_member, list(range(16)), args.jobs, label="gallery")
     _sheet(gallery, [_label(f"embryo-{i:03d}", m) for i, m in enumerate(gallery)],
            "16 random genotypes, 40 cycles (embryo grow --count 16 --seed 1)",
            args.out / "embryos.png")
 
+
+def _cycles(args: argparse.Namespace) -> None:
     strip = map_processes(_grow_cycles, list(CYCLES), args.jobs, label="cycles")
     _sheet(strip, [_label(f"{c} cycles", m) for c, m in zip(CYCLES, strip, strict=True)],
            "one genotype (seed 1, member 4) grown for 10 to 120 cycles", args.out / "cycles.png",
            columns=6)
 
-    items = _processes()
+
+def _processes(args: argparse.Namespace) -> None:
+    items = _process_bodies()
     panel = map_processes(_grow_process, items, args.jobs, label="processes")
     _sheet(panel, [_label(name, m) for (name, _, _), m in zip(items, panel, strict=True)],
            "each process on its own", args.out / "processes.png", columns=5)
 
+
+def _complexity(args: argparse.Namespace) -> None:
     jobs = [(member, cycles) for cycles in DIAL for member in range(20)]
     measures = map_processes(_grow_dial, jobs, args.jobs, label="complexity dial")
     print("cycles  1 - convexity  lobes  (mean of 20 genotypes, seed 2)")
@@ -153,6 +180,11 @@ def seeded_member(member: int) -> Mesh:
 
 def _grow_dial_mesh(cycles: int) -> Mesh:
     return seeded(2, member=0, cycles=cycles).mesh
+
+
+FIGURES = {"embryos": _embryos, "cycles": _cycles, "processes": _processes,
+           "complexity": _complexity, "figure4": _figure4}
+"""Each figure's name and the function that draws it."""
 
 
 if __name__ == "__main__":

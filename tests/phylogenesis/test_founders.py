@@ -56,9 +56,6 @@ def test_figure4_descendants_changed(figure4):
             assert np.abs(s.mesh.vertices - rock.mesh.vertices).max() > 1e-3, s.id
 
 
-@pytest.mark.xfail(reason="issue 14: growth without division on a non-embryo ancestor can "
-                          "still leave a sliver; the mechanics are being rewritten",
-                   strict=False)
 def test_figure4_descendants_are_sound(figure4):
     for s in figure4.specimens:
         if s.generation > 1:

@@ -123,15 +123,17 @@ def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng:
     topology = Topology.of(tissue.faces, len(tissue.vertices))
     # Drawn only when used, so that other embryos' streams are as they were.
     weathering_seed = int(rng.integers(2**63)) if genotype.weathering.enabled else 0
+    fixed = not (genotype.division.enabled or genotype.death.enabled)
+    frame = mechanics.RestFrame.of(tissue, topology) if fixed else None
     for cycle in range(cycles):
-        tissue, topology = develop(tissue, topology, genotype, rng, weathering_seed)
+        tissue, topology = develop(tissue, topology, genotype, rng, weathering_seed, frame)
         if on_cycle is not None:
             on_cycle(cycle, tissue)
     before = tissue.vertices
     clear = mechanics.clearance(before, tissue.faces, topology,
                                 mechanics.local_scale(before, topology))
     tissue = mechanics.relax(tissue, topology, genotype.mechanics, FINAL_RELAXATION,
-                             tangential=not genotype.plant.enabled)
+                             tangential=not genotype.plant.enabled, frame=frame)
     if genotype.mechanics.contact > 0:
         tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact)
     tissue = tissue.with_(vertices=mechanics.within(before, tissue.vertices, clear, topology,
@@ -157,10 +159,13 @@ def seeded(seed: int, member: int | None = None, genotype: Genotype | None = Non
 
 
 def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.random.Generator,
-            weathering_seed: int = 0) -> tuple[Tissue, Topology]:
+            weathering_seed: int = 0, frame: mechanics.RestFrame | None = None
+            ) -> tuple[Tissue, Topology]:
     """One growth cycle; returns the new tissue and its topology.
 
-    ``weathering_seed`` draws the rock's durability pattern, the same every cycle.
+    ``weathering_seed`` draws the rock's durability pattern, the same every cycle. ``frame``
+    holds the cell sizes that rest depths are measured against when the cells are fixed
+    (:class:`~toolkit.morphogenesis.mechanics.RestFrame`).
     """
     tissue = morphogens.step(tissue, topology, genotype)
     if genotype.division.enabled:
@@ -185,7 +190,7 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
     steps = genotype.mechanics.iterations if genotype.division.enabled else max(
         genotype.mechanics.iterations, RELAXATION_WITHOUT_DIVISION)
     tissue = mechanics.relax(tissue, topology, genotype.mechanics, steps, dents=dents,
-                             tangential=not genotype.plant.enabled)
+                             tangential=not genotype.plant.enabled, frame=frame)
     if not genotype.division.enabled and genotype.mechanics.contact > 0:
         # Tissue that cannot divide cannot extrude squeezed cells either: keep its walls
         # apart every cycle, not only at the end.
@@ -195,7 +200,8 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
     if genotype.weathering.enabled:
         tissue = weathering.weather(tissue, topology, genotype.weathering, weathering_seed)
     growth = polarity.body(tissue)[1] / polarity.body(tissue.with_(vertices=start))[1]
-    return mechanics.set_rest(tissue, topology, genotype.mechanics.plasticity, growth), topology
+    return mechanics.set_rest(tissue, topology, genotype.mechanics.plasticity, growth,
+                              frame), topology
 
 
 def meant_dents(tissue: Tissue, topology: Topology, genotype: Genotype) -> np.ndarray | None:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from toolkit.morphogenesis.genotype import Growth, Mechanics, Movement
+from toolkit.morphogenesis.polarity import body
 from toolkit.morphogenesis.tissue import (
     Recent,
     Tissue,
@@ -108,9 +109,32 @@ DEEPEST = 0.6
 vertices lie 0.53 below theirs)."""
 
 
+@dataclass(frozen=True)
+class RestFrame:
+    """The cell sizes and body radius of a tissue whose cells are fixed, when growth began.
+
+    A rest depth is a curvature times a squared cell size. While cells divide, that size is
+    the cells' own; once they are fixed (no division or death: an ancestor, a lineage's
+    children), a cell stretched by growth would deepen its own rest and pull itself out
+    further, without end (a gourd's stem tip). Measured against :meth:`scale` instead, the
+    size the cell had, grown with the whole body, only the body's growth deepens it.
+    """
+
+    scale: np.ndarray
+    radius: float
+
+    @classmethod
+    def of(cls, tissue: Tissue, topology: Topology) -> RestFrame:
+        return cls(local_scale(tissue.vertices, topology), body(tissue)[1])
+
+    def now(self, tissue: Tissue) -> np.ndarray:
+        """(n,) each vertex's rest cell size, grown with the body since the start."""
+        return self.scale * (body(tissue)[1] / self.radius)
+
+
 def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
           iterations: int | None = None, dents: np.ndarray | None = None,
-          tangential: bool = True) -> Tissue:
+          tangential: bool = True, frame: RestFrame | None = None) -> Tissue:
     """Let the tissue settle: even out cell shapes (tangential) and bend toward the rest shape.
 
     The normal part is surface stiffness toward the tissue's rest curvature
@@ -119,17 +143,18 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
     stiffer than bulges (``folds`` times the bending): where two lobes grow side by side, the
     fold between them fills in instead of pinching shut. Vertices marked in ``dents`` (where
     cells are dying) keep plain bending: those indentations are meant. With ``tangential``
-    off (plants), cells do not slide past each other.
+    off (plants), cells do not slide past each other. With a ``frame`` (fixed cells), rest
+    depths are measured against its cell sizes (:class:`RestFrame`).
     """
     v = tissue.vertices
     inv_degree = 1.0 / topology.degree[:, None]
     # Normals and cell sizes change little while the tissue settles; one set serves every step.
     n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
     scale = local_scale(v, topology)
-    # The rest depth scales with the square of the cell size (so it survives division), but a
-    # vertex pulled out stretches its own edges: capped at DEEPEST cell sizes, a sharp tip
-    # cannot pull itself out without end.
-    rest_depth = -(tissue.rest * scale**2).clip(-DEEPEST * scale, DEEPEST * scale)
+    # The rest depth scales with the square of the cell size (so it survives division); capped
+    # at DEEPEST cell sizes, a sharp tip cannot pull itself out without end.
+    rest_scale = scale if frame is None else frame.now(tissue)
+    rest_depth = -(tissue.rest * rest_scale**2).clip(-DEEPEST * scale, DEEPEST * scale)
     slide = genes.relaxation if tangential else 0.0
     for _ in range(genes.iterations if iterations is None else iterations):
         lap = topology.adjacency @ v * inv_degree - v
@@ -141,20 +166,32 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
     return tissue.with_(vertices=v)
 
 
-def set_rest(tissue: Tissue, topology: Topology, plasticity: float, growth: float = 1.0
-             ) -> Tissue:
+def set_rest(tissue: Tissue, topology: Topology, plasticity: float, growth: float = 1.0,
+             frame: RestFrame | None = None) -> Tissue:
     """Plasticity: the rest curvature moves a fraction ``plasticity`` toward the current one.
 
     ``growth`` is how much the body's size grew this cycle: the rest shape grows with it
-    (a rest curvature fixed while the body grows would bend it outward without end).
+    (a rest curvature fixed while the body grows would bend it outward without end). With a
+    ``frame`` (fixed cells), the current curvature is measured against its cell sizes, as
+    :func:`relax` measures the rest.
+
+    What the rest moves toward is averaged over each ring, so that it takes up form, not the
+    noise of cells. While cells divide, the rest is the embryo's own grown form, and averaging
+    it keeps folds from pinching shut. With fixed cells the rest is an ancestor's shape: only
+    the change is averaged, since averaging the rest itself would wear away its edges and
+    ridges (a cactus lost half its curvature in ten cycles).
     """
     tissue = tissue.with_(rest=tissue.rest / growth)
     if plasticity == 0.0:
         return tissue
     now = umbrella_curvature(tissue.vertices, tissue.faces, topology)
-    # Averaged over each ring, so that the rest shape takes up form, not the noise of cells.
-    now = 0.5 * (now + topology.adjacency @ now / topology.degree)
-    return tissue.with_(rest=tissue.rest + plasticity * (now - tissue.rest))
+    if frame is None:
+        now = 0.5 * (now + topology.adjacency @ now / topology.degree)
+        return tissue.with_(rest=tissue.rest + plasticity * (now - tissue.rest))
+    now = now * (local_scale(tissue.vertices, topology) / frame.now(tissue)) ** 2
+    change = now - tissue.rest
+    change = 0.5 * (change + topology.adjacency @ change / topology.degree)
+    return tissue.with_(rest=tissue.rest + plasticity * change)
 
 
 BUCKETS = 2.0

@@ -1,0 +1,40 @@
+"""Fixed cells keep their ancestor's form: growth without division acts on the rest shape the
+ancestor gave, not toward a blob (issue 14, Figure 4)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from toolkit.io import read_mesh
+from toolkit.morphogenesis import Genotype, grow
+from toolkit.phylogenesis.features import measure
+
+ANCESTORS = "stimuli/ancestors"
+
+
+def _still(**growth: float) -> Genotype:
+    """The default genes without division, death or organs: an ancestor's own cells grow."""
+    g = Genotype()
+    off = {name: replace(getattr(g, name), enabled=False)
+           for name in ("division", "death", "elongation", "flattening", "invagination")}
+    return replace(g, growth=replace(g.growth, **growth), **off)
+
+
+@pytest.mark.parametrize("name", ["cactus", "diamond"])
+def test_ridges_and_facets_keep_their_curvature_under_plasticity(request, name):
+    # The rest shape follows the grown one (plasticity 0.2), but only by the change: averaging
+    # the rest itself wore the cactus's ribs to half their curvature in ten cycles.
+    ancestor = read_mesh(request.config.rootpath / ANCESTORS / f"{name}.obj")
+    grown = grow(_still(enabled=False), cycles=10, rng=0, start=ancestor).mesh
+    kept = measure(grown)["curvature_std"] / measure(ancestor)["curvature_std"]
+    assert kept >= 0.9, kept
+
+
+def test_a_stretched_tip_does_not_pull_itself_out(request):
+    # Growth everywhere pushes the whole surface out alike; the gourd's stem tip used to run
+    # away (its stretched cells deepened their own rest), seven times further than the rest.
+    gourd = read_mesh(request.config.rootpath / ANCESTORS / "gourd.obj")
+    grown = grow(_still(rate=0.0, basal=0.004), cycles=10, rng=0, start=gourd).mesh
+    moved = np.linalg.norm(grown.vertices - gourd.vertices, axis=1)
+    assert moved.max() < 2.5 * np.median(moved), (moved.max(), np.median(moved))
