@@ -78,3 +78,14 @@ def test_evolve_exits_1_and_writes_nothing_when_no_draw_is_sound(cli, monkeypatc
     assert status == 0, err
     records = json.loads((tmp_path / "o" / "lineage.json").read_text())["specimens"]
     assert all("redraws" not in r for r in records)
+
+
+def test_an_unsound_embryo_ancestor_is_refused(monkeypatch):
+    from toolkit.phylogenesis.lineage import Ancestor
+
+    recipe = Recipe(ancestor=Ancestor(kind="embryo", seed=3, cycles=5),
+                    generations=(Generation(children=1, cycles=2),))
+    _failing(monkeypatch, lambda call: True)
+    with pytest.raises(UnsoundOutputError, match=r"^ancestor embryo \(seed 3, 5 cycles\): 1 "
+                                                 "self-intersecting"):
+        evolve(recipe, jobs=1)

@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         for path, mesh in prepared:
             stl = write_stl(mesh, stage / f"{path.stem}.stl",
                             name=f"embryo-toolkit {path.stem}")
-            obj = write_mesh(mesh, stage / f"{path.stem}.obj")
+            obj = write_mesh(mesh, stage / f"{path.stem}.obj", refuse_unsound=False)  # checked
             result = report(mesh, min_wall_mm=args.min_wall_mm)
             write_sidecar(stl, {
                 "source": str(path), "obj": obj.name, "obj_sha256": sha256_of(obj),

@@ -263,6 +263,11 @@ def load_ancestor(ancestor: Ancestor, genotype: Genotype) -> tuple[Mesh, np.ndar
         from toolkit.morphogenesis import seeded
 
         embryo = seeded(ancestor.seed, cycles=ancestor.cycles, genotype=genotype)
+        problems = _unsound(embryo.mesh)
+        if problems:
+            raise UnsoundOutputError(f"ancestor embryo (seed {ancestor.seed}, "
+                                     f"{ancestor.cycles} cycles): {problems[0]}; expected a "
+                                     "sound solid (another seed, or fewer cycles)")
         return embryo.mesh, embryo.material, embryo.genotype
     from toolkit.io import read_mesh
     from toolkit.phylogenesis.repair import repair, require_closed
@@ -518,7 +523,9 @@ def save(lineage: Lineage, folder: str | Path) -> Path:
 
     The JSON holds the recipe, the tree (parents, generations, founders), every genotype,
     the categories and, for each mesh file, its sha256. Meshes are written first and the JSON
-    last, so a complete ``lineage.json`` means a complete lineage.
+    last, so a complete ``lineage.json`` means a complete lineage. The meshes are not checked
+    again: :func:`evolve` vouched for each when it was grown or loaded (checking 75 specimens
+    costs about 6 s).
     """
     from toolkit import __version__
     from toolkit.io import sha256_of, write_mesh, write_text
@@ -527,7 +534,7 @@ def save(lineage: Lineage, folder: str | Path) -> Path:
     (folder / "meshes").mkdir(parents=True, exist_ok=True)
     records = []
     for s in lineage.specimens:
-        path = write_mesh(s.mesh, folder / "meshes" / f"{s.id}.obj")
+        path = write_mesh(s.mesh, folder / "meshes" / f"{s.id}.obj", refuse_unsound=False)
         records.append({**s.record(), "mesh": f"meshes/{s.id}.obj",
                         "sha256": sha256_of(path)})
     data = {"toolkit": "embryo-toolkit", "version": __version__,
