@@ -1,82 +1,117 @@
-"""Beyond the default length of growth: a property test over drawn genotypes.
+"""Sound at any length of growth: a property test over genotypes from the whole gene ranges.
 
-The goal (issue 14) is that every embryo is a closed, consistently wound, genus-0 solid with
-no slivers and no self-intersections, by construction. Not yet reached: at 60 cycles a drawn
-genotype can still end with a sliver or two, and at 120 cycles two of two drawn genotypes
-self-intersected. What holds, and is asserted here over 24 genotypes at 60 cycles (about
-four minutes): an unsound embryo is the exception, and ``embryo grow`` refuses it with exit
-status 1 and writes nothing.
+Every embryo must come out closed, consistently wound, genus 0, free of slivers and of
+self-intersections (issue 14), by construction: every move of the growth cycle is held back
+where it would cross the surface (:mod:`toolkit.morphogenesis.crossings`), collapses and
+swaps that would cross are not made, and the grown surface is tidied of slivers
+(:func:`toolkit.morphogenesis.division.tidy`).
+
+Hypothesis picks the seeds; each seed draws every gene uniformly over its whole declared
+range, read from the genotype's own field metadata (so a new gene is drawn as soon as it is
+declared), and switches each process on or off, with two exceptions: a source keeps its
+species (the body plan), and the cell budget ``most_cells`` is drawn up to its default only,
+since beyond it an embryo costs more time than CI has (it bounds the cost, not the
+soundness). Hypothesis's own draws of whole genotypes cluster: two thirds of its first
+hundred were one twenty-cell embryo that never divides. The embryos are grown two at a time.
 """
 
-import tempfile
+from __future__ import annotations
+
+import time
+import typing
 from dataclasses import fields, replace
-from pathlib import Path
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from toolkit.cli.main import main
 from toolkit.meshcheck import check
-from toolkit.morphogenesis import Genotype, Source, seeded
-from toolkit.morphogenesis.genotype import STRENGTHS
+from toolkit.morphogenesis import Genotype, Source, grow
+from toolkit.morphogenesis.genotype import GROUPS, Division, Species
+from toolkit.parallel import map_processes
 
-# Every source's direction, its strength over the range Genotype.random draws and its width
-# within half to one and a half of the default, and the genes named here over their whole
-# ranges. Over the whole range of every gene soundness is not yet reached (issue 14): sources
-# of strength 4 grow 200,000 cells in 60 cycles and self-intersect.
-VARIED: dict[str, tuple[str, ...]] = {
-    "mechanics": ("plasticity",),
-}
+MOST_CELLS = (2000, Division().most_cells)
+"""Range the cell budget is drawn from (see the module's docstring)."""
 
-
-def _range(group: object, name: str) -> tuple[float, float]:
-    field = next(f for f in fields(group) if f.name == name)  # type: ignore[arg-type]
-    return field.metadata["range"]
+def _unit(rng: np.random.Generator) -> tuple[float, float, float]:
+    d = rng.normal(size=3)
+    return (float(d[0]), float(d[1]), float(d[2]))
 
 
-@st.composite
-def genotypes(draw: st.DrawFn) -> Genotype:
+def _gene(group: type, name: str, species: int, rng: np.random.Generator) -> typing.Any:
+    """One gene of ``group``, drawn uniformly over its whole range."""
+    f = next(f for f in fields(group) if f.name == name)
+    kind = typing.get_type_hints(group)[name]
+    if kind is bool:
+        return bool(rng.random() < 0.5)
+    if name in ("morphogen", "species"):
+        return int(rng.integers(species))
+    if name == "most_cells":
+        return int(rng.integers(MOST_CELLS[0], MOST_CELLS[1] + 1))
+    if "range" not in f.metadata:
+        return _unit(rng)  # a direction
+    lo, hi = f.metadata["range"]
+    return int(rng.integers(lo, hi + 1)) if kind is int else float(rng.uniform(lo, hi))
+
+
+def genotype_from(seed: int) -> Genotype:
+    """A genotype with every gene drawn from ``seed`` (see the module's docstring)."""
+    rng = np.random.default_rng(seed)
     base = Genotype()
-    sources = []
-    for s in base.sources:
-        direction = draw(st.tuples(*[st.floats(-1, 1)] * 3).filter(
-            lambda d: np.linalg.norm(d) > 0.1))
-        strength = draw(st.floats(*STRENGTHS))
-        width = draw(st.floats(0.5 * s.width, 1.5 * s.width))
-        sources.append(Source(s.species, direction, strength, width))
-    changes = {}
-    for group, names in VARIED.items():
+    count = len(base.species)
+    species = tuple(Species(**{name: _gene(Species, name, count, rng)
+                               for name in ("diffusion", "decay")}) for _ in base.species)
+    sources = tuple(Source(s.species, _unit(rng), _gene(Source, "strength", count, rng),
+                           _gene(Source, "width", count, rng)) for s in base.sources)
+    groups = {}
+    for group in GROUPS:
         genes = getattr(base, group)
-        values = {}
-        for name in names:
-            lo, hi = _range(genes, name)
-            values[name] = draw(st.floats(lo, hi))
-        changes[group] = replace(genes, **values)
-    return base.with_(sources=tuple(sources), **changes)
+        groups[group] = replace(genes, **{f.name: _gene(type(genes), f.name, count, rng)
+                                          for f in fields(genes)})
+    return base.with_(species=species, sources=sources, **groups)
 
 
-def test_every_genotype_grows_sound_or_is_refused_at_60_cycles():
-    """Either the embryo is sound, or ``embryo grow`` refuses it (exit 1, nothing written)."""
-    unsound = []
+def drawn(count: int) -> list[int]:
+    """``count`` distinct seeds as Hypothesis picks them, the same every run."""
+    found: dict[int, None] = {}
 
-    @settings(max_examples=24, deadline=None, derandomize=True, database=None,
-              suppress_health_check=[HealthCheck.too_slow])
-    @given(genotypes(), st.integers(0, 2**16))
-    def grows(genotype, seed):
-        embryo = seeded(seed, genotype=genotype, cycles=60)  # what `embryo grow` grows
-        report = check(embryo.mesh)
-        if report.ok:
-            return
-        unsound.append(report.problems())
-        with tempfile.TemporaryDirectory() as folder:
-            gene_file = Path(folder) / "g.json"
-            gene_file.write_text(genotype.to_json(), encoding="utf-8")
-            out = Path(folder) / "e.obj"
-            status = main(["grow", "--genotype", str(gene_file), "--seed", str(seed),
-                           "--cycles", "60", "--out", str(out)])
-            assert status == 1 and not out.exists() and not out.with_suffix(".json").exists()
+    @settings(max_examples=4 * count, deadline=None, derandomize=True, database=None,
+              phases=[Phase.generate], suppress_health_check=list(HealthCheck))
+    @given(st.integers(0, 2**32 - 1))
+    def collect(seed: int) -> None:
+        found[seed] = None
 
-    grows()
-    # Most drawn genotypes are sound already; the rest are refused, never written.
-    assert len(unsound) <= 3, unsound
+    collect()
+    return list(found)[:count]
+
+
+def grown(item: tuple[int, int]) -> dict[str, typing.Any]:
+    """Grow the embryo of one drawn seed and check it (in a worker process)."""
+    seed, cycles = item
+    genotype = genotype_from(seed)
+    start = time.perf_counter()
+    embryo = grow(genotype, cycles=cycles, rng=seed)
+    return {"problems": check(embryo.mesh).problems(), "cells": embryo.cells,
+            "seconds": time.perf_counter() - start, "genotype": genotype.to_json(),
+            "seed": seed}
+
+
+def _grow_all(count: int, cycles: int) -> list[dict[str, typing.Any]]:
+    items = [(seed, cycles) for seed in drawn(count)]
+    assert len(items) == count
+    results = map_processes(grown, items, jobs=2, label=f"{cycles} cycles")
+    unsound = [r for r in results if r["problems"]]
+    assert not unsound, [(r["problems"], r["seed"], r["genotype"]) for r in unsound]
+    return results
+
+
+def test_every_genotype_grows_sound_at_60_cycles():
+    results = _grow_all(100, 60)
+    # The draws reach the corners of the ranges: tiny embryos and ones at their cell budget.
+    cells = np.array([r["cells"] for r in results])
+    assert cells.min() < 500 and cells.max() > 10_000
+
+
+def test_every_genotype_grows_sound_at_120_cycles():
+    results = _grow_all(40, 120)
+    assert max(r["cells"] for r in results) > 5_000

@@ -6,6 +6,8 @@ thin are extruded, as crowded epithelial cells are).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from toolkit.morphogenesis.tissue import Tissue, norms
@@ -16,9 +18,52 @@ def collapse_cells(tissue: Tissue, cells: np.ndarray) -> Tissue:
 
     The collapse also removes the neighbour across that edge. It is made only when it keeps
     the mesh a closed 2-manifold (the link condition: the two end vertices share exactly the
-    two neighbours opposite the edge) and turns no surrounding cell over; otherwise the cell
-    is left as it is.
+    two neighbours opposite the edge), turns no surrounding cell over, and puts no cell
+    through another (a collapse in a tight fold can); otherwise the cell is left as it is.
     """
+    return _uncrossed(tissue, np.asarray(cells), _collapse_cells)
+
+
+def _uncrossed(tissue: Tissue, items: np.ndarray,
+               change: Callable[[Tissue, np.ndarray], tuple[Tissue, np.ndarray]],
+               corners: bool = False) -> Tissue:
+    """``change(tissue, items)``, leaving out the items beside any crossing it makes, until
+    it makes none.
+
+    ``change`` returns the new tissue and, for each of its vertices, the old vertex it was.
+    The items are cells, or with ``corners`` vertices; one is left out when it, or with
+    ``corners`` one of its cells, has a corner that a crossing cell has.
+    """
+    from toolkit.morphogenesis.crossings import crossing_pairs
+
+    faces = tissue.faces
+    old_keys = _keys(faces, len(tissue.vertices))
+    while len(items):
+        new, was = change(tissue, items)
+        moved = np.any(new.vertices != tissue.vertices[was], axis=1)
+        # A cell changed if a corner moved or its corners are not an old cell's.
+        changed = moved[new.faces].any(axis=1)
+        changed |= ~np.isin(_keys(was[new.faces], len(tissue.vertices)), old_keys)
+        pairs = crossing_pairs(new.vertices, new.faces, changed)
+        if len(pairs) == 0:
+            return new
+        near = np.zeros(len(tissue.vertices), dtype=bool)
+        near[was[new.faces[pairs.ravel()]].ravel()] = True
+        beside = near[faces].any(axis=1)
+        items = (items[~np.isin(items, faces[beside])] if corners
+                 else items[~beside[items]])
+    return tissue
+
+
+def _keys(faces: np.ndarray, n: int) -> np.ndarray:
+    """(m,) int64 key of each face's set of corners."""
+    s = np.sort(faces, axis=1).astype(np.int64)
+    return (s[:, 0] * n + s[:, 1]) * n + s[:, 2]
+
+
+def _collapse_cells(tissue: Tissue, cells: np.ndarray) -> tuple[Tissue, np.ndarray]:
+    """The collapses of :func:`collapse_cells`, crossings not considered; returns the
+    tissue and the old index of each of its vertices."""
     v = tissue.vertices.copy()
     mat = tissue.material.copy()
     rest = tissue.rest.copy()
@@ -43,7 +88,7 @@ def collapse_cells(tissue: Tissue, cells: np.ndarray) -> Tissue:
     mat_used = mat[used]
     mat_used /= norms(mat_used)[:, None]
     return Tissue(v[used], remap[faces[alive]], mat_used, tissue.concentration[alive],
-                  rest[used])
+                  rest[used]), used
 
 
 def _neighbours(x: int, faces: np.ndarray, vertex_faces: list[set[int]]) -> set[int]:
@@ -95,9 +140,16 @@ def remove_corners(tissue: Tissue, corners: np.ndarray) -> Tissue:
     Such a vertex is the apex of a low pyramid on three neighbours that are already joined to
     each other; an edge collapse cannot take it (it would leave a neighbour with too few
     cells), but the three cells can merge into the triangle of the three neighbours. Made
-    only when that triangle faces the way the three cells did; no two removed vertices may
-    share a cell.
+    only when that triangle faces the way the three cells did and crosses no other cell; no
+    two removed vertices may share a cell.
     """
+    return _uncrossed(tissue, np.asarray(corners), _remove_corners, corners=True)
+
+
+def _remove_corners(tissue: Tissue, corners: np.ndarray) -> tuple[Tissue, np.ndarray]:
+    """The removals of :func:`remove_corners`, crossings not considered; returns the
+    tissue and the old index of each of its vertices."""
+
     faces = tissue.faces
     v = tissue.vertices
     alive = np.ones(len(faces), dtype=bool)
@@ -129,10 +181,11 @@ def remove_corners(tissue: Tissue, corners: np.ndarray) -> Tissue:
         new_faces.append((a, b, c))
         new_conc.append(tissue.concentration[around].mean(axis=0))
     if not new_faces:
-        return tissue
+        return tissue, np.arange(len(v))
     all_faces = np.concatenate([faces[alive], np.array(new_faces, dtype=faces.dtype)])
     conc = np.concatenate([tissue.concentration[alive], np.array(new_conc)])
     keep = np.flatnonzero(~gone)
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[keep] = np.arange(len(keep))
-    return Tissue(v[keep], remap[all_faces], tissue.material[keep], conc, tissue.rest[keep])
+    return Tissue(v[keep], remap[all_faces], tissue.material[keep], conc,
+                  tissue.rest[keep]), keep

@@ -16,6 +16,9 @@ from toolkit.morphogenesis.mechanics import capped, local_scale
 from toolkit.morphogenesis.tissue import Tissue, face_cross, face_to_vertex, norms, vertex_normals
 from toolkit.morphogenesis.topology import Topology
 
+FEWEST_CELLS = 20
+"""Death never takes an embryo below the twenty cells of the icosahedron it grew from."""
+
 
 def doom(concentration: np.ndarray, genes: Death) -> np.ndarray:
     """(m,) how far past the threshold each cell is, in [0, 1] (0: not doomed)."""
@@ -29,19 +32,25 @@ def dying_vertices(tissue: Tissue, topology: Topology, genes: Death) -> np.ndarr
     return np.asarray(topology.incidence @ doomed.astype(np.float64) > 0)
 
 
+def pull(tissue: Tissue, topology: Topology, genes: Death) -> np.ndarray:
+    """(n, 3) the inward pull on the doomed region this cycle (a move of the growth cycle,
+    kept clear of other walls with the others)."""
+    fate = doom(tissue.concentration, genes)
+    twice_area_normal = face_cross(tissue.vertices, tissue.faces)
+    areas = 0.5 * norms(twice_area_normal)
+    depth = face_to_vertex(genes.depth * fate, areas, topology.incidence)
+    step = -vertex_normals(twice_area_normal, topology.incidence) * depth[:, None]
+    return capped(step, local_scale(tissue.vertices, topology))
+
+
 def die(tissue: Tissue, topology: Topology, genes: Death) -> tuple[Tissue, Topology]:
-    """Indent the doomed region and remove some doomed cells; returns tissue and topology."""
+    """Remove some doomed cells; returns tissue and topology."""
     fate = doom(tissue.concentration, genes)
     if not fate.any():
         return tissue, topology
-    twice_area_normal = face_cross(tissue.vertices, tissue.faces)
-    areas = 0.5 * norms(twice_area_normal)
-    pull = face_to_vertex(genes.depth * fate, areas, topology.incidence)
-    step = -vertex_normals(twice_area_normal, topology.incidence) * pull[:, None]
-    tissue = tissue.with_(vertices=tissue.vertices
-                          + capped(step, local_scale(tissue.vertices, topology)))
     doomed = np.flatnonzero(fate > 0)
     n_remove = int(np.ceil(genes.rate * len(doomed))) if genes.rate > 0 else 0
+    n_remove = min(n_remove, max(len(tissue.faces) - FEWEST_CELLS, 0) // 2)  # two per collapse
     if n_remove == 0:
         return tissue, topology
     order = doomed[np.lexsort((doomed, -fate[doomed]))][:n_remove]

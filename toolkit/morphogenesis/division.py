@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from toolkit.morphogenesis.genotype import Division
-from toolkit.morphogenesis.tissue import Tissue, cross, norms
+from toolkit.morphogenesis.tissue import Tissue, cross, face_cross, norms, vertex_normals
 from toolkit.morphogenesis.topology import Topology
 
 
@@ -31,11 +31,27 @@ def division_size(concentration: np.ndarray, genes: Division, rng: np.random.Gen
     return np.maximum(size, genes.min_cell_size)
 
 
+MATURING = 0.1
+"""Share of the cell budget (:attr:`Division.most_cells`) over which growth slows to a stop."""
+
+
+def vigour(cells: int, genes: Division) -> float:
+    """How much of its full growth an embryo of ``cells`` cells still makes: 1 until the last
+    :data:`MATURING` of its cell budget, 0 at it (a grown embryo stops growing, so it can
+    develop for any number of cycles). 1 when cells do not divide: then their number does
+    not change."""
+    if not genes.enabled:
+        return 1.0
+    room = (genes.most_cells - cells) / (MATURING * genes.most_cells)
+    return float(min(max(room, 0.0), 1.0))
+
+
 def divide(tissue: Tissue, topology: Topology, genes: Division, rng: np.random.Generator
            ) -> tuple[Tissue, Topology]:
     """Divide every cell larger than its division size and let neighbours rearrange.
 
-    Cells are divided along terminal longest edges and pairs of cells rearrange where that
+    Cells are divided along terminal longest edges, the longest first where the cell budget
+    (:attr:`Division.most_cells`) has no room for all, and pairs of cells rearrange where that
     makes them more Delaunay, in one batch on disjoint cells (a cell not handled this cycle
     is handled the next). ``topology`` is that of ``tissue``; returns the new tissue and its
     topology.
@@ -45,6 +61,9 @@ def divide(tissue: Tissue, topology: Topology, genes: Division, rng: np.random.G
                               - tissue.vertices[topology.edges[:, 1]])
     wanted = edge_len[topology.face_edges].max(axis=1) > size
     split = _terminal_edges(wanted, edge_len, topology) if wanted.any() else wanted[:0]
+    room = max((int(genes.most_cells) - len(tissue.faces)) // 2, 0)  # a split adds two cells
+    if len(split) > room:
+        split = np.sort(split[np.lexsort((split, -edge_len[split]))][:room])
     busy = np.zeros(len(tissue.faces), dtype=bool)
     busy[topology.edge_faces[split].ravel()] = True
     tissue, flipped = rearrange(tissue, topology, busy)
@@ -56,6 +75,13 @@ def divide(tissue: Tissue, topology: Topology, genes: Division, rng: np.random.G
 
 SQUEEZED = 12.0
 """Cells with an angle smaller than this (degrees) are extruded."""
+
+FLATTENED = 120.0
+"""A sliver with an angle larger than this (degrees) is a flattened cell, not a thin one:
+its longest edge is swapped for the other diagonal instead (:func:`tidy`)."""
+
+TIDY_ROUNDS = 6
+"""Rounds of extrusion, swaps and sliding :func:`tidy` makes at most."""
 
 
 def extrude_squeezed(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topology]:
@@ -83,18 +109,95 @@ def extrude_squeezed(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topolo
     return tissue, topology
 
 
+def tidy(tissue: Tissue, topology: Topology, divides: bool = True
+         ) -> tuple[Tissue, Topology]:
+    """Rid the grown surface of slivers, for as long as that makes progress.
+
+    Squeezed cells are extruded; a cell flattened into a sliver (an angle over
+    :data:`FLATTENED` degrees, as cells get where they cannot slide, in plants) swaps its
+    longest edge with its neighbour's other diagonal, crease or not; and the corners of any
+    sliver left slide along the surface toward their neighbours' centroid (moves held back
+    where they would cross a wall). Stops when no cell has an angle under :data:`SQUEEZED`
+    degrees, or after :data:`TIDY_ROUNDS` rounds. A sliver-free tissue comes back as it was.
+    Where cells do not divide (``divides`` false) the connectivity stays as it is: the corners
+    only slide.
+    """
+    from toolkit.morphogenesis.crossings import uncrossed
+
+    for _ in range(TIDY_ROUNDS):
+        if divides:
+            tissue, topology = extrude_squeezed(tissue, topology)
+        angles = _angles(tissue)
+        slivers = angles.min(axis=1) < SQUEEZED
+        if not slivers.any():
+            break
+        flattened = np.flatnonzero(slivers & (angles.max(axis=1) > FLATTENED) & divides)
+        if len(flattened):
+            longest = topology.face_edges[flattened,
+                                          (np.argmax(angles[flattened], axis=1) + 1) % 3]
+            only = np.zeros(len(topology.edges), dtype=bool)
+            only[longest] = True
+            tissue, swapped = rearrange(tissue, topology, only=only)
+            if swapped:
+                topology = Topology.of(tissue.faces, len(tissue.vertices))
+                slivers = _angles(tissue).min(axis=1) < SQUEEZED
+        corners = np.zeros(len(tissue.vertices))
+        corners[tissue.faces[slivers].ravel()] = 1.0
+        near = (topology.adjacency @ corners + corners) > 0  # and their neighbours
+        v = tissue.vertices
+        n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
+        pull = topology.adjacency @ v / topology.degree[:, None] - v
+        slide = pull - np.einsum("ij,ij->i", pull, n)[:, None] * n
+        moved = v + 0.5 * slide * near[:, None]
+        tissue = tissue.with_(vertices=uncrossed(v, moved, tissue.faces, topology))
+    return tissue, topology
+
+
+def _angles(tissue: Tissue) -> np.ndarray:
+    """(m, 3) each cell's angle at each corner, degrees."""
+    v, f = tissue.vertices, tissue.faces
+    out = np.empty(f.shape)
+    for k in range(3):
+        x = v[f[:, (k + 1) % 3]] - v[f[:, k]]
+        y = v[f[:, (k + 2) % 3]] - v[f[:, k]]
+        cos = np.einsum("ij,ij->i", x, y) / (norms(x) * norms(y)).clip(1e-300)
+        out[:, k] = np.degrees(np.arccos(cos.clip(-1.0, 1.0)))
+    return out
+
+
 FLAT = 0.9
 """Two cells rearrange only if their normals agree at least this well (cosine), so that the
 swap changes the tissue's connectivity but not its form."""
 
 
-def rearrange(tissue: Tissue, topology: Topology, busy: np.ndarray | None = None
-              ) -> tuple[Tissue, int]:
+def rearrange(tissue: Tissue, topology: Topology, busy: np.ndarray | None = None,
+              only: np.ndarray | None = None) -> tuple[Tissue, int]:
     """Swap every non-Delaunay shared edge of two nearly coplanar cells (one batch).
 
-    The swapped edges share no cell, and no cell marked ``busy``. Returns the new tissue and
-    how many edges were swapped.
+    The swapped edges share no cell, and no cell marked ``busy``; a swap whose new cells
+    would cross another cell (two sheets pressed together) is not made. With ``only`` (an
+    (e,) bool mask) just those edges are swapped if non-Delaunay, coplanar or not. Returns
+    the new tissue and how many edges were swapped.
     """
+    from toolkit.morphogenesis.crossings import crossing_pairs
+
+    busy = np.zeros(len(tissue.faces), dtype=bool) if busy is None else busy.copy()
+    while True:
+        new, swapped = _swap(tissue, topology, busy, only)
+        if len(swapped) == 0:
+            return tissue, 0
+        changed = np.zeros(len(tissue.faces), dtype=bool)
+        changed[swapped] = True
+        crossed = crossing_pairs(new.vertices, new.faces, changed).ravel()
+        if len(crossed) == 0:
+            return new, len(swapped) // 2
+        busy[crossed[changed[crossed]]] = True
+
+
+def _swap(tissue: Tissue, topology: Topology, busy: np.ndarray, only: np.ndarray | None
+          ) -> tuple[Tissue, np.ndarray]:
+    """The swaps of :func:`rearrange`, crossings not considered; returns the tissue and the
+    cells that changed."""
     v, f = tissue.vertices, tissue.faces
     corners = v[f]
     twice_area_normal = cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
@@ -110,9 +213,8 @@ def rearrange(tissue: Tissue, topology: Topology, busy: np.ndarray | None = None
     excess = -(cot[fa, (sa + 2) % 3] + cot[fb, (sb + 2) % 3])
     unit_normal = twice_area_normal / double_area[:, None]
     cos_dihedral = np.einsum("ij,ij->i", unit_normal[fa], unit_normal[fb])
-    ok = (excess > 1e-9) & (cos_dihedral > FLAT)
-    if busy is not None:
-        ok &= ~busy[fa] & ~busy[fb]
+    ok = (excess > 1e-9) & (cos_dihedral > FLAT if only is None else only)
+    ok &= ~busy[fa] & ~busy[fb]
     e = np.flatnonzero(ok)
     a, b = f[fa[e], sa[e]], f[fa[e], (sa[e] + 1) % 3]
     c, d = f[fa[e], (sa[e] + 2) % 3], f[fb[e], (sb[e] + 2) % 3]
@@ -131,7 +233,7 @@ def rearrange(tissue: Tissue, topology: Topology, busy: np.ndarray | None = None
     _, first = np.unique(new_key[pick], return_index=True)
     k = np.flatnonzero(pick)[np.sort(first)]
     if len(k) == 0:
-        return tissue, 0
+        return tissue, np.zeros(0, dtype=np.int64)
     faces = f.copy()
     faces[fa[e[k]]] = np.stack([a[k], d[k], c[k]], axis=1)
     faces[fb[e[k]]] = np.stack([d[k], b[k], c[k]], axis=1)
@@ -139,7 +241,8 @@ def rearrange(tissue: Tissue, topology: Topology, busy: np.ndarray | None = None
     mixed = 0.5 * (conc[fa[e[k]]] + conc[fb[e[k]]])
     conc[fa[e[k]]] = mixed
     conc[fb[e[k]]] = mixed
-    return tissue.with_(faces=faces, concentration=conc), len(k)
+    return (tissue.with_(faces=faces, concentration=conc),
+            np.concatenate([fa[e[k]], fb[e[k]]]))
 
 
 def _independent(edges: np.ndarray, wanted: np.ndarray, priority: np.ndarray,

@@ -89,6 +89,9 @@ class Division(_Genes):
     min_cell_size: float = gene(0.06, 0.01, 1.0, "cells with a shorter longest edge never "
                                                   "divide")
     jitter: float = gene(0.15, 0.0, 0.5, "random per-cell variation of the division size")
+    most_cells: int = gene(40000, 100, 500000, "cells at which the embryo is grown: no cell "
+                                               "divides beyond it, and growth slows over its "
+                                               "last tenth")
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,12 @@ ORIENTED_STEP = 1.5
 along its axis moves as a whole (its cells are not pushed through each other), so it may go
 further than an isotropic push (:data:`~toolkit.morphogenesis.mechanics.MAX_STEP`)."""
 
+SMALLEST = 0.5
+"""Least size of an embryo, as a share of its ancestor's (radius of the sphere of equal
+volume): death and erosion may shrink it that far, and the whole body is scaled back to it
+if they would shrink it further (its form unchanged), so an embryo never dies or weathers
+away to nothing."""
+
 RELAXATION_WITHOUT_DIVISION = 10
 """Relaxation steps per cycle (at least) when cells cannot divide: tissue that cannot add or
 rearrange cells must even them out by moving them, or growth squeezes them into slivers."""
@@ -125,8 +131,10 @@ def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng:
     weathering_seed = int(rng.integers(2**63)) if genotype.weathering.enabled else 0
     fixed = not (genotype.division.enabled or genotype.death.enabled)
     frame = mechanics.RestFrame.of(tissue, topology) if fixed else None
+    smallest = SMALLEST * polarity.body(tissue)[1]
     for cycle in range(cycles):
         tissue, topology = develop(tissue, topology, genotype, rng, weathering_seed, frame)
+        tissue = no_smaller(tissue, smallest)
         if on_cycle is not None:
             on_cycle(cycle, tissue)
     before = tissue.vertices
@@ -138,8 +146,7 @@ def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng:
         tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact)
     tissue = tissue.with_(vertices=mechanics.within(before, tissue.vertices, clear, topology,
                                                    tissue.faces))
-    if genotype.division.enabled:
-        tissue, topology = division.extrude_squeezed(tissue, topology)
+    tissue, topology = division.tidy(tissue, topology, divides=genotype.division.enabled)
     return Embryo(tissue.mesh(), genotype, cycles, tissue.concentration, tissue.material)
 
 
@@ -179,11 +186,17 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
     scale = mechanics.local_scale(start, topology)
     clear = mechanics.clearance(start, tissue.faces, topology, scale)
     push = oriented_growth(tissue, topology, genotype)
+    vigour = division.vigour(len(tissue.faces), genotype.division)
+    if genotype.death.enabled:
+        tissue = tissue.with_(vertices=tissue.vertices
+                              + death.pull(tissue, topology, genotype.death))
     if genotype.movement.enabled and not genotype.plant.enabled:
         tissue = mechanics.move(tissue, topology, genotype.movement)
-    if genotype.growth.enabled:
-        tissue = mechanics.grow(tissue, topology, genotype.growth, genotype.mechanics.contact)
-    if push is not None:
+    if genotype.growth.enabled and vigour > 0:
+        tissue = mechanics.grow(tissue, topology, genotype.growth, genotype.mechanics.contact,
+                                vigour)
+    if push is not None and vigour > 0:
+        push = push * vigour
         tissue = tissue.with_(vertices=tissue.vertices
                               + mechanics.capped(push, scale, ORIENTED_STEP))
     dents = meant_dents(tissue, topology, genotype)
@@ -202,6 +215,16 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
     growth = polarity.body(tissue)[1] / polarity.body(tissue.with_(vertices=start))[1]
     return mechanics.set_rest(tissue, topology, genotype.mechanics.plasticity, growth,
                               frame), topology
+
+
+def no_smaller(tissue: Tissue, radius: float) -> Tissue:
+    """``tissue``, scaled about its centre up to ``radius`` if its body is smaller (its rest
+    curvature scaled with it); as it was otherwise."""
+    centre, now = polarity.body(tissue)
+    if not now < radius:  # also when the volume is not positive
+        return tissue
+    k = radius / now if now > 0 else 1.0
+    return tissue.with_(vertices=centre + k * (tissue.vertices - centre), rest=tissue.rest / k)
 
 
 def meant_dents(tissue: Tissue, topology: Topology, genotype: Genotype) -> np.ndarray | None:

@@ -602,3 +602,184 @@ def topology(faces: np.ndarray, n: int) -> tuple[bool, np.ndarray, np.ndarray, n
             corner_faces[3 * f + j] = f
     inc_indptr, inc_indices = _by_rows(faces.ravel(), corner_faces, n)
     return True, edges, edge_of, halves, adj_indptr, adj_indices, inc_indptr, inc_indices
+
+
+# -- crossings (toolkit.morphogenesis.crossings) ---------------------------------------------
+
+CROSSING_TOLERANCE = 1e-9
+"""Relative slack of the segment-through-triangle test, as in :mod:`toolkit.meshcheck`."""
+
+FOLDED = -0.999
+"""Two cells that share an edge cross when their normals' cosine is below this (folded flat
+onto each other), as in :mod:`toolkit.meshcheck`."""
+
+
+@njit(cache=True)
+def crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray) -> np.ndarray:
+    """(k, 2) pairs of faces (low, high) that cross, at least one of each ``changed``; see
+    :func:`toolkit.morphogenesis.crossings.crossing_pairs`."""
+    m = f.shape[0]
+    lo = np.empty((m, 3))
+    hi = np.empty((m, 3))
+    for t in range(m):
+        for a in range(3):
+            x0, x1, x2 = v[f[t, 0], a], v[f[t, 1], a], v[f[t, 2], a]
+            lo[t, a] = min(x0, x1, x2)
+            hi[t, a] = max(x0, x1, x2)
+    # Buckets about as wide as the mean box, fewer than four per face.
+    mean_side = 0.0
+    for t in range(m):
+        mean_side += (hi[t, 0] - lo[t, 0]) + (hi[t, 1] - lo[t, 1]) + (hi[t, 2] - lo[t, 2])
+    h = max(mean_side / (3.0 * m), 1e-300)
+    g_lo = np.empty(3)
+    g_hi = np.empty(3)
+    for a in range(3):
+        g_lo[a] = lo[:, a].min()
+        g_hi[a] = hi[:, a].max()
+    while ((g_hi[0] - g_lo[0]) / h + 1.0) * ((g_hi[1] - g_lo[1]) / h + 1.0) * (
+            (g_hi[2] - g_lo[2]) / h + 1.0) > 4.0 * m:
+        h *= 1.25
+    shape = np.empty(3, dtype=np.int64)
+    for a in range(3):
+        shape[a] = int((g_hi[a] - g_lo[a]) / h) + 1
+    total = shape[0] * shape[1] * shape[2]
+    # Each face goes into every bucket its box meets: count, then fill.
+    first = np.empty((m, 3), dtype=np.int64)
+    last = np.empty((m, 3), dtype=np.int64)
+    start = np.zeros(total + 1, dtype=np.int64)
+    for t in range(m):
+        for a in range(3):
+            first[t, a] = min(int((lo[t, a] - g_lo[a]) / h), shape[a] - 1)
+            last[t, a] = min(int((hi[t, a] - g_lo[a]) / h), shape[a] - 1)
+        for b0 in range(first[t, 0], last[t, 0] + 1):
+            for b1 in range(first[t, 1], last[t, 1] + 1):
+                for b2 in range(first[t, 2], last[t, 2] + 1):
+                    start[(b0 * shape[1] + b1) * shape[2] + b2 + 1] += 1
+    for b in range(total):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    slots = np.empty(start[total], dtype=np.int64)
+    for t in range(m):
+        for b0 in range(first[t, 0], last[t, 0] + 1):
+            for b1 in range(first[t, 1], last[t, 1] + 1):
+                for b2 in range(first[t, 2], last[t, 2] + 1):
+                    b = (b0 * shape[1] + b1) * shape[2] + b2
+                    slots[fill[b]] = t
+                    fill[b] += 1
+    found_a = np.empty(16, dtype=np.int64)
+    found_b = np.empty(16, dtype=np.int64)
+    count = 0
+    for t in range(m):
+        if not changed[t]:
+            continue
+        for b0 in range(first[t, 0], last[t, 0] + 1):
+            for b1 in range(first[t, 1], last[t, 1] + 1):
+                for b2 in range(first[t, 2], last[t, 2] + 1):
+                    b = (b0 * shape[1] + b1) * shape[2] + b2
+                    for s in range(start[b], start[b + 1]):
+                        u = slots[s]
+                        if u == t or (changed[u] and u < t):
+                            continue  # each pair once: from its lower changed face
+                        # Test each pair in one bucket only: the one holding the low corner
+                        # of the two boxes' overlap.
+                        overlap = True
+                        home = True
+                        for a in range(3):
+                            low = max(lo[t, a], lo[u, a])
+                            if low > min(hi[t, a], hi[u, a]):
+                                overlap = False
+                                break
+                            cell = min(int((low - g_lo[a]) / h), shape[a] - 1)
+                            if cell != (b0 if a == 0 else (b1 if a == 1 else b2)):
+                                home = False
+                        if not overlap or not home:
+                            continue
+                        if _cross(v, f, t, u):
+                            if count == found_a.shape[0]:
+                                found_a = _grown(found_a)
+                                found_b = _grown(found_b)
+                            found_a[count] = min(t, u)
+                            found_b[count] = max(t, u)
+                            count += 1
+    out = np.empty((count, 2), dtype=np.int64)
+    out[:, 0] = found_a[:count]
+    out[:, 1] = found_b[:count]
+    return out
+
+
+@njit(cache=True)
+def _grown(a: np.ndarray) -> np.ndarray:
+    b = np.empty(2 * a.shape[0], dtype=a.dtype)
+    b[:a.shape[0]] = a
+    return b
+
+
+@njit(cache=True)
+def _cross(v: np.ndarray, f: np.ndarray, t: int, u: int) -> bool:
+    """Whether faces ``t`` and ``u`` cross (see :func:`crossing_pairs`)."""
+    shared = 0
+    st = -1  # slot in t of a shared vertex
+    su = -1
+    for i in range(3):
+        for j in range(3):
+            if f[t, i] == f[u, j]:
+                shared += 1
+                st = i
+                su = j
+    if shared == 0:
+        for k in range(3):
+            if _segment_hits(v, f[t, k], f[t, (k + 1) % 3], f[u]):
+                return True
+            if _segment_hits(v, f[u, k], f[u, (k + 1) % 3], f[t]):
+                return True
+        return False
+    if shared == 1:
+        return (_segment_hits(v, f[t, (st + 1) % 3], f[t, (st + 2) % 3], f[u])
+                or _segment_hits(v, f[u, (su + 1) % 3], f[u, (su + 2) % 3], f[t]))
+    if shared == 2:
+        return _normal_cosine(v, f[t], f[u]) < FOLDED
+    return False
+
+
+@njit(cache=True)
+def _normal_cosine(v: np.ndarray, s: np.ndarray, t: np.ndarray) -> float:
+    """Cosine of the angle between the normals of triangles ``s`` and ``t`` (vertex ids)."""
+    n0, n1, n2 = _twice_area_normal(v, s)
+    m0, m1, m2 = _twice_area_normal(v, t)
+    ln = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    lm = np.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+    if ln == 0.0 or lm == 0.0:
+        return 0.0
+    return (n0 * m0 + n1 * m1 + n2 * m2) / (ln * lm)
+
+
+@njit(cache=True)
+def _twice_area_normal(v: np.ndarray, t: np.ndarray) -> tuple[float, float, float]:
+    a, b, c = t[0], t[1], t[2]
+    x0, x1, x2 = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
+    y0, y1, y2 = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
+    return x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
+
+
+@njit(cache=True)
+def _segment_hits(v: np.ndarray, p: int, q: int, t: np.ndarray) -> bool:
+    """Whether the segment from vertex ``p`` to ``q`` passes through the interior of the
+    triangle ``t`` (vertex ids), by Moller and Trumbore's test."""
+    a, b, c = t[0], t[1], t[2]
+    d0, d1, d2 = v[q, 0] - v[p, 0], v[q, 1] - v[p, 1], v[q, 2] - v[p, 2]
+    e0, e1, e2 = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
+    g0, g1, g2 = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
+    h0, h1, h2 = d1 * g2 - d2 * g1, d2 * g0 - d0 * g2, d0 * g1 - d1 * g0  # d x g
+    det = e0 * h0 + e1 * h1 + e2 * h2
+    scale = (np.sqrt(e0 * e0 + e1 * e1 + e2 * e2) * np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+             * np.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
+    if not abs(det) > 1e-12 * max(scale, 1e-300):
+        return False
+    inv = 1.0 / det
+    s0, s1, s2 = v[p, 0] - v[a, 0], v[p, 1] - v[a, 1], v[p, 2] - v[a, 2]
+    uu = (s0 * h0 + s1 * h1 + s2 * h2) * inv
+    k0, k1, k2 = s1 * e2 - s2 * e1, s2 * e0 - s0 * e2, s0 * e1 - s1 * e0  # s x e
+    w = (d0 * k0 + d1 * k1 + d2 * k2) * inv
+    tt = (g0 * k0 + g1 * k1 + g2 * k2) * inv
+    tol = CROSSING_TOLERANCE
+    return uu > tol and w > tol and uu + w < 1.0 - tol and tt > tol and tt < 1.0 - tol

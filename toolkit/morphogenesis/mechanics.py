@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from toolkit.morphogenesis.crossings import uncrossed
 from toolkit.morphogenesis.genotype import Growth, Mechanics, Movement
 from toolkit.morphogenesis.polarity import body
 from toolkit.morphogenesis.tissue import (
@@ -55,8 +56,9 @@ def capped(step: np.ndarray, scale: np.ndarray, most: float = MAX_STEP) -> np.nd
     return step * factor[:, None]
 
 
-def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0) -> Tissue:
-    """Push each vertex outward by the growth of the cells around it.
+def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0,
+         vigour: float = 1.0) -> Tissue:
+    """Push each vertex outward by the growth of the cells around it, times ``vigour``.
 
     Growth is contact-inhibited: a vertex facing another wall of the embryo closer than
     ``2 * gap`` cell sizes slows down, and stops at ``gap``, as pressed tissue does.
@@ -65,7 +67,7 @@ def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0) ->
     areas = 0.5 * norms(twice_area_normal)
     excess = tissue.concentration[:, genes.morphogen] - genes.threshold
     per_cell = genes.basal + genes.rate * excess.clip(0.0)
-    speed = face_to_vertex(per_cell, areas, topology.incidence)
+    speed = face_to_vertex(per_cell, areas, topology.incidence) * vigour
     normal = vertex_normals(twice_area_normal, topology.incidence)
     scale = local_scale(tissue.vertices, topology)
     if gap > 0 and speed.max() > 0:
@@ -104,6 +106,12 @@ def move(tissue: Tissue, topology: Topology, genes: Movement) -> Tissue:
     return tissue.with_(vertices=tissue.vertices + step)
 
 
+STIFFEST = 0.5
+"""Largest share of its excess depth a vertex makes up in one relaxation step. Stiffer would
+overshoot: the normal part is an explicit step of the umbrella operator, whose eigenvalues
+reach 2, so a step over a half of the excess feeds its own error back larger (a body of
+stiff folds (bending 0.5, folds 8) inflated itself seventeenfold in fifteen cycles)."""
+
 DEEPEST = 0.6
 """Largest rest depth of a vertex below its neighbours, in cell sizes (an icosahedron's
 vertices lie 0.53 below theirs)."""
@@ -140,11 +148,12 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
     The normal part is surface stiffness toward the tissue's rest curvature
     (:attr:`Tissue.rest`), not toward a flat sheet: an ancestor keeps its own form, and what
     growth made stays once plasticity has set it. Folds deeper than their rest shape are
-    stiffer than bulges (``folds`` times the bending): where two lobes grow side by side, the
-    fold between them fills in instead of pinching shut. Vertices marked in ``dents`` (where
-    cells are dying) keep plain bending: those indentations are meant. With ``tangential``
-    off (plants), cells do not slide past each other. With a ``frame`` (fixed cells), rest
-    depths are measured against its cell sizes (:class:`RestFrame`).
+    stiffer than bulges (``folds`` times the bending, at most :data:`STIFFEST`): where two
+    lobes grow side by side, the fold between them fills in instead of pinching shut.
+    Vertices marked in ``dents`` (where cells are dying) keep plain bending: those
+    indentations are meant. With ``tangential`` off (plants), cells do not slide past each
+    other. With a ``frame`` (fixed cells), rest depths are measured against its cell sizes
+    (:class:`RestFrame`).
     """
     v = tissue.vertices
     inv_degree = 1.0 / topology.degree[:, None]
@@ -156,12 +165,13 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
     rest_scale = scale if frame is None else frame.now(tissue)
     rest_depth = -(tissue.rest * rest_scale**2).clip(-DEEPEST * scale, DEEPEST * scale)
     slide = genes.relaxation if tangential else 0.0
+    stiff, stiff_folds = min(genes.bending, STIFFEST), min(genes.bending * genes.folds, STIFFEST)
     for _ in range(genes.iterations if iterations is None else iterations):
         lap = topology.adjacency @ v * inv_degree - v
         depth = np.einsum("ij,ij->i", lap, n)  # > 0 where the neighbours lie outside: a fold
         excess = depth - rest_depth
         fold = excess > 0 if dents is None else (excess > 0) & ~dents
-        stiffness = np.where(fold, genes.bending * genes.folds, genes.bending)
+        stiffness = np.where(fold, stiff_folds, stiff)
         v = v + slide * (lap - depth[:, None] * n) + (stiffness * excess)[:, None] * n
     return tissue.with_(vertices=v)
 
@@ -263,6 +273,7 @@ def within(start: np.ndarray, end: np.ndarray, clear: Clearance, topology: Topol
     Then no cell may turn over or fold onto its neighbour: the moves of the corners of any
     cell that turns by more than :data:`TURN` degrees, or of two cells whose fold closes past
     :data:`FOLD` degrees, are halved until none does (and dropped if that does not suffice).
+    Last, no cell may cross another (:func:`~toolkit.morphogenesis.crossings.uncrossed`).
     """
     step = end - start
     toward = np.einsum("ncj,nj->nc", clear.directions, step)
@@ -283,7 +294,7 @@ def within(start: np.ndarray, end: np.ndarray, clear: Clearance, topology: Topol
         folds = (_fold_cosines(after, topology) < np.cos(np.radians(FOLD))) & ~folded_before
         bad[topology.edge_faces[folds].ravel()] = True
         if not bad.any():
-            return moved
+            return uncrossed(start, moved, faces, topology)
         # Hold back the whole neighbourhood, smoothly: holding back single corners would fold
         # the cells around them instead.
         held = np.zeros(len(start))
@@ -291,7 +302,7 @@ def within(start: np.ndarray, end: np.ndarray, clear: Clearance, topology: Topol
         for _ in range(2):
             held = np.maximum(held, topology.adjacency @ held / topology.degree)
         factor *= 1.0 - (1.0 if attempt >= 8 else 0.5) * held
-    return start + step * factor[:, None]
+    return uncrossed(start, start + step * factor[:, None], faces, topology)
 
 
 TURN = 60.0

@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from toolkit.morphogenesis.crossings import uncrossed
 from toolkit.morphogenesis.genotype import Weathering
 from toolkit.morphogenesis.tissue import Tissue, face_cross, norms, vertex_normals
 from toolkit.morphogenesis.topology import Topology
@@ -137,7 +138,8 @@ def weather(tissue: Tissue, topology: Topology, genes: Weathering, rng: Any = No
     tangential += spread[:, None] * (pull + depth[:, None] * normal)
     tangential = _capped(tangential, MAX_STEP * scale)
     step = normal * speed[:, None] + tangential
-    return tissue.with_(vertices=_unfolded(v, step, tissue.faces, twice_area_normal))
+    moved = _unfolded(v, step, tissue.faces, twice_area_normal)
+    return tissue.with_(vertices=uncrossed(v, moved, tissue.faces, topology))
 
 
 def _implicit_step(v: np.ndarray, topology: Topology, rate: np.ndarray) -> np.ndarray:
