@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import pymeshlab_self_intersecting_faces
-from toolkit.io import read_mesh, write_mesh
+from toolkit.io import read_mesh
 from toolkit.meshcheck import check
 from toolkit.phylogenesis.features import measure
 
@@ -65,12 +65,18 @@ def test_the_diamonds_facets_are_flat():
 def test_the_script_reproduces_the_committed_files(tmp_path):
     script = _script()
     assert tuple(script.NAMES) == NAMES
-    # The two ways ancestors are made: a faceted polytope (exact, so byte for byte) and a
-    # contoured implicit solid. The latter's isotropic remeshing (pymeshlab) gave a different
-    # triangulation on a fresh machine under load, so it is held to the same surface: sound,
-    # and every vertex within 4 % of the size (about one cell) of the committed vertices.
-    path = write_mesh(script.make("diamond"), tmp_path / "diamond.obj")
-    assert path.read_bytes() == (FOLDER / "diamond.obj").read_bytes()
+    # The two ways ancestors are made: a faceted polytope and a contoured implicit solid. The
+    # polytope's vertices are exact; its facets' triangulation is not unique (their points lie
+    # on a grid, four on a circle), and SciPy 1.17's Qhull picked other diagonals than the one
+    # that made the committed file, so it is held to the same vertices and the same surface.
+    # The contoured solid's isotropic remeshing (pymeshlab) gave a different triangulation on
+    # a fresh machine under load, so it is held to the same surface: sound, and every vertex
+    # within 4 % of the size (about one cell) of the committed vertices.
+    diamond, kept = script.make("diamond"), read_mesh(FOLDER / "diamond.obj")
+    assert np.array_equal(diamond.vertices, kept.vertices) and check(diamond).ok
+    assert len(diamond.faces) == len(kept.faces)
+    assert np.isclose(diamond.volume, kept.volume, rtol=1e-12)
+    assert np.isclose(diamond.area, kept.area, rtol=1e-12)
     from scipy.spatial import cKDTree
 
     made, committed = script.make("gourd"), read_mesh(FOLDER / "gourd.obj")
