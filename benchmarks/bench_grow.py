@@ -2,7 +2,8 @@
 
 Two goals (the morphogenesis issue): the default 40-cycle embryo (about 5,500 cells) in at most
 0.2 s, and an 80-cycle embryo of at least 20,000 cells in at most 2 s. The 80-cycle embryo is
-the default genotype grown for 80 cycles (about 70,000 cells: more than the goal asks). Each is
+the default genotype grown for 80 cycles (40,000 cells, its cell budget: more than the goal
+asks). Each is
 grown several times; the median wall time is printed, with microseconds per cell per cycle
 (the time over the sum, over cycles, of the cells alive in that cycle) and the ratio to its
 goal.
