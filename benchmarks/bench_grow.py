@@ -3,10 +3,9 @@
 Two goals (the morphogenesis issue): the default 40-cycle embryo (about 5,500 cells) in at most
 0.2 s, and an 80-cycle embryo of at least 20,000 cells in at most 2 s. The 80-cycle embryo is
 the default genotype grown for 80 cycles (40,000 cells, its cell budget: more than the goal
-asks). Each is
-grown several times; the median wall time is printed, with microseconds per cell per cycle
-(the time over the sum, over cycles, of the cells alive in that cycle) and the ratio to its
-goal.
+asks). Each is grown several times; the median wall time is printed, with microseconds per
+cell per cycle (the time over the sum, over cycles, of the cells alive in that cycle) and the
+ratio to its goal.
 
 No public implementation of virtual morphogenesis exists to compare with, so the peer run side
 by side is the closest standard mesh workload: trimesh's Laplacian smoothing of the same final
