@@ -194,6 +194,9 @@ def cases() -> list[tuple[str, list[str]]]:
         "1000000000000", "--out", "{o}")
     add("fragments select --sizes abc", "fragments", "select", "{c}/set-empty", "--sizes",
         "abc", "--out", "{o}")
+    for v in ("-0.1", "1", "nan"):
+        add(f"fragments select --min-std {v}", "fragments", "select", "{c}/set-empty",
+            "--min-std", v, "--out", "{o}")
     for target in ("{c}/good.obj", "{c}/good.obj/sub"):  # an output folder that is a file
         for argv in (["morph", good_mesh, good_mesh], ["print", good_mesh],
                      ["render", good_mesh], ["evolve", "{c}/good.toml"],

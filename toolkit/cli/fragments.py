@@ -37,6 +37,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--candidates", type=int, default=400, help="candidates sampled (400)")
     s.add_argument("--inside", type=float, default=0.5,
                    help="fraction of a fragment that must lie on the object (0.5)")
+    s.add_argument("--min-std", type=float, default=0.08,
+                   help="least standard deviation of a candidate's luminance (0-1): smooth "
+                        "shading alone matches almost anywhere (0.08)")
     s.add_argument("--window", type=int, help="search only this many pixels around each "
                                               "fragment's origin (default: whole image)")
     s.add_argument("--seed", type=int, default=0, help="seed of the candidate sampling")
@@ -56,6 +59,9 @@ def run(args: argparse.Namespace) -> int:
     except ValueError:
         raise InputError(f"--sizes {args.sizes!r}; expected comma-separated whole numbers "
                          "such as 48,64,96") from None
+    if not 0.0 <= args.min_std < 1.0:
+        raise InputError(f"--min-std {args.min_std}; expected a luminance standard deviation "
+                         "in [0, 1)")
     if args.k < 1 or args.candidates < args.k:
         raise InputError(f"--k {args.k} with --candidates {args.candidates}; expected "
                          "1 <= k <= candidates")
@@ -67,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     stimset = load_set(args.stimuli)
     require_intact(stimset)
     settings = FragmentSettings(k=args.k, sizes=sizes, candidates=args.candidates,
-                                inside=args.inside, controls=not args.no_controls,
+                                inside=args.inside, min_std=args.min_std,
+                                controls=not args.no_controls,
                                 control_mi=args.control_mi,
                                 window=args.window,
                                 seed=args.seed)

@@ -292,8 +292,8 @@ def uninformative(scores: np.ndarray, labels: Sequence[Any] | np.ndarray, count:
         if not pool:
             have = sum(1 for i in range(s.shape[1]) if shape[i] == want and mi[i] <= max_mi)
             raise InputError(f"only {have} candidates of size {want[0]}x{want[1]} carry at most "
-                             f"{max_mi} bits; expected more (sample more candidates or raise "
-                             "max_mi)")
+                             f"{max_mi} bits; expected more (sample more candidates, or let a "
+                             "control carry more bits)")
         pick = int(pool[gen.integers(len(pool))])
         picks.append(pick)
         taken.add(pick)
@@ -380,9 +380,10 @@ def candidates(images: Sequence[np.ndarray], masks: Sequence[np.ndarray],
     attempt = 0
     while len(out) < count:
         if attempt >= tries:
-            raise InputError(f"found only {len(out)} of {count} non-flat distinct candidates in "
-                             f"{tries} draws; expected more texture (lower min_std = {min_std}) "
-                             "or fewer candidates")
+            raise InputError(f"found only {len(out)} of {count} distinct candidates with a "
+                             f"luminance standard deviation of at least {min_std} in {tries} "
+                             "draws; expected more texture (or ask for fewer candidates, or a "
+                             "lower least standard deviation)")
         h, w = shapes[len(out) % len(shapes)]
         attempt += 1
         i, where = allowed[(h, w)][gen.integers(len(allowed[(h, w)]))]
