@@ -115,3 +115,12 @@ def test_a_sample_far_outside_the_space_that_crosses_itself_is_refused(cli, tmp_
     assert status == 1 and len(err.strip().splitlines()) == 1, err
     assert "pc1-01.obj" in err and "not written" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_fit_aligns_on_request_and_warns_below_thirty_objects(cli, tmp_path, meshes):
+    space = tmp_path / "space.npz"
+    status, _, err = cli("pca", "fit", *map(str, meshes), "--align", "--out", str(space))
+    assert status == 0
+    assert json.loads(space.with_suffix(".json").read_text())["aligned"] is True
+    assert err.count("\n") == 1 and "warning: a shape space of 8 objects" in err
+    assert "at least 30" in err

@@ -323,3 +323,48 @@ def test_missing_and_corrupt_files(space: ShapeSpace, tmp_path: Path) -> None:
         ShapeSpace.load(foreign)
     with pytest.raises(InputError, match="does not exist"):
         space.save(tmp_path / "no-folder" / "space.npz")
+
+
+# -- generalised Procrustes alignment (issue 15) -------------------------------------------
+
+
+def _posed(meshes: list[Mesh], seed: int) -> list[Mesh]:
+    """``meshes``, each moved, turned and resized at random (pose and size, not shape)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for m in meshes:
+        turn = Rotation.random(random_state=rng).as_matrix()
+        size = rng.uniform(0.5, 2.0)
+        out.append(Mesh(size * m.vertices @ turn.T + rng.normal(scale=3.0, size=3), m.faces))
+    return out
+
+
+def test_alignment_undoes_pose_and_size_exactly() -> None:
+    from toolkit.shapespace.pca import procrustes_align
+
+    shape = bumpy_spheres(1)[0]
+    copies = _posed([shape] * 6, seed=1)
+    aligned, sizes = procrustes_align(np.stack([m.vertices for m in copies]))
+    assert np.allclose(aligned, aligned[0], atol=1e-9)
+    centred = shape.vertices - shape.vertices.mean(axis=0)
+    unit = np.sqrt((centred**2).sum())
+    assert np.allclose(np.sort(sizes), np.sort([np.sqrt(((m.vertices - m.vertices.mean(0))**2)
+                                                        .sum()) for m in copies]))
+    # The aligned set is the shape itself, turned: same distances between all its points.
+    assert np.allclose(np.linalg.norm(aligned[0][0] - aligned[0][1:], axis=1),
+                       np.linalg.norm(centred[0] - centred[1:], axis=1) * sizes.mean() / unit)
+    with pytest.raises(InputError, match="mesh 1 has no extent"):
+        procrustes_align(np.stack([shape.vertices, np.zeros_like(shape.vertices)]))
+
+
+def test_an_aligned_space_sees_shape_not_pose_or_size(meshes: list[Mesh]) -> None:
+    posed = _posed(meshes, seed=2)
+    plain, aligned = fit(posed), fit(posed, align=True)
+    shapes = fit(meshes, align=True)
+    # Unaligned, pose and size swamp the shape differences; aligned, the space is that of
+    # the shapes themselves (the same variances, to the precision of the alignment).
+    assert plain.eigenvalues[0] > 100 * shapes.eigenvalues[0]
+    assert np.allclose(aligned.explained_variance_ratio[:5],
+                       shapes.explained_variance_ratio[:5], atol=0.02)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +13,9 @@ from toolkit.progress import say
 
 MAX_COUNT = 100_000
 """The most objects one ``pca sample`` writes."""
+
+FEWEST_OBJECTS = 30
+"""Below this many objects ``pca fit`` warns (the paper's Protocol 4 asks for 30 or more)."""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -37,6 +41,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      help="new objects are mean + w * lambda * P (eigenvalue, as the paper "
                           "writes) or mean + w * sqrt(lambda) * P (sd: weights in standard "
                           "deviations)")
+    fit.add_argument("--align", action="store_true",
+                     help="Procrustes-align and size-normalise the meshes first (generalised "
+                          "Procrustes analysis), so the components are shape, not size or "
+                          "pose")
     fit.add_argument("--out", type=Path, required=True, help="SPACE.npz to write")
     fit.set_defaults(run=run_fit)
     sample = verbs.add_parser("sample", help="new objects from a shape space",
@@ -96,9 +104,13 @@ def run_fit(args: argparse.Namespace) -> int:
     if args.out.is_dir():
         raise InputError(f"--out {args.out} is a folder; expected a .npz file to write")
     ids, meshes, inputs = _meshes(args)
-    space = fit(meshes, scale=args.scale)
+    space = fit(meshes, scale=args.scale, align=args.align)
+    if len(meshes) < FEWEST_OBJECTS:
+        say(f"warning: a shape space of {len(meshes)} objects; the paper fits at least "
+            f"{FEWEST_OBJECTS}, and fewer give noisy components", sys.stderr)
     ratio = space.explained_variance_ratio
     summary = {"space": args.out.name, "objects": ids, "scale": space.scale,
+               "aligned": args.align,
                "components": len(space.eigenvalues),
                "eigenvalues": [float(x) for x in space.eigenvalues],
                "explained_variance_ratio": [round(float(x), 9) for x in ratio]}

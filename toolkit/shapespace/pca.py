@@ -394,7 +394,51 @@ def _principal_axes(centred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return singular**2, rotation @ basis
 
 
-def fit(meshes: Sequence[Mesh], scale: str = "eigenvalue") -> ShapeSpace:
+def procrustes_align(vertices: np.ndarray, tol: float = 1e-12, most: int = 100
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Generalised Procrustes analysis of corresponding point sets (Gower 1975).
+
+    Each set is centred, scaled to unit centroid size and rotated (a proper rotation, no
+    reflection) onto the mean of all, until the mean settles; then all are scaled to the
+    inputs' mean centroid size, so the aligned sets differ in shape only, in the units of
+    the input. The first set's orientation is the frame.
+
+    Parameters
+    ----------
+    vertices : (n, v, 3) float64
+        Corresponding point sets.
+    tol : float
+        Change of the unit-size mean at which the iteration stops.
+    most : int
+        Most iterations.
+
+    Returns
+    -------
+    aligned : (n, v, 3) float64
+    sizes : (n,) float64
+        Each set's centroid size (root of its summed squared distances from its centroid).
+    """
+    x = vertices - vertices.mean(axis=1, keepdims=True)
+    sizes = np.sqrt(np.einsum("nvk,nvk->n", x, x))
+    if not np.all(sizes > 0):
+        raise InputError(f"mesh {int(np.argmin(sizes))} has no extent; expected a solid")
+    x = x / sizes[:, None, None]
+    mean = x[0].copy()
+    for _ in range(most):
+        for i in range(len(x)):
+            u, _, vt = np.linalg.svd(x[i].T @ mean)
+            flip = np.sign(np.linalg.det(u @ vt)) or 1.0
+            x[i] = x[i] @ (u @ np.diag([1.0, 1.0, flip]) @ vt)
+        new = x.mean(axis=0)
+        new /= np.sqrt(np.einsum("vk,vk->", new, new))
+        settled = np.sqrt(np.einsum("vk,vk->", new - mean, new - mean)) < tol
+        mean = new
+        if settled:
+            break
+    return x * sizes.mean(), sizes
+
+
+def fit(meshes: Sequence[Mesh], scale: str = "eigenvalue", align: bool = False) -> ShapeSpace:
     """The principal-component shape space of corresponding ``meshes``.
 
     The paper recommends at least 30 objects; fewer are allowed (``n`` objects give at most
@@ -409,6 +453,10 @@ def fit(meshes: Sequence[Mesh], scale: str = "eigenvalue") -> ShapeSpace:
         ``faces``).
     scale : {"eigenvalue", "sd"}
         The weight convention of the space, see :class:`ShapeSpace`.
+    align : bool
+        Align the meshes first by generalised Procrustes analysis
+        (:func:`procrustes_align`): then the components are differences of shape, not of
+        position, orientation or size (morphometricians' shape space).
 
     Raises
     ------
@@ -433,6 +481,8 @@ def fit(meshes: Sequence[Mesh], scale: str = "eigenvalue") -> ShapeSpace:
             raise InputError(f"mesh {i} does not correspond to mesh 0 ({why}); "
                              f"{_CORRESPONDENCE_HINT}")
     vertices = np.stack([mesh.vertices for mesh in meshes])  # (n, v, 3)
+    if align:
+        vertices = procrustes_align(vertices)[0]
     n = len(meshes)
     data = vertices.reshape(n, -1)
     mean = data.mean(axis=0)
