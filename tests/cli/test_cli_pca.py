@@ -124,3 +124,20 @@ def test_fit_aligns_on_request_and_warns_below_thirty_objects(cli, tmp_path, mes
     assert json.loads(space.with_suffix(".json").read_text())["aligned"] is True
     assert err.count("\n") == 1 and "warning: a shape space of 8 objects" in err
     assert "at least 30" in err
+
+
+def test_a_strip_that_would_cross_itself_can_be_clamped_instead(cli, tmp_path, meshes):
+    from toolkit.meshcheck import check
+
+    space = tmp_path / "space.npz"
+    assert cli("pca", "fit", *map(str, meshes), "--scale", "sd", "--out", str(space))[0] == 0
+    status, _, err = cli("pca", "sample", str(space), "--strip", "1", "--weights", "0", "40",
+                         "-40", "--clamp", "--out", str(tmp_path / "s"))
+    assert status == 0, err
+    assert err.count("\n") == 1 and "warning: 2 weights clamped" in err
+    records = [json.loads((tmp_path / "s" / f"pc1-{i:02d}.json").read_text()) for i in range(3)]
+    assert records[0]["weight"] == 0.0 and "asked" not in records[0]
+    assert records[1]["asked"] == 40.0 and 0 < records[1]["weight"] < 40
+    assert records[2]["asked"] == -40.0 and -40 < records[2]["weight"] < 0
+    for i in range(3):
+        assert check(read_mesh(tmp_path / "s" / f"pc1-{i:02d}.obj")).sound

@@ -65,6 +65,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sample.add_argument("--distribution", choices=("normal", "uniform"), default="normal")
     sample.add_argument("--spread", type=float, default=1.0,
                         help="spread of random weights, in standard deviations")
+    sample.add_argument("--clamp", action="store_true",
+                        help="with --strip: shorten each weight whose shape would cross "
+                             "itself to the furthest sound one (with a warning), instead of "
+                             "refusing the strip")
     sample.add_argument("--seed", type=int, default=0)
     sample.add_argument("--out", type=Path, required=True, help="output folder")
     sample.set_defaults(run=run_sample)
@@ -129,6 +133,8 @@ def _samples(args: argparse.Namespace, space: Any, weights: Any
              ) -> tuple[list[tuple[str, Any, dict[str, Any]]], tuple[str, dict[str, Any]] | None]:
     """The objects to write (file name, mesh, sidecar record) and the figure (name, settings),
     all made before anything is written."""
+    import numpy as np
+
     from toolkit.errors import InputError
 
     k = len(space.eigenvalues)
@@ -138,10 +144,19 @@ def _samples(args: argparse.Namespace, space: Any, weights: Any
             raise InputError(f"component {c}; this space has components 1..{k}")
     source = {"space": str(args.space), "scale": space.scale}
     if args.strip is not None:
+        asked = weights
+        if args.clamp:
+            weights = np.array([space.soundest(args.strip - 1, float(w)) for w in asked])
+            clamped = [(a, w) for a, w in zip(asked, weights, strict=True) if w != a]
+            if clamped:
+                say(f"warning: {len(clamped)} weights clamped where PC{args.strip}'s shapes "
+                    f"would cross themselves ({clamped[0][0]:+g} -> {clamped[0][1]:+.3g}, "
+                    f"{clamped[-1][0]:+g} -> {clamped[-1][1]:+.3g})", sys.stderr)
         meshes = space.strip(args.strip - 1, weights)
         out = [(f"pc{args.strip}-{i:02d}.obj", m,
-                {**source, "component": args.strip, "weight": float(w)})
-               for i, (w, m) in enumerate(zip(weights, meshes, strict=True))]
+                {**source, "component": args.strip, "weight": float(w),
+                 **({"asked": float(a)} if w != a else {})})
+               for i, (a, w, m) in enumerate(zip(asked, weights, meshes, strict=True))]
         return out, ("strip.png", {
             "labels": [f"{w:+.1f}" for w in weights], "size": 96,
             "title": f"PC{args.strip}, weights {weights[0]:+.1f} to {weights[-1]:+.1f} "

@@ -209,6 +209,28 @@ class ShapeSpace:
         coefficients[:, c] = values
         return [self.shape(row) for row in coefficients]
 
+    def soundest(self, component: int, weight: float, steps: int = 12) -> float:
+        """The weight nearest ``weight`` on its side of the mean whose shape along
+        ``component`` is sound (closed, outward, not crossing itself), found by bisection
+        between the mean (taken as sound) and ``weight`` to ``|weight| / 2**steps``;
+        ``weight`` itself when its shape is sound."""
+        from toolkit.meshcheck import check
+
+        c = self._component(component)
+
+        def sound(w: float) -> bool:
+            row = np.zeros(c + 1)
+            row[c] = w
+            return check(self.shape(row)).sound
+
+        if sound(weight):
+            return float(weight)
+        low, high = 0.0, 1.0  # sound at low * weight, not at high * weight
+        for _ in range(steps):
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if sound(mid * weight) else (low, mid)
+        return float(low * weight)
+
     def grid(self, components: Sequence[int],
              weights: Sequence[Sequence[float]]) -> list[Any]:
         """A grid of shapes over several components, the paper's ``A_{j,k}``.
