@@ -221,7 +221,7 @@ def no_smaller(tissue: Tissue, radius: float) -> Tissue:
     """``tissue``, scaled about its centre up to ``radius`` if its body is smaller (its rest
     curvature scaled with it); as it was otherwise."""
     centre, now = polarity.body(tissue)
-    if not now < radius:  # also when the volume is not positive
+    if not now < radius:  # big enough (or not a number)
         return tissue
     k = radius / now if now > 0 else 1.0
     return tissue.with_(vertices=centre + k * (tissue.vertices - centre), rest=tissue.rest / k)
