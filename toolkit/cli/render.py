@@ -32,9 +32,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g = p.add_argument_group("viewpoint and size")
     for name in ("azimuth", "elevation", "roll", "distance", "fov"):
         g.add_argument(f"--{name}", type=float)
-    g.add_argument("--size-px", type=float, help="largest extent of the object, pixels")
-    g.add_argument("--size-deg", type=float, help="largest extent, degrees of visual angle")
-    g.add_argument("--fill", type=float, help="largest extent, fraction of the image")
+    size = g.add_mutually_exclusive_group()
+    size.add_argument("--size-px", type=float, help="largest extent of the object, pixels")
+    size.add_argument("--size-deg", type=float, help="largest extent, degrees of visual angle")
+    size.add_argument("--fill", type=float, help="largest extent, fraction of the image")
+    size.add_argument("--px-per-unit", type=float,
+                   help="a world scale instead: pixels per unit of the mesh's coordinates, so "
+                        "that larger meshes make larger images")
     g.add_argument("--monitor", type=float, nargs=3, metavar=("WIDTH_PX", "WIDTH_CM", "DIST_CM"),
                    help="display for --size-deg")
     g.add_argument("--position", type=float, nargs=2, metavar=("X", "Y"),
@@ -69,12 +73,12 @@ def scene_from_args(args: argparse.Namespace) -> Any:
     for key in ("azimuth", "elevation", "roll", "distance", "fov"):
         if getattr(args, key) is not None:
             data["view"][key] = getattr(args, key)
-    if args.size_px is not None:
-        data["size"].update(pixels=args.size_px, degrees=0.0)
-    if args.size_deg is not None:
-        data["size"].update(degrees=args.size_deg, pixels=0.0)
-    if args.fill is not None:
-        data["size"].update(fill=args.fill, pixels=0.0, degrees=0.0)
+    # Each size option replaces whatever size the scene file sets (one of them at most).
+    unset = dict.fromkeys(("pixels", "degrees", "pixels_per_unit", "degrees_per_unit"), 0.0)
+    for option, key in (("size_px", "pixels"), ("size_deg", "degrees"), ("fill", "fill"),
+                        ("px_per_unit", "pixels_per_unit")):
+        if getattr(args, option) is not None:
+            data["size"].update(unset, **{key: getattr(args, option)})
     if args.monitor is not None:
         width_px, width_cm, distance_cm = args.monitor
         data["size"]["monitor"] = {"width_px": int(width_px), "width_cm": width_cm,

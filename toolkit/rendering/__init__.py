@@ -3,8 +3,9 @@
 Modules
 -------
 scene
-    :class:`~toolkit.rendering.scene.Scene` and its parts: view, size (pixels or degrees),
-    lighting, material, background, distractors; :func:`~toolkit.rendering.scene.camouflage`.
+    :class:`~toolkit.rendering.scene.Scene` and its parts: view, size (an extent in pixels or
+    degrees, or a world scale), lighting, material, background, distractors;
+    :func:`~toolkit.rendering.scene.camouflage`.
 camera
     View and projection matrices; exact sizing and placement of an object in the image.
 textures

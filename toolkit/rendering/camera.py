@@ -51,14 +51,31 @@ class Placement:
 
 def normalised(mesh: Mesh) -> np.ndarray:
     """(n, 3) vertices centred on the bounding box and scaled to radius 1."""
-    if len(mesh.faces) == 0:
-        raise InputError("mesh has no faces; nothing to render")
-    lo, hi = mesh.bounds
-    centred = mesh.vertices - (lo + hi) / 2.0
+    return _centred(mesh) / unit_radius(mesh)
+
+
+def unit_radius(mesh: Mesh) -> float:
+    """The radius :func:`normalised` divides by: the farthest vertex from the box's centre."""
+    centred = _centred(mesh)
     radius = float(np.sqrt(np.einsum("ij,ij->i", centred, centred).max()))
     if radius <= 0.0:
         raise InputError("mesh has zero size (all vertices coincide); nothing to render")
-    return centred / radius
+    return radius
+
+
+def _centred(mesh: Mesh) -> np.ndarray:
+    if len(mesh.faces) == 0:
+        raise InputError("mesh has no faces; nothing to render")
+    lo, hi = mesh.bounds
+    return mesh.vertices - (lo + hi) / 2.0
+
+
+def projected_extent(unit_vertices: np.ndarray, placement: Placement, width: int,
+                     height: int) -> float:
+    """Largest extent, pixels, of ``unit_vertices`` in the image ``placement`` makes."""
+    clip = np.c_[unit_vertices, np.ones(len(unit_vertices))] @ placement.mvp.T
+    px = (clip[:, :2] / clip[:, 3:4] + 1.0) * np.array([width, height]) / 2.0
+    return float(np.ptp(px, axis=0).max())
 
 
 def rotation(view: View) -> np.ndarray:
@@ -97,8 +114,38 @@ def place(unit_vertices: np.ndarray, view: View, size_px: float, position: tuple
         Image size, pixels.
     """
     turned = unit_vertices @ rotation(view).T
-    focal = (height / 2.0) / math.tan(math.radians(view.fov) / 2.0)  # pixels at unit depth
-    scale = _fit(turned, view, focal, size_px, width, height)
+    focal = _focal(view, height)
+    return _placed(turned, view, _fit(turned, view, focal, size_px, width, height), focal,
+                   position, width, height)
+
+
+def place_scaled(unit_vertices: np.ndarray, view: View, pixels_per_unit: float,
+                 position: tuple[float, float], width: int, height: int) -> Placement:
+    """Transforms that show ``unit_vertices`` at ``pixels_per_unit`` (at the object's centre)
+    at ``position``: a fixed world scale, so the image's size follows the object's.
+
+    Parameters are those of :func:`place`, with ``pixels_per_unit`` (image pixels per unit of
+    the normalised vertices) in place of ``size_px``.
+    """
+    focal = _focal(view, height)
+    scale = pixels_per_unit * view.distance / focal
+    if scale >= 0.95 * view.distance:
+        raise InputError(f"object at {pixels_per_unit:.0f} px per unit of radius comes within "
+                         f"reach of a camera at distance {view.distance} with field of view "
+                         f"{view.fov} deg; expected a smaller world scale, or a larger "
+                         "view.distance or view.fov")
+    return _placed(unit_vertices @ rotation(view).T, view, scale, focal, position, width,
+                   height)
+
+
+def _focal(view: View, height: int) -> float:
+    """Pixels per unit of lateral offset at unit depth."""
+    return (height / 2.0) / math.tan(math.radians(view.fov) / 2.0)
+
+
+def _placed(turned: np.ndarray, view: View, scale: float, focal: float,
+            position: tuple[float, float], width: int, height: int) -> Placement:
+    """The placement of ``turned`` (vertices in view orientation) scaled by ``scale``."""
     px = _pixels(turned * scale, view.distance, focal, width, height)
     centre = (px.min(axis=0) + px.max(axis=0)) / 2.0
     target = np.array([(position[0] + 1.0) * width / 2.0, (position[1] + 1.0) * height / 2.0])

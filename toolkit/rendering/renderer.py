@@ -25,7 +25,14 @@ import numpy as np
 from toolkit.errors import InputError
 from toolkit.mesh import Mesh, icosahedron
 from toolkit.rendering import textures
-from toolkit.rendering.camera import Placement, normalised, place
+from toolkit.rendering.camera import (
+    Placement,
+    normalised,
+    place,
+    place_scaled,
+    projected_extent,
+    unit_radius,
+)
 from toolkit.rendering.context import RenderError, gl_context, park
 from toolkit.rendering.scene import Background, Material, Scene, View
 
@@ -232,10 +239,16 @@ class Renderer:
         w, h = scene.width, scene.height
         _drain_errors(self.ctx)  # report only what this image causes
         unit = normalised(mesh)
-        size_px = scene.size.in_pixels(w, h)
-        if size_px < 1.0:
-            raise InputError(f"object size {size_px:.2f} px; expected at least 1 pixel")
-        placement = place(unit, scene.view, size_px, scene.position, w, h)
+        scale = scene.size.scale_in_pixels()
+        if scale is None:
+            size_px = scene.size.in_pixels(w, h)
+            if size_px < 1.0:
+                raise InputError(f"object size {size_px:.2f} px; expected at least 1 pixel")
+            placement = place(unit, scene.view, size_px, scene.position, w, h)
+        else:
+            placement = place_scaled(unit, scene.view, scale * unit_radius(mesh),
+                                     scene.position, w, h)
+            size_px = projected_extent(unit, placement, w, h)
         drawn, resolved = self._framebuffers(w, h, scene.samples)
         ctx = self.ctx
         transparent = scene.background.kind == "transparent"

@@ -54,6 +54,12 @@ class Monitor(_Settings):
         cm = 2.0 * self.distance_cm * math.tan(math.radians(degrees) / 2.0)
         return cm * self.width_px / self.width_cm
 
+    def degrees_for_pixels(self, pixels: float) -> float:
+        """Visual angle, degrees, of ``pixels`` centred on the screen (inverse of
+        :meth:`pixels_for_degrees`)."""
+        cm = pixels * self.width_cm / self.width_px
+        return math.degrees(2.0 * math.atan(cm / (2.0 * self.distance_cm)))
+
 
 @dataclass(frozen=True)
 class View(_Settings):
@@ -73,24 +79,48 @@ class View(_Settings):
 
 @dataclass(frozen=True)
 class Size(_Settings):
-    """How big the object appears: its largest extent in the image.
+    """How big the object appears.
 
-    Give ``pixels``, or ``degrees`` of visual angle (converted with ``monitor``); with neither,
-    the object fills ``fill`` of the smaller side of the image.
+    By default the object is scaled to a largest extent in the image: ``pixels``, or
+    ``degrees`` of visual angle (converted with ``monitor``); with neither, ``fill`` of the
+    smaller side of the image. Alternatively the object keeps its own size: a fixed world
+    scale of ``pixels_per_unit`` (or ``degrees_per_unit``) per unit of its mesh coordinates at
+    its centre, so that a larger object makes a larger image.
     """
 
     pixels: float = number(0.0, 0.0, 16384.0, "largest extent, pixels (0: not given)")
     degrees: float = number(0.0, 0.0, 170.0, "largest extent, degrees of visual angle")
     fill: float = number(0.7, 0.01, 1.0, "largest extent as a fraction of the image")
+    pixels_per_unit: float = number(0.0, 0.0, 1e9, "world scale, pixels per mesh unit")
+    degrees_per_unit: float = number(0.0, 0.0, 1e6, "world scale, degrees per mesh unit")
     monitor: Monitor = Monitor()
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        given = [name for name in ("pixels", "degrees", "pixels_per_unit", "degrees_per_unit")
+                 if getattr(self, name) > 0]
+        if len(given) > 1:
+            raise SceneError(f"size settings {' and '.join(given)} are both given; expected "
+                             "at most one of pixels, degrees, pixels_per_unit, "
+                             "degrees_per_unit (or fill alone)")
+
     def in_pixels(self, width: int, height: int) -> float:
-        """The requested largest extent in pixels for a ``width`` x ``height`` image."""
+        """The requested largest extent in pixels for a ``width`` x ``height`` image (not
+        defined at a world scale: see :meth:`scale_in_pixels`)."""
         if self.pixels > 0:
             return self.pixels
         if self.degrees > 0:
             return self.monitor.pixels_for_degrees(self.degrees)
         return self.fill * min(width, height)
+
+    def scale_in_pixels(self) -> float | None:
+        """Image pixels per mesh unit at a world scale; ``None`` when the extent is set."""
+        if self.pixels_per_unit > 0:
+            return self.pixels_per_unit
+        if self.degrees_per_unit > 0:
+            # Degrees per unit are read at the screen's centre, like degrees of extent.
+            return self.monitor.pixels_for_degrees(self.degrees_per_unit)
+        return None
 
 
 @dataclass(frozen=True)
