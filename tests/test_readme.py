@@ -42,6 +42,9 @@ SKIPPED = {
                                 "LocalCluster, tests/cli/test_cli_build.py refuses an "
                                 "address where no scheduler listens",
     ".venv/bin/dask worker": "a server on each worker machine (see dask scheduler)",
+    ".venv/bin/embryo build stimuli/recipes/bimodal-size.toml": "120 images of the Figure-3 "
+        "lineage, minutes: tests/stimset/test_sizes.py builds the same kind of targets on a "
+        "small recipe and checks them on the masks",
     ".venv/bin/embryo build stimuli/recipes/demo.toml --out stimuli/sets/demo --scheduler":
         "needs the scheduler above, at a machine's own address",
     ".venv/bin/embryo run --participant P01": "a person at the keyboard: "

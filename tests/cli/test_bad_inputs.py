@@ -111,6 +111,7 @@ def cases() -> list[tuple[str, list[str]]]:
         add(f"demo --config {t}", "demo", "--config", f"{{c}}/{t}", "--out", "{o}")
     for s in SETS:
         add(f"verify {s}", "verify", f"{{c}}/{s}")
+        add(f"report {s}", "report", f"{{c}}/{s}", "--out", "{o}")
         add(f"assign {s}", "assign", f"{{c}}/{s}", "--participants", "2")
         add(f"run --stimuli {s}", "run", "--participant", "P01", "--stimuli", f"{{c}}/{s}",
             "--data", "{o}")
@@ -142,6 +143,8 @@ def cases() -> list[tuple[str, list[str]]]:
         add(f"render --fov {v}", "render", good_mesh, "--fov", v, "--out", "{o}")
         add(f"render --distance {v}", "render", good_mesh, "--distance", v, "--out", "{o}")
         add(f"render --fill {v}", "render", good_mesh, "--fill", v, "--out", "{o}")
+        add(f"render --px-per-unit {v}", "render", good_mesh, "--px-per-unit", v,
+            "--out", "{o}")
         add(f"select --tolerance {v}", "select", "{c}/lineage", "--category", "K",
             "--count", "3", "--tolerance", v, "--out", "{o}")
         add(f"analyze --alpha {v}", "analyze", "--data", "{c}", "--stimuli", "{c}/set-empty",

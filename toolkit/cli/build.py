@@ -45,4 +45,14 @@ def run(args: argparse.Namespace) -> int:
     say(f"{args.out}: stimulus set '{stimset.name}' (seed {stimset.seed}), "
         f"{len(stimset.stimuli)} images ({counts}) on {ran_on}; manifest sha256 "
         f"{stimset.sha256[:12]}")
+    for category in stimset.categories:
+        sizes = [s.measures["size_px"] for s in stimset.select(category)
+                 if s.measures.get("size_px") is not None]
+        if len(sizes) >= 4 and max(sizes) > min(sizes):
+            from toolkit.stimset.measures import spread
+
+            d = spread(sizes)
+            say(f"  {category}: image size (sqrt of mask area) mean {d['mean']:.1f} px, CV "
+                f"{d['cv']:.3f}, bimodality coefficient {d['bimodality']:.2f}, two groups "
+                f"{d['modes_ratio']:.2f}x apart")
     return 0

@@ -35,6 +35,7 @@ from toolkit.cli import (
     morph,
     pca,
     render,
+    report,
     run,
     select,
     similarity,
@@ -46,7 +47,7 @@ from toolkit.errors import ToolkitError, UnsoundOutputError
 from toolkit.progress import ENV, QUIET, VERBOSE, detail, set_verbosity
 
 COMMANDS = (demo, grow, evolve, select, similarity, morph, pca, print_, render, check, build,
-            verify, assign, run, fragments, analyze)
+            verify, report, assign, run, fragments, analyze)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -7,10 +7,13 @@ A build has three stages, each resumable:
    role (training or test) from the set's seed, and its mesh is written to ``meshes/``.
 2. *Images*: one task per exemplar renders all of its images, each with the viewpoint, size
    and texture seed drawn from ``SeedSequence(seed, spawn_key=(3, category, exemplar,
-   view))``. Tasks run on the executor; their PNG bytes come back here and are written as
-   they arrive, each task's hashes recorded in ``.build/done/``.
-3. *Manifest*: contact sheets per category, then ``manifest.json``, written last: a folder
-   with a manifest is a complete set. ``.build/`` is then removed.
+   view))`` (an ``image_size`` target's sizes from ``spawn_key=(5, category, role)``), and
+   measures them and the exemplar's mesh (:mod:`toolkit.stimset.measures`). Tasks run on
+   the executor; their PNG bytes come back here and are written as they arrive, each task's
+   hashes and measures recorded in ``.build/done/``.
+3. *Manifest*: contact sheets per category and the set's report page
+   (:mod:`toolkit.stimset.report`), then ``manifest.json``, written last: a folder with a
+   manifest is a complete set. ``.build/`` is then removed.
 
 A build killed at any point leaves only complete files (every write is atomic) and perhaps
 unfinished ``.part`` files, which the next run removes and no manifest lists. Run again, it
@@ -38,6 +41,7 @@ from toolkit.mesh import Mesh
 from toolkit.stimset.executors import Executor
 from toolkit.stimset.manifest import (
     MANIFEST,
+    ROLES,
     Exemplar,
     Stimulus,
     StimulusSet,
@@ -45,13 +49,13 @@ from toolkit.stimset.manifest import (
     verify,
     write_manifest,
 )
-from toolkit.stimset.recipe import RecipeError, RecipeFile, Source
+from toolkit.stimset.recipe import RecipeError, RecipeFile, SetRecipe, Source
 
 STATE = ".build"
 """The folder of an unfinished build's state, inside the set's folder."""
 
 # Spawn keys under the set's seed: one stream per purpose, so no draw shifts another.
-_ROLES, _VIEWS, _PCA = 2, 3, 4
+_ROLES, _VIEWS, _PCA, _SIZES = 2, 3, 4, 5
 
 
 class BuildError(InputError):
@@ -69,17 +73,34 @@ class ExemplarTask:
     """(stimulus id, scene as a dict with absolute image paths), in order."""
 
 
-def render_exemplar(task: ExemplarTask) -> list[tuple[str, bytes, bytes]]:
-    """(stimulus id, image PNG, mask PNG) for each image of ``task`` (runs on a worker)."""
+@dataclass(frozen=True)
+class Rendered:
+    """What a worker sends back for one exemplar."""
+
+    images: list[tuple[str, bytes, bytes]]
+    """(stimulus id, image PNG, mask PNG) for each image."""
+    measures: dict[str, dict[str, Any]]
+    """Per stimulus id, what its image shows (:func:`toolkit.stimset.measures.image_measures`)."""
+    features: dict[str, float]
+    """The exemplar's mesh features (:func:`toolkit.phylogenesis.features.measure`)."""
+
+
+def render_exemplar(task: ExemplarTask) -> Rendered:
+    """Every image of ``task``, measured, and its mesh's features (runs on a worker)."""
+    from toolkit.phylogenesis.features import measure
     from toolkit.rendering.renderer import render
     from toolkit.rendering.scene import Scene
+    from toolkit.stimset.measures import image_measures
 
     mesh = Mesh(task.vertices, task.faces)
-    out = []
-    for stimulus_id, scene in task.stimuli:
-        rendering = render(mesh, Scene.from_dict(scene))
-        out.append((stimulus_id, rendering.png(), rendering.mask_png()))
-    return out
+    images, measures = [], {}
+    for stimulus_id, record in task.stimuli:
+        scene = Scene.from_dict(record)
+        rendering = render(mesh, scene)
+        images.append((stimulus_id, rendering.png(), rendering.mask_png()))
+        measures[stimulus_id] = image_measures(rendering.image, rendering.coverage,
+                                               scene.size.monitor)
+    return Rendered(images, measures, measure(mesh))
 
 
 def build(source: RecipeFile, out: str | Path, executor: Executor) -> StimulusSet:
@@ -130,8 +151,12 @@ def _build(source: RecipeFile, out: Path, identity: dict[str, Any], executor: Ex
     remove_parts(out)  # unfinished writes of a killed build: never part of the set
     exemplars, meshes, extra = _exemplars(source, out, identity, executor)
     stimuli, tasks = _plan(source, exemplars, meshes)
-    _render(out, tasks, executor)
-    extra += _sheets(out, recipe.name, [c.name for c in recipe.categories], exemplars, stimuli)
+    measures, features = _render(out, tasks, executor)
+    stimuli = [replace(s, measures=measures[s.id]) for s in stimuli]
+    exemplars = [replace(e, features=features[e.id]) for e in exemplars]
+    names = [c.name for c in recipe.categories]
+    extra += _sheets(out, recipe.name, names, exemplars, stimuli)
+    extra += _report(out, recipe.name, source.record, names, exemplars, stimuli, meshes)
     stimset = write_manifest(out, recipe.name, recipe.seed, source.record,
                              [c.name for c in recipe.categories], exemplars, stimuli, extra)
     shutil.rmtree(out / STATE)
@@ -362,6 +387,7 @@ def _plan(source: RecipeFile, exemplars: list[Exemplar], meshes: dict[str, Mesh]
     counters: dict[str, int] = {}
     stimuli: list[Stimulus] = []
     tasks: list[ExemplarTask] = []
+    extents = _image_sizes(recipe, exemplars)
     for exemplar in exemplars:
         ci = index[exemplar.category]
         ei = counters[exemplar.category] = counters.get(exemplar.category, -1) + 1
@@ -376,6 +402,11 @@ def _plan(source: RecipeFile, exemplars: list[Exemplar], meshes: dict[str, Mesh]
             fill, degrees = rng.uniform(*vary.fill), rng.uniform(*vary.degrees)
             size = replace(base.size, fill=fill,
                            degrees=degrees if vary.degrees[1] > 0 else base.size.degrees)
+            if exemplar.id in extents:
+                extent = extents[exemplar.id]
+                size = replace(base.size, pixels=extent, degrees=0.0)
+                if rendering.size_unit == "degrees":
+                    size = replace(base.size, pixels=0.0, degrees=extent)
             texture_seed = int(rng.integers(2**32)) if vary.texture_seed else base.material.seed
             scene: Scene = replace(base, view=view, size=size,
                                    material=replace(base.material, seed=texture_seed),
@@ -393,6 +424,30 @@ def _plan(source: RecipeFile, exemplars: list[Exemplar], meshes: dict[str, Mesh]
     return stimuli, tasks
 
 
+def _image_sizes(recipe: SetRecipe, exemplars: list[Exemplar]) -> dict[str, float]:
+    """The largest extent of each exemplar of a category with an ``image_size`` target.
+
+    The exemplars of each role take the target's quantiles at ``(i + 0.5) / n`` in an order
+    drawn from the set's seed, so that training and test exemplars each follow the target
+    as closely as ``n`` values can (a Kolmogorov-Smirnov distance of ``1 / 2n``).
+    """
+    from toolkit.phylogenesis.selection import quantile
+
+    extents: dict[str, float] = {}
+    for ci, category in enumerate(recipe.categories):
+        if not category.sized:
+            continue
+        for ri, role in enumerate(ROLES):
+            ids = [e.id for e in exemplars if e.category == category.name and e.role == role]
+            if not ids:
+                continue
+            values = quantile(category.image_size, (np.arange(len(ids)) + 0.5) / len(ids))
+            order = np.random.default_rng(np.random.SeedSequence(
+                recipe.seed, spawn_key=(_SIZES, ci, ri))).permutation(len(ids))
+            extents.update(zip(ids, values[order].tolist(), strict=True))
+    return extents
+
+
 def _with_paths(scene: dict[str, Any], source: RecipeFile) -> dict[str, Any]:
     """``scene`` with its image textures' paths made absolute (relative to the recipe)."""
     for part in ("material", "background"):
@@ -401,26 +456,45 @@ def _with_paths(scene: dict[str, Any], source: RecipeFile) -> dict[str, Any]:
     return scene
 
 
-def _render(out: Path, tasks: list[ExemplarTask], executor: Executor) -> None:
+def _render(out: Path, tasks: list[ExemplarTask], executor: Executor
+            ) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, float]]]:
+    """Render every task not already done; the measures of every image and the features of
+    every exemplar (kept, with the files' hashes, in each task's record)."""
     from toolkit.io import write_bytes, write_text
 
     def record(task: ExemplarTask) -> Path:
         return out / STATE / "done" / f"{task.exemplar}.json"
 
-    def finished(task: ExemplarTask) -> bool:
+    def finished(task: ExemplarTask) -> dict[str, Any] | None:
         path = record(task)
-        return path.is_file() and _intact(out, json.loads(path.read_text(encoding="utf-8")))
+        if not path.is_file():
+            return None
+        done = json.loads(path.read_text(encoding="utf-8"))
+        return done if "sha256" in done and _intact(out, done["sha256"]) else None
 
-    pending = [t for t in tasks if not finished(t)]
+    measures: dict[str, dict[str, Any]] = {}
+    features: dict[str, dict[str, float]] = {}
+    pending = []
+    for task in tasks:
+        done = finished(task)
+        if done is None:
+            pending.append(task)
+        else:
+            measures.update(done["measures"])
+            features[task.exemplar] = done["features"]
     results = executor.imap(render_exemplar, pending, "rendering")
-    for task, images in zip(pending, results, strict=True):
+    for task, rendered in zip(pending, results, strict=True):
         hashes = {}
-        for stimulus_id, png, mask in images:
+        for stimulus_id, png, mask in rendered.images:
             for folder, data in (("images", png), ("masks", mask)):
                 relative = f"{folder}/{stimulus_id}.png"
                 write_bytes(out / relative, data)
                 hashes[relative] = _sha256(data)
-        write_text(record(task), json.dumps(hashes, indent=1) + "\n")
+        write_text(record(task), json.dumps({"sha256": hashes, "measures": rendered.measures,
+                                             "features": rendered.features}, indent=1) + "\n")
+        measures.update(rendered.measures)
+        features[task.exemplar] = rendered.features
+    return measures, features
 
 
 def _sha256(data: bytes) -> str:
@@ -460,3 +534,15 @@ def _sheets(out: Path, name: str, categories: list[str], exemplars: list[Exempla
         write_bytes(out / relative, buffer.getvalue())
         written.append(relative)
     return written
+
+
+def _report(out: Path, name: str, recipe: dict[str, Any], categories: list[str],
+            exemplars: list[Exemplar], stimuli: list[Stimulus], meshes: dict[str, Mesh]
+            ) -> list[str]:
+    """The set's report page (``report/``); its files, relative to the set."""
+    from toolkit.io import is_part
+    from toolkit.stimset.report import REPORT, write_set_report
+
+    write_set_report(out / REPORT, out, name, recipe, categories, exemplars, stimuli, meshes)
+    return sorted(p.relative_to(out).as_posix() for p in (out / REPORT).rglob("*")
+                  if p.is_file() and not is_part(p))

@@ -62,6 +62,8 @@ class Exemplar:
     origin : dict
         Where it came from: lineage specimen id and genotype, source file, morph or PCA
         weights, and the seed.
+    features : dict
+        Every shape feature of its mesh (:func:`toolkit.phylogenesis.features.measure`).
     """
 
     id: str
@@ -69,6 +71,7 @@ class Exemplar:
     role: str
     mesh: str
     origin: dict[str, Any] = field(default_factory=dict)
+    features: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -87,6 +90,10 @@ class Stimulus:
         The ``SeedSequence`` entropy and spawn key its scene was drawn from.
     scene : dict
         The full :class:`~toolkit.rendering.scene.Scene` it was rendered with.
+    measures : dict
+        What the image shows, measured from its pixels: the object's area, extent and
+        position, and the luminance and contrast of object and background
+        (:func:`toolkit.stimset.measures.image_measures`).
     """
 
     id: str
@@ -97,6 +104,7 @@ class Stimulus:
     mask: str
     seed: list[int] = field(default_factory=list)
     scene: dict[str, Any] = field(default_factory=dict)
+    measures: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,20 @@ Paths in it are relative to the recipe file. The demo (``stimuli/recipes/demo.to
     [rendering.vary]
     azimuth = [0.0, 360.0]          # uniform ranges, drawn per image from its seed
 
+How big an object appears is set in one of three ways:
+
+- by default its largest extent is a fraction of the image, drawn per image from
+  ``rendering.vary.fill`` (or an extent in degrees from ``rendering.vary.degrees``), or fixed
+  by ``rendering.scene.size.pixels`` or ``degrees``: every object the same size in the image,
+  whatever its own size;
+- at a world scale, ``rendering.scene.size.pixels_per_unit`` (or ``degrees_per_unit``) per
+  unit of mesh coordinates: the object's own size reaches the image;
+- per exemplar, from a category's ``image_size`` target (a distribution as ``target`` is, in
+  ``rendering.size_unit``, pixels or degrees, every setting of its shape given): every view
+  of an exemplar has the same largest extent, and the exemplars of each role take the
+  target's quantiles in an order drawn from the seed, so that training and test exemplars
+  each follow the target (``stimuli/recipes/bimodal-size.toml``).
+
 A category's ``source`` is one of
 
 ``lineage``
@@ -88,6 +102,7 @@ class Source(_Settings):
     feature: str = ""
     target: Target = field(default_factory=Target)
     tolerance: float = number(0.15, 0.0, 1.0, "largest KS distance to the target")
+    image_size: Target = field(default_factory=Target)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -116,6 +131,11 @@ class Source(_Settings):
     @property
     def lineage_category(self) -> str:
         return self.category or self.name
+
+    @property
+    def sized(self) -> bool:
+        """Whether the category draws its exemplars' image sizes from ``image_size``."""
+        return self.image_size != Target()
 
 
 @dataclass(frozen=True)
@@ -149,6 +169,23 @@ class Rendering(_Settings):
     views_train: int = number(2, 1, 1000, "images per training exemplar")
     views_test: int = number(1, 1, 1000, "images per test exemplar")
     vary: Vary = field(default_factory=Vary)
+    size_unit: str = choice("pixels", ("pixels", "degrees"), "unit of categories' image_size")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        size = self.scene.size
+        fixed = [f"rendering.scene.size.{name}" for name in
+                 ("pixels", "degrees", "pixels_per_unit", "degrees_per_unit")
+                 if getattr(size, name) > 0]
+        if fixed and self.vary.degrees[1] > 0:
+            raise RecipeError(f"setting 'rendering.vary.degrees' draws each image's extent, but "
+                              f"'{fixed[0]}' fixes it; expected one of them")
+
+    def extent_pixels(self, value: float) -> float:
+        """An extent in ``size_unit`` as pixels (with the scene's monitor for degrees)."""
+        if self.size_unit == "degrees":
+            return self.scene.size.monitor.pixels_for_degrees(value)
+        return value
 
 
 @dataclass(frozen=True)
@@ -176,6 +213,37 @@ class SetRecipe(_Settings):
         if needs and not self.lineage:
             raise RecipeError(f"categories {needs} come from a lineage; expected 'lineage' = "
                               "the path of a virtual-phylogenesis recipe")
+        for category in self.categories:
+            if category.sized:
+                _check_image_size(category, self.rendering)
+
+
+def _check_image_size(category: Source, rendering: Rendering) -> None:
+    """Refuse an ``image_size`` target that leaves a setting to a pool (there is none), that
+    another size setting contradicts, or whose sizes would not fit the image."""
+    from toolkit.phylogenesis.selection import quantile
+
+    where = f"category '{category.name}': image_size"
+    target = category.image_size
+    if target.unset:
+        raise RecipeError(f"{where} kind '{target.kind}' needs {' and '.join(target.unset)} "
+                          f"(in {rendering.size_unit}); expected every setting of its shape")
+    size = rendering.scene.size
+    scaled = [name for name in ("pixels_per_unit", "degrees_per_unit") if getattr(size, name) > 0]
+    if scaled or rendering.vary.degrees[1] > 0:
+        other = (f"rendering.scene.size.{scaled[0]}" if scaled else "rendering.vary.degrees")
+        raise RecipeError(f"{where} sets each exemplar's extent, but '{other}' sets it too; "
+                          "expected one of them")
+    # The draws are the target's quantiles within each role (build._image_sizes): check the
+    # farthest ones, which the smaller role reaches.
+    fewest = min(n for n in (category.train, category.exemplars - category.train) if n > 0)
+    extremes = quantile(target, [0.5 / fewest, 1.0 - 0.5 / fewest])
+    low, high = (rendering.extent_pixels(float(v)) for v in extremes)
+    side = min(rendering.scene.width, rendering.scene.height)
+    if not (low >= 1.0 and high <= side):
+        raise RecipeError(f"{where} reaches {extremes[0]:.4g} to {extremes[1]:.4g} "
+                          f"{rendering.size_unit} ({low:.1f} to {high:.1f} px); expected "
+                          f"extents from 1 px to the image's smaller side, {side} px")
 
 
 @dataclass(frozen=True)
