@@ -75,9 +75,9 @@ def uncrossed(start: np.ndarray, end: np.ndarray, faces: np.ndarray, topology: T
     before: set[tuple[int, int]] | None = None
     factor = np.ones(len(start))
     moved = end
+    pairs = crossing_pairs(moved, faces, changed)
     for attempt in range(ATTEMPTS + 1):
         turned = np.flatnonzero(np.einsum("ij,ij->i", normals, face_cross(moved, faces)) <= 0)
-        pairs = crossing_pairs(moved, faces, changed)
         if len(pairs) and before is None:
             before = {tuple(p) for p in crossing_pairs(start, faces, changed).tolist()}
         new = [p for p in pairs.tolist() if tuple(p) not in (before or ())]
@@ -95,6 +95,12 @@ def uncrossed(start: np.ndarray, end: np.ndarray, faces: np.ndarray, topology: T
             held = np.maximum(held, topology.adjacency @ held / topology.degree)
         factor *= 1.0 - (1.0 if attempt >= ATTEMPTS // 2 else 0.5) * held
         moved = start + step * factor[:, None]
+        # Only the cells around the held moves moved again: the pairs of two others stand.
+        again = np.zeros(len(start), dtype=bool)
+        again[moving[held[moving] > 0]] = True
+        retest = again[faces].any(axis=1)
+        kept = pairs[~(retest[pairs[:, 0]] | retest[pairs[:, 1]])]
+        pairs = np.concatenate([kept, crossing_pairs(moved, faces, retest)])
     return start.copy()
 
 
