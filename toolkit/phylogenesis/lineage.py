@@ -34,6 +34,7 @@ from __future__ import annotations
 import json
 import re
 import string
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, ClassVar
@@ -518,25 +519,39 @@ def _descends(s: Specimen, ancestor_id: str, specimens: list[Specimen]) -> bool:
 # -- files ----------------------------------------------------------------------------------
 
 
-def save(lineage: Lineage, folder: str | Path) -> Path:
+def save(lineage: Lineage, folder: str | Path, written: Mapping[str, str] | None = None
+         ) -> Path:
     """Write ``folder/lineage.json`` and ``folder/meshes/<id>.obj``; returns the JSON path.
 
     The JSON holds the recipe, the tree (parents, generations, founders), every genotype,
-    the categories and, for each mesh file, its sha256. Meshes are written first and the JSON
-    last, so a complete ``lineage.json`` means a complete lineage. The meshes are not checked
-    again: :func:`evolve` vouched for each when it was grown or loaded (checking 75 specimens
-    costs about 6 s).
+    the categories and, for each mesh file, its path (relative to ``folder``) and sha256.
+    Meshes are written first and the JSON last, so a complete ``lineage.json`` means a
+    complete lineage. The meshes are not checked again: :func:`evolve` vouched for each when
+    it was grown or loaded (checking 75 specimens costs about 6 s).
+
+    Parameters
+    ----------
+    lineage : Lineage
+    folder : path-like
+    written : mapping of specimen id to path, optional
+        Specimens whose meshes are already written (a stimulus set's exemplars, in its
+        ``meshes/``), each path relative to ``folder``: the JSON names that file instead of a
+        second copy.
     """
     from toolkit import __version__
     from toolkit.io import sha256_of, write_mesh, write_text
 
     folder = Path(folder)
     (folder / "meshes").mkdir(parents=True, exist_ok=True)
+    written = dict(written or {})
     records = []
     for s in lineage.specimens:
-        path = write_mesh(s.mesh, folder / "meshes" / f"{s.id}.obj", refuse_unsound=False)
-        records.append({**s.record(), "mesh": f"meshes/{s.id}.obj",
-                        "sha256": sha256_of(path)})
+        relative = written.get(s.id, f"meshes/{s.id}.obj")
+        if s.id in written:
+            path = folder / relative
+        else:
+            path = write_mesh(s.mesh, folder / relative, refuse_unsound=False)
+        records.append({**s.record(), "mesh": relative, "sha256": sha256_of(path)})
     data = {"toolkit": "embryo-toolkit", "version": __version__,
             "recipe": lineage.recipe.to_dict(), "specimens": records,
             "categories": {k: list(v) for k, v in lineage.categories.items()}}

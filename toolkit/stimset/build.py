@@ -266,7 +266,12 @@ def _exemplars(source: RecipeFile, out: Path, identity: dict[str, Any], executor
         from toolkit.phylogenesis.familytree import family_tree
         from toolkit.phylogenesis.lineage import save
 
-        save(lineage, out / "lineage")
+        # An exemplar's mesh is its specimen's: the lineage names that file, not a copy.
+        written: dict[str, str] = {}
+        for e in exemplars:
+            if "specimen" in e.origin:
+                written.setdefault(e.origin["specimen"], f"../{e.mesh}")
+        save(lineage, out / "lineage", written)
         family_tree(lineage, out / "lineage" / "family-tree.png", title=recipe.name)
         extra = sorted(p.relative_to(out).as_posix() for p in (out / "lineage").rglob("*")
                        if p.is_file() and not is_part(p))
