@@ -146,6 +146,13 @@ def fresh_copy(dest: Path) -> Path:
             (dest / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(source, dest / name, follow_symlinks=False)
     (dest / ".venv").symlink_to(ROOT / ".venv")
+    # numba's on-disk cache (keyed by each source file's mtime and size, which copy2 keeps):
+    # the Python snippet imports the copy's toolkit and would otherwise compile the growth
+    # kernels afresh (half a minute) to test nothing more.
+    for cached in ROOT.glob("toolkit/**/__pycache__/*.nb[ic]"):
+        target = dest / cached.relative_to(ROOT)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(cached, target)
     return dest
 
 
