@@ -25,7 +25,8 @@ from toolkit.stimset.recipe import read_recipe
 
 ROOT = Path(__file__).resolve().parents[2]
 BIMODAL = 'image_size = { kind = "bimodal", modes = [18.0, 34.0], sd = 1.0 }\n'
-NORMAL = 'image_size = { kind = "normal", mean = 26.0, sd = 2.0 }\n'
+NORMAL = ('image_size = { kind = "normal", mean = 26.0, sd = 2.0 }\n'
+          'feature = "size"\ntarget = { kind = "uniform" }\n')
 
 
 def sized_body(k: str = BIMODAL, other: str = NORMAL) -> str:
@@ -41,7 +42,7 @@ def sized_body(k: str = BIMODAL, other: str = NORMAL) -> str:
 def sized(tmp_path_factory: pytest.TempPathFactory):
     base = tmp_path_factory.mktemp("sized")
     recipe = write_tiny(base, body=sized_body())
-    lineage = (base / "lineage.toml").read_text().replace("children = 5", "children = 12")
+    lineage = (base / "lineage.toml").read_text().replace("children = 5", "children = 16")
     (base / "lineage.toml").write_text(lineage)
     with Local(1) as executor:
         return build(read_recipe(recipe), base / "set", executor)
@@ -178,3 +179,12 @@ def test_the_set_report_is_part_of_the_set_and_opens_in_chromium(sized, tmp_path
         sized.path("report/image-sizes.png").read_bytes()
     refused = run_embryo("report", str(sized.root), "--out", str(sized.root / "report"))
     assert refused.returncode == 2 and "hashed files" in refused.stderr
+
+
+def test_the_report_shows_the_pool_a_category_was_selected_from(sized):
+    from toolkit.stimset.report import _categories_recipe, _pools
+
+    pools = _pools(sized.root, sized.categories, _categories_recipe(sized.recipe))
+    assert list(pools) == ["L"] and len(pools["L"]) >= 16  # every candidate, grown or not
+    chosen = sorted(e.features["size"] for e in sized.exemplars if e.category == "L")
+    assert set(np.round(chosen, 9)) <= set(np.round(pools["L"], 9))

@@ -7,7 +7,8 @@ writes it again elsewhere) with
 - the contact sheet of each category;
 - the image sizes each category reached, measured from the masks, against its
   ``image_size`` target where it has one, with Sarle's bimodality coefficient;
-- the mesh feature each category was selected on (or its size), against its target;
+- the mesh feature each category was selected on (or its size), against its target and
+  the lineage pool it was selected from (before and after selection);
 - the exemplars' shape-distance matrix and dendrogram (:mod:`toolkit.phylogenesis.similarity`);
 - tables of every image's measures and every exemplar's features (also as CSV).
 
@@ -75,10 +76,12 @@ def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str
     captions["image sizes"] = (
         "Largest extent of the object in each image, measured from its mask, per category; "
         "the dashed line is the category's image_size target (where it has one).")
-    figures["mesh features"] = _plot_mesh_features(categories, exemplars, tables)
+    figures["mesh features"] = _plot_mesh_features(categories, exemplars, tables,
+                                                   _pools(root, categories, tables))
     captions["mesh features"] = (
-        "Each category's exemplars on the feature it was selected on (its size when it was "
-        "not selected); the dashed line is the selection target, where it is fully given.")
+        "Each category's exemplars (blue outline) on the feature it was selected on (its size "
+        "when it was not selected), against the lineage category they were selected from "
+        "(grey); the dashed line is the selection target resolved against that pool.")
     ids = [e.id for e in exemplars]
     distances = distance_matrix([meshes[i] for i in ids])
     figures["shape distances"] = _plot_matrix(distances, [e.category for e in exemplars])
@@ -193,8 +196,34 @@ def _plot_image_sizes(categories: Sequence[str], stimuli: Sequence[Stimulus],
     return fig
 
 
+def _pools(root: Path, categories: Sequence[str], tables: dict[str, dict[str, Any]]
+           ) -> dict[str, np.ndarray]:
+    """The selection feature's values over the lineage pool of each category selected on
+    one (the set's ``lineage/`` holds every candidate, grown ones included)."""
+    from toolkit.phylogenesis.features import measure
+
+    lineage = root / "lineage" / "lineage.json"
+    selected = [c for c in categories if tables.get(c, {}).get("feature")]
+    if not selected or not lineage.is_file():
+        return {}
+    from toolkit.io import read_json, read_mesh
+
+    data = read_json(lineage, "lineage file")
+    where = {r["id"]: lineage.parent / r["mesh"] for r in data["specimens"]}
+    pools = {}
+    for category in selected:
+        table = tables[category]
+        members = data["categories"].get(table.get("category") or category, [])
+        pools[category] = np.array([measure(read_mesh(where[m]))[table["feature"]]
+                                    for m in members])
+    return pools
+
+
 def _plot_mesh_features(categories: Sequence[str], exemplars: Sequence[Exemplar],
-                        tables: dict[str, dict[str, Any]]) -> Figure:
+                        tables: dict[str, dict[str, Any]], pools: dict[str, np.ndarray]
+                        ) -> Figure:
+    from toolkit.phylogenesis.selection import density, resolve
+
     fig, axes = _panels(len(categories))
     for ax, category in zip(axes, categories, strict=True):
         table = tables.get(category, {})
@@ -203,9 +232,25 @@ def _plot_mesh_features(categories: Sequence[str], exemplars: Sequence[Exemplar]
                            if e.category == category and feature in e.features])
         if len(values) == 0:
             continue
-        target = _target(table, "target") if table.get("feature") else None
-        _histogram(ax, values, target, f"mesh {feature}")
-        ax.set_title(f"{category} (n = {len(values)} exemplars)", fontsize=9)
+        pool = pools.get(category)
+        if pool is None or len(pool) == 0:
+            _histogram(ax, values, None, f"mesh {feature}")
+        else:
+            both = np.concatenate([pool, values])
+            edges = np.linspace(both.min(), both.max() + 1e-12, 21).tolist()
+            ax.hist(pool, bins=edges, density=True, color="0.8")
+            ax.hist(values, bins=edges, density=True, histtype="step", color="tab:blue",
+                    lw=1.8)
+            from toolkit.phylogenesis.selection import Target
+
+            target = resolve(Target.from_dict(table.get("target", {})), pool)
+            x = np.linspace(edges[0], edges[-1], 400)
+            ax.plot(x, density(target, x), "--", color="tab:red", lw=1.5)
+            ax.set_xlabel(f"mesh {feature}", fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.set_yticks([])
+        shown = f", pool {len(pool)}" if pool is not None else ""
+        ax.set_title(f"{category} (n = {len(values)} exemplars{shown})", fontsize=9)
     return fig
 
 
