@@ -4,7 +4,9 @@ Every error caused by what a user gave us (a file, a recipe, a genotype, a param
 :class:`InputError`: its message is one line that names the thing and says what was expected.
 The command line prints that line and exits with status 2. When the input was fine but the
 result would not be a sound output (a grown mesh that intersects itself, say), the error is
-an :class:`UnsoundOutputError`: nothing is written, and the command line exits with status 1.
+an :class:`UnsoundOutputError`, and when it falls short of what was asked (a feature target
+no selection reached), a :class:`ShortfallError`: either way nothing is written, and the
+command line exits with status 1.
 """
 
 
@@ -18,3 +20,8 @@ class InputError(ToolkitError, ValueError):
 
 class UnsoundOutputError(ToolkitError):
     """An output would be unsound (e.g. a self-intersecting mesh), so nothing was written."""
+
+
+class ShortfallError(ToolkitError):
+    """The result would fall short of what was asked (a target not reached): nothing was
+    written, and the message says what was reached."""

@@ -46,3 +46,18 @@ def test_bad_requests(lineage):
         select_members(lineage, "Z", "size", Target(), 3)
     with pytest.raises(InputError, match="unknown feature 'colour'"):
         select_members(lineage, "K", "colour", Target(), 3)
+
+
+def test_a_target_beyond_the_pool_steers_the_lineage_toward_it(lineage):
+    from toolkit.phylogenesis.features import measure
+
+    values = np.array([measure(lineage[m].mesh)["elongation"] for m in lineage.categories["L"]])
+    low, high = float(values.min()), float(values.max())
+    wide = Target(kind="uniform", low=low, high=high + 1.5 * (high - low))
+    chosen = select_members(lineage, "L", "elongation", wide, 16, tolerance=0.15)
+    assert chosen.selection.ok(0.15) and chosen.values.max() >= wide.high
+    # the members nearest the missing values became parents of further generations
+    new = [chosen.lineage[m] for m in chosen.pool[len(values):]]
+    assert new and max(s.generation for s in new) > max(s.generation for s in
+                                                        lineage.specimens)
+    assert all(s.mesh.corresponds(new[0].mesh) for s in new)

@@ -16,7 +16,7 @@ from stimset_recipes import write_tiny
 
 from conftest import crossing_pair, run_embryo
 from toolkit.io import read_mesh
-from toolkit.stimset.build import BuildError, build
+from toolkit.stimset.build import build
 from toolkit.stimset.executors import Dask, Local
 from toolkit.stimset.manifest import load_set, verify
 from toolkit.stimset.recipe import RecipeError, read_recipe
@@ -218,8 +218,13 @@ def test_an_impossible_distribution_target_is_refused(tmp_path):
     recipe = write_tiny(tmp_path, body=Path(write_tiny(tmp_path)).read_text().replace(
         'name = "L"\n', 'name = "L"\nfeature = "size"\ntolerance = 0.05\n'
                         'target = { kind = "normal", mean = 100.0, sd = 0.01 }\n'))
-    with Local(1) as executor, pytest.raises(BuildError, match="no 4 members reach"):
-        build(read_recipe(recipe), tmp_path / "out", executor)
+    result = run_embryo("build", str(recipe), "--out", str(tmp_path / "out"), "--workers", "1")
+    # The input was fine; the result falls short: exit 1, saying what was reached.
+    assert result.returncode == 1, result.stderr
+    line, = result.stderr.strip().splitlines()
+    assert "no 4 members reach the normal target for 'size': KS distance 1.000" in line
+    assert "the pool spanning" in line and "the target 99.98 to 100" in line
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_folder_holding_another_set_is_refused(reference, tmp_path):

@@ -43,7 +43,7 @@ from toolkit.cli import (
 )
 from toolkit.cli import print as print_
 from toolkit.cli.usage import Parser, examples
-from toolkit.errors import ToolkitError, UnsoundOutputError
+from toolkit.errors import ShortfallError, ToolkitError, UnsoundOutputError
 from toolkit.progress import ENV, QUIET, VERBOSE, detail, set_verbosity
 
 COMMANDS = (demo, grow, evolve, select, similarity, morph, pca, print_, render, check, build,
@@ -116,7 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def guarded(prog: str, call: Callable[[], int]) -> int:
     """``call()``, with bad input reported as one line on stderr and exit status 2 (an
-    unsound output withheld: one line and exit status 1).
+    unsound output, or one short of its target, withheld: one line and exit status 1).
 
     Parameters
     ----------
@@ -132,7 +132,7 @@ def guarded(prog: str, call: Callable[[], int]) -> int:
     """
     try:
         return call()
-    except UnsoundOutputError as exc:
+    except (UnsoundOutputError, ShortfallError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 1
     except ToolkitError as exc:

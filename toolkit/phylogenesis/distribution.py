@@ -3,8 +3,12 @@
 The members of a category are measured (:mod:`toolkit.phylogenesis.features`), and n of them
 are chosen so that a feature follows a target distribution
 (:mod:`toolkit.phylogenesis.selection`), e.g. bimodal size by leaving out mid-sized objects.
-When the category has too few suitable candidates, more are grown: further children of the
-parents of its last generation, with the next seeds in line, so the result is reproducible.
+When the category has too few suitable candidates, more are grown, with the next seeds in
+line, so the result is reproducible: further children of the parents of its last generation
+while the pool spans the values the target asks for; once the target asks for values beyond
+the pool's range, the lineage is steered instead: the members nearest those values become
+parents of a further generation (grown as the last one was), so each round reaches further
+out, as breeders select parents by a trait.
 """
 
 from __future__ import annotations
@@ -15,7 +19,16 @@ import numpy as np
 
 from toolkit.errors import InputError
 from toolkit.parallel import Mapper
-from toolkit.phylogenesis.lineage import Birth, Lineage, Specimen, give_birth, scaled
+from toolkit.phylogenesis.lineage import (
+    SPECIMEN_ID,
+    Birth,
+    Generation,
+    Lineage,
+    Recipe,
+    Specimen,
+    give_birth,
+    scaled,
+)
 from toolkit.phylogenesis.selection import Selection, Target, select, shortfall
 
 
@@ -88,7 +101,9 @@ def select_members(lineage: Lineage, category: str, feature: str, target: Target
     for _ in range(max_rounds):
         if len(pool) >= count and not shortfall(np.asarray(values), count, target, tolerance):
             break
-        births = _more_candidates(lineage, pool, max(count // 2, 8))
+        k = max(count // 2, 8)
+        births = (_steered(lineage, pool, np.asarray(values), count, target, k)
+                  or _more_candidates(lineage, pool, k))
         new = (mapper or mapper_for(jobs))(give_birth, births, "more candidates")
         lineage = _with(lineage, new, category)
         pool += [s.id for s in new]
@@ -109,7 +124,7 @@ def _more_candidates(lineage: Lineage, pool: list[str], k: int) -> list[Birth]:
                          "more of")
     parents = list(dict.fromkeys(lineage[m].parent for m in pool
                                  if lineage[m].generation == last))
-    plan = lineage.recipe.plan(last)
+    plan = _plan(lineage.recipe, last)
     if last <= lineage.recipe.division_until:
         raise InputError("more candidates can only be grown in a generation without "
                          f"division (generation {last} divides); choose from a later one")
@@ -126,6 +141,53 @@ def _more_candidates(lineage: Lineage, pool: list[str], k: int) -> list[Birth]:
                             cycles=plan.cycles, seed=lineage.recipe.seed, index=index,
                             mutation=scaled(lineage.recipe.mutation, plan.mutation)))
     return births
+
+
+def _steered(lineage: Lineage, pool: list[str], values: np.ndarray, count: int,
+             target: Target, k: int) -> list[Birth]:
+    """Children of the members nearest the values the target asks for beyond the pool's
+    range, in the generation after each parent's; none while the pool spans the target."""
+    from toolkit.phylogenesis.selection import target_quantiles
+
+    low, high = float(values.min()), float(values.max())
+    if not high > low:
+        return []
+    wanted = target_quantiles(target, values, count)
+    beyond = np.maximum(low - wanted, wanted - high)
+    order = np.argsort(-beyond, kind="stable")
+    order = order[beyond[order] > 0][:k]
+    recipe = lineage.recipe
+    # A child of a parent from the last dividing generation on grows without division.
+    first = max(recipe.division_until, recipe.first_generation)
+    able = [i for i, m in enumerate(pool) if lineage[m].generation >= first]
+    if len(order) == 0 or not able:
+        return []
+    last = max(lineage[m].generation for m in pool)
+    plan = _plan(recipe, last)
+    taken: dict[int, int] = {}
+    for s in lineage.specimens:
+        if SPECIMEN_ID.fullmatch(s.id):
+            taken[s.generation] = max(taken.get(s.generation, -1), int(s.id.split("-")[1]))
+    births = []
+    for j in range(k):
+        w = wanted[order[j % len(order)]]
+        parent = lineage[pool[able[int(np.argmin(np.abs(values[able] - w)))]]]
+        generation = parent.generation + 1
+        index = taken.get(generation, -1) + 1
+        taken[generation] = index
+        births.append(Birth(id=f"G{generation}-{index}", generation=generation,
+                            parent=parent.id, founder=parent.founder, mesh=parent.mesh,
+                            material=parent.material,
+                            genotype=parent.genotype or lineage.recipe.genotype,
+                            cycles=plan.cycles, seed=lineage.recipe.seed, index=index,
+                            mutation=scaled(lineage.recipe.mutation, plan.mutation)))
+    return births
+
+
+def _plan(recipe: Recipe, generation: int) -> Generation:
+    """The settings a candidate of ``generation`` grows with: the recipe's own, or its last
+    generation's for a generation steering added."""
+    return recipe.plan(min(generation, recipe.first_generation + len(recipe.generations) - 1))
 
 
 def _with(lineage: Lineage, new: list[Specimen], category: str) -> Lineage:

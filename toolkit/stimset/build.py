@@ -59,7 +59,7 @@ _ROLES, _VIEWS, _PCA, _SIZES = 2, 3, 4, 5
 
 
 class BuildError(InputError):
-    """A build that cannot go on: a folder holding another set, an unreachable target."""
+    """A build that cannot go on: a folder holding another set, or another build in it."""
 
 
 @dataclass(frozen=True)
@@ -321,10 +321,16 @@ def _category_meshes(source: RecipeFile, ci: int, category: Source, lineage: Any
         chosen = select_members(lineage, name, category.feature, category.target, n,
                                 tolerance=category.tolerance, mapper=executor.map)
         if not chosen.selection.ok(category.tolerance):
-            raise BuildError(
+            from toolkit.errors import ShortfallError
+            from toolkit.phylogenesis.selection import quantile, resolve
+
+            reach = quantile(resolve(category.target, chosen.values), [0.01, 0.99])
+            raise ShortfallError(
                 f"{where}: no {n} members reach the {category.target.kind} target for "
-                f"'{category.feature}' (KS distance {chosen.selection.distance:.3f} after "
-                f"growing {chosen.grown} more; expected at most {category.tolerance})")
+                f"'{category.feature}': KS distance {chosen.selection.distance:.3f} (expected "
+                f"at most {category.tolerance}) after growing {chosen.grown} more, the pool "
+                f"spanning {chosen.values.min():.4g} to {chosen.values.max():.4g} and the "
+                f"target {reach[0]:.4g} to {reach[1]:.4g} (its 1st to 99th percentiles)")
         lineage, members = chosen.lineage, chosen.members
     else:
         pool = sorted(lineage.categories[name],
