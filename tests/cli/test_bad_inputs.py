@@ -184,6 +184,9 @@ def cases() -> list[tuple[str, list[str]]]:
             "--out", "{o}")
         add(f"build --workers {v}", "build", "{c}/good.toml", "--workers", v, "--out", "{o}")
         add(f"assign --participants {v}", "assign", "{c}/set-empty", "--participants", v)
+        for option in ("--max-run", "--exemplar-gap"):
+            add(f"assign {option} {v}", "assign", "{c}/set-empty", "--participants", "2",
+                option, v)
         add(f"run --session {v}", "run", "--participant", "P01", "--stimuli", "{c}/set-empty",
             "--session", v, "--data", "{o}")
         add(f"fragments select --k {v}", "fragments", "select", "{c}/set-empty", "--k", v,

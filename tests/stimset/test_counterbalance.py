@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from PIL import Image
 
 from conftest import run_embryo
@@ -194,3 +196,84 @@ def test_a_leftover_lock_file_is_no_lock_and_a_held_lock_dies_with_its_process(t
         holder.wait()
         holder.stdout.close()
     assert cb.claim(stimset, "P02").slot == 1  # the kernel dropped the killed holder's lock
+
+
+# -- sequence constraints -----------------------------------------------------------------
+
+def trials(counts: list[int], views: int) -> list[tuple[str, str]]:
+    """(category, exemplar) for ``counts[c]`` exemplars of category c, ``views`` each."""
+    return [(f"C{c}", f"C{c}-{e}") for c, n in enumerate(counts) for e in range(n)
+            for _ in range(views)]
+
+
+def runs_and_gaps(order: list[tuple[str, str]]) -> tuple[int, int | None]:
+    labels = [c for c, _ in order]
+    longest = max(cb.longest_runs(labels).values())
+    last: dict[str, int] = {}
+    gap = None
+    for position, (_, exemplar) in enumerate(order):
+        if exemplar in last:
+            between = position - last[exemplar] - 1
+            gap = between if gap is None else min(gap, between)
+        last[exemplar] = position
+    return longest, gap
+
+
+@settings(max_examples=150, deadline=None, derandomize=True, database=None)
+@given(counts=st.lists(st.integers(1, 12), min_size=2, max_size=4),
+       views=st.integers(1, 3), max_run=st.integers(0, 4), gap=st.integers(0, 3),
+       seed=st.integers(0, 2**32 - 1))
+def test_every_order_obeys_its_constraints_or_is_refused_for_a_reason(counts, views, max_run,
+                                                                      gap, seed):
+    items = trials(counts, views)
+    rng = np.random.default_rng(seed)
+    biggest = max(counts) * views
+    others = len(items) - biggest
+    try:
+        order = cb.constrained_order(items, rng, max_run, gap)
+    except cb.AssignmentError as exc:
+        message = str(exc)
+        if "cannot be ordered" in message:  # impossible by counting: say so only then
+            assert max_run and biggest > max_run * (others + 1)
+        else:  # a search that found nothing: only with an exemplar gap to keep
+            assert gap and "no order" in message
+        return
+    assert sorted(order) == list(range(len(items)))
+    shown = [items[i] for i in order]
+    longest, fewest = runs_and_gaps(shown)
+    assert not max_run or longest <= max_run
+    assert not gap or fewest is None or fewest >= gap
+    if max_run and not gap:  # the run limit alone is refused only when impossible
+        assert biggest <= max_run * (others + 1)
+
+
+def test_constrained_assignments_continue_runs_across_blocks_and_print_their_statistics(
+        tmp_path):
+    stimset = make_set(tmp_path, categories="KLM", train=12, test=4)
+    design = cb.Design(keys=("a", "s", "d"), blocks=3, seed=2, max_run=2, exemplar_gap=0)
+    for slot in range(12):
+        a = cb.assignment(stimset, design, slot)
+        whole = [i.split("-")[0] for block in a.training for i in block]
+        assert max(cb.longest_runs(whole).values()) <= 2
+        assert max(cb.longest_runs([i.split("-")[0] for i in a.test]).values()) <= 2
+        assert sorted(i for b in a.training for i in b) == sorted(
+            s.id for s in stimset.select(role="train"))
+    plain = cb.assignment(stimset, cb.Design(keys=("a", "s", "d"), blocks=3, seed=2), 0)
+    again = cb.assignment(stimset, cb.Design(keys=("a", "s", "d"), blocks=3, seed=2), 0)
+    assert plain == again  # designs without constraints keep their plain shuffles
+    result = run_embryo("assign", str(tmp_path), "--participants", "12", "--keys", "a,s,d",
+                        "--blocks", "3", "--max-run", "2")
+    assert result.returncode == 0, result.stderr
+    line = next(x for x in result.stdout.splitlines() if "sequences:" in x)
+    assert "longest run K 2, L 2, M 2" in line and "K>L" in line
+
+
+def test_an_impossible_run_limit_is_one_line_and_status_2(tmp_path):
+    stimset = make_set(tmp_path / "a", train=8, test=2)
+    with pytest.raises(cb.AssignmentError, match="cannot be ordered with max_run = 1"):
+        cb.constrained_order(trials([6, 2], 1), np.random.default_rng(0), 1, 0)
+    result = run_embryo("assign", str(stimset.root), "--participants", "2", "--max-run", "0")
+    assert result.returncode == 0
+    bad = run_embryo("assign", str(stimset.root), "--participants", "2", "--max-run", "-1")
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+    assert "max_run" in bad.stderr

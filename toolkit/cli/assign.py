@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 from collections import Counter
+from itertools import pairwise
 from pathlib import Path
+from typing import Any
 
 from toolkit.cli.usage import examples
 from toolkit.progress import say
@@ -25,6 +27,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--keys", help="response keys, one per category, comma-separated (f,j)")
     p.add_argument("--blocks", type=int, help="training blocks")
     p.add_argument("--seed", type=int, help="seed of the trial orders")
+    p.add_argument("--max-run", type=int,
+                   help="most trials of one category in a row (0: any)")
+    p.add_argument("--exemplar-gap", type=int,
+                   help="least other trials between two images of one exemplar (0: any)")
     p.set_defaults(run=run)
 
 
@@ -40,8 +46,9 @@ def run(args: argparse.Namespace) -> int:
         changes["keys"] = tuple(k.strip() for k in args.keys.split(","))
     if args.blocks is not None:
         changes["blocks"] = args.blocks
-    if args.seed is not None:
-        changes["seed"] = args.seed
+    for option in ("seed", "max_run", "exemplar_gap"):
+        if getattr(args, option) is not None:
+            changes[option] = getattr(args, option)
     design = cb.Design.from_dict({**design.to_dict(), **changes}, "counterbalance")
     paths = cb.prepare(stimset, design, args.participants)
     chosen = [cb.assignment(stimset, design, slot) for slot in range(args.participants)]
@@ -51,4 +58,33 @@ def run(args: argparse.Namespace) -> int:
         f"{cb.cycle(stimset, design)} participants")
     say("  keys: " + "; ".join(f"{m} x{n}" for m, n in sorted(mappings.items())))
     say("  block orders: " + "; ".join(f"{o} x{n}" for o, n in sorted(orders.items())))
+    say("  " + _sequences(stimset, chosen))
     return 0
+
+
+def _sequences(stimset: Any, chosen: list[Any]) -> str:
+    """The sequence statistics over these assignments: runs, gaps, transitions."""
+    from toolkit.stimset.counterbalance import longest_runs
+
+    of = {s.id: s for s in stimset.stimuli}
+    runs: dict[str, int] = {}
+    gap: int | None = None
+    transitions: Counter[tuple[str, str]] = Counter()
+    for a in chosen:
+        for phase in ([i for block in a.training for i in block], list(a.test)):
+            labels = [of[i].category for i in phase]
+            for c, n in longest_runs(labels).items():
+                runs[c] = max(runs.get(c, 0), n)
+            transitions.update(pairwise(labels))
+            last: dict[str, int] = {}
+            for position, i in enumerate(phase):
+                e = of[i].exemplar
+                if e in last:
+                    between = position - last[e] - 1
+                    gap = between if gap is None else min(gap, between)
+                last[e] = position
+    longest = ", ".join(f"{c} {n}" for c, n in sorted(runs.items()))
+    pairs = ", ".join(f"{a}>{b} {n}" for (a, b), n in sorted(transitions.items()))
+    fewest = "no exemplar shown twice" if gap is None else f"fewest trials between two " \
+        f"images of one exemplar {gap}"
+    return f"sequences: longest run {longest}; {fewest}; transitions {pairs}"

@@ -157,8 +157,8 @@ def _build(source: RecipeFile, out: Path, identity: dict[str, Any], executor: Ex
     names = [c.name for c in recipe.categories]
     extra += _sheets(out, recipe.name, names, exemplars, stimuli)
     extra += _report(out, recipe.name, source.record, names, exemplars, stimuli, meshes)
-    stimset = write_manifest(out, recipe.name, recipe.seed, source.record,
-                             [c.name for c in recipe.categories], exemplars, stimuli, extra)
+    stimset = write_manifest(out, recipe.name, recipe.seed, source.record, names, exemplars,
+                             stimuli, extra)
     shutil.rmtree(out / STATE)
     return stimset
 

@@ -11,7 +11,10 @@ Each participant takes the next *slot*. A slot decides
   equally often, and follows every other block equally often; ``2 * blocks`` rows when
   ``blocks`` is odd);
 - the order of the trials within each block and of the test trials: shuffled from
-  ``SeedSequence(seed, spawn_key=(slot,))``.
+  ``SeedSequence(seed, spawn_key=(slot,))``, under the design's sequence constraints when it
+  sets any (:func:`constrained_order`): at most ``max_run`` trials of one category in a row
+  (across the boundaries of training blocks too), and at least ``exemplar_gap`` other trials
+  between two images of one exemplar.
 
 Slot ``s`` takes key mapping ``s mod M`` and block order ``(s mod M + s div M) mod R``: over
 every ``M * R`` participants from slot 0 each combination of mapping and order occurs exactly
@@ -58,6 +61,9 @@ class Design(Params):
     keys: tuple[str, ...] = ("f", "j")
     blocks: int = number(2, 1, 100, "training blocks the training images are dealt into")
     seed: int = number(0, 0, 2**32 - 1, "seed of the trial orders")
+    max_run: int = number(0, 0, 10000, "most trials of one category in a row (0: any)")
+    exemplar_gap: int = number(0, 0, 10000, "least other trials between two images of one "
+                                            "exemplar (0: any)")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -166,12 +172,157 @@ def assignment(stimset: StimulusSet, design: Design, slot: int) -> Assignment:
     order = orders[(slot % len(mappings) + slot // len(mappings)) % len(orders)]
     rng = np.random.default_rng(np.random.SeedSequence(design.seed, spawn_key=(slot,)))
     dealt = deal(stimset, design.blocks)
-    training = tuple(tuple(dealt[b][i] for i in rng.permutation(len(dealt[b]))) for b in order)
     test_ids = [s.id for s in stimset.select(role="test")]
     if not test_ids:
         raise AssignmentError(f"stimulus set {stimset.root} has no test images")
-    test = tuple(test_ids[i] for i in rng.permutation(len(test_ids)))
+    if not (design.max_run or design.exemplar_gap):
+        # No constraints: plain shuffles (the orders of designs from before constraints).
+        training = tuple(tuple(dealt[b][i] for i in rng.permutation(len(dealt[b])))
+                         for b in order)
+        test = tuple(test_ids[i] for i in rng.permutation(len(test_ids)))
+    else:
+        by_id = {s.id: (s.category, s.exemplar) for s in stimset.stimuli}
+        blocks: list[tuple[str, ...]] = []
+        before: list[tuple[str, str]] = []  # a run goes on across a block boundary
+        for b in order:
+            items = [by_id[i] for i in dealt[b]]
+            shown = constrained_order(items, rng, design.max_run, design.exemplar_gap, before)
+            blocks.append(tuple(dealt[b][i] for i in shown))
+            before += [items[i] for i in shown]
+        training = tuple(blocks)
+        items = [by_id[i] for i in test_ids]
+        shown = constrained_order(items, rng, design.max_run, design.exemplar_gap)
+        test = tuple(test_ids[i] for i in shown)
     return Assignment(slot, None, mapping, order, training, test, stimset.sha256, design)
+
+
+ORDER_ATTEMPTS = 200
+"""Fresh starts :func:`constrained_order` makes before it gives up on a design."""
+
+
+def constrained_order(items: list[tuple[str, str]], rng: np.random.Generator, max_run: int,
+                      exemplar_gap: int, before: list[tuple[str, str]] | None = None
+                      ) -> list[int]:
+    """A random order of ``items`` that obeys the sequence constraints.
+
+    Parameters
+    ----------
+    items : list of (category, exemplar)
+        The trials to order.
+    rng : numpy.random.Generator
+        Draws the order (a pure function of its state).
+    max_run : int
+        At most this many trials of one category in a row (0: any).
+    exemplar_gap : int
+        At least this many other trials between two trials of one exemplar (0: any).
+    before : list of (category, exemplar), optional
+        Trials already shown just before (earlier blocks): runs and gaps continue from them.
+
+    Returns
+    -------
+    list of int
+        Indices into ``items``, in presentation order.
+
+    Raises
+    ------
+    AssignmentError
+        When no order can obey the constraints (a category too many for its run limit), or
+        none was found in :data:`ORDER_ATTEMPTS` random starts.
+
+    Each trial is drawn at random from those that break no constraint and leave the rest
+    arrangeable under the run limit (each category at most ``max_run`` times one more than
+    the trials of other categories left); a start that runs into a dead end (an exemplar's
+    gap) is abandoned for a fresh one.
+    """
+    tail = list(before or [])
+    counts: dict[str, int] = {}
+    for category, _ in items:
+        counts[category] = counts.get(category, 0) + 1
+    if max_run and not _arrangeable(counts, *_run_at_end(tail), max_run):
+        biggest = max(counts, key=lambda c: counts[c])
+        raise AssignmentError(
+            f"{counts[biggest]} trials of category '{biggest}' among {len(items)} cannot be "
+            f"ordered with max_run = {max_run} (at most {max_run} in a row needs at least "
+            f"{-(-counts[biggest] // max_run) - 1} trials of other categories between them); "
+            "expected a larger max_run or more even categories")
+    for _ in range(ORDER_ATTEMPTS):
+        order = _attempt(items, rng, max_run, exemplar_gap, tail, dict(counts))
+        if order is not None:
+            return order
+    raise AssignmentError(f"no order of {len(items)} trials found with max_run = {max_run} and "
+                          f"exemplar_gap = {exemplar_gap} in {ORDER_ATTEMPTS} attempts; "
+                          "expected a smaller exemplar_gap (fewer views per exemplar) or a "
+                          "larger max_run")
+
+
+def _run_at_end(shown: list[tuple[str, str]]) -> tuple[str | None, int]:
+    """The category of the last trial shown and how many of it end the sequence."""
+    if not shown:
+        return None, 0
+    last, run = shown[-1][0], 0
+    for category, _ in reversed(shown):
+        if category != last:
+            break
+        run += 1
+    return last, run
+
+
+def _arrangeable(counts: dict[str, int], last: str | None, run: int, max_run: int) -> bool:
+    """Whether trials in these ``counts`` can follow a run of ``run`` trials of ``last``
+    without any category running longer than ``max_run``: each category needs a trial of
+    another between every ``max_run`` of its own (the first ``max_run - run`` of ``last``)."""
+    total = sum(counts.values())
+    for category, n in counts.items():
+        first = max_run - run if category == last else max_run
+        if n > first + max_run * (total - n):
+            return False
+    return True
+
+
+def _attempt(items: list[tuple[str, str]], rng: np.random.Generator, max_run: int,
+             exemplar_gap: int, tail: list[tuple[str, str]], counts: dict[str, int]
+             ) -> list[int] | None:
+    shown = list(tail)
+    seen = {exemplar: len(shown) - 1 - i for i, (_, exemplar) in enumerate(reversed(shown))}
+    left = list(range(len(items)))
+    order: list[int] = []
+    while left:
+        last, run = _run_at_end(shown)
+        allowed = []
+        for i in left:
+            category, exemplar = items[i]
+            if max_run and category == last and run >= max_run:
+                continue
+            if exemplar_gap and exemplar in seen and len(shown) - seen[exemplar] <= exemplar_gap:
+                continue
+            if max_run:
+                counts[category] -= 1
+                ok = _arrangeable(counts, category, run + 1 if category == last else 1,
+                                  max_run)
+                counts[category] += 1
+                if not ok:
+                    continue
+            allowed.append(i)
+        if not allowed:
+            return None
+        pick = allowed[int(rng.integers(len(allowed)))]
+        left.remove(pick)
+        order.append(pick)
+        category, exemplar = items[pick]
+        counts[category] -= 1
+        seen[exemplar] = len(shown)
+        shown.append(items[pick])
+    return order
+
+
+def longest_runs(sequence: list[str]) -> dict[str, int]:
+    """The longest run of each label in ``sequence``."""
+    out: dict[str, int] = {}
+    run = 0
+    for i, label in enumerate(sequence):
+        run = run + 1 if i and sequence[i - 1] == label else 1
+        out[label] = max(out.get(label, 0), run)
+    return out
 
 
 def cycle(stimset: StimulusSet, design: Design) -> int:
