@@ -174,6 +174,14 @@ def _histogram(ax: Any, values: np.ndarray, target: Target | None, label: str) -
     if target is not None:
         x = np.linspace(lo, hi, 400)
         ax.plot(x, density(target, x), "--", color="tab:red", lw=1.5)
+    _axis(ax, label)
+
+
+def _axis(ax: Any, label: str) -> None:
+    """A panel's x axis: its label and at most five ticks (feature ranges can be narrow)."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(5))
     ax.set_xlabel(label, fontsize=8)
     ax.tick_params(labelsize=7)
     ax.set_yticks([])
@@ -246,9 +254,7 @@ def _plot_mesh_features(categories: Sequence[str], exemplars: Sequence[Exemplar]
             target = resolve(Target.from_dict(table.get("target", {})), pool)
             x = np.linspace(edges[0], edges[-1], 400)
             ax.plot(x, density(target, x), "--", color="tab:red", lw=1.5)
-            ax.set_xlabel(f"mesh {feature}", fontsize=8)
-            ax.tick_params(labelsize=7)
-            ax.set_yticks([])
+            _axis(ax, f"mesh {feature}")
         shown = f", pool {len(pool)}" if pool is not None else ""
         ax.set_title(f"{category} (n = {len(values)} exemplars{shown})", fontsize=9)
     return fig

@@ -1,0 +1,172 @@
+"""The difficulty dial: how far apart the founders grow sets how learnable the categories are.
+
+Usage: ``.venv/bin/python scripts/difficulty_sweep.py [--levels 0,1,2,3,4.5,6] [--out DIR]``
+
+Issue 15 asks for one recipe setting that acts as a difficulty dial. Here it is the founders'
+mutation strength (the ``mutation`` of generation G1 in a Figure-3 lineage recipe: how much the
+genotypes of the K and L founders differ before each grows on alone). For each level the
+script evolves the lineage, builds a two-category stimulus set from it (24 exemplars per
+category: 16 for training, 8 novel ones for test, 256-pixel images), selects the 8 most
+informative fragments from the training images (:func:`toolkit.inference.study.select_fragments`)
+and measures the fragment ideal observer on the test images: p(F|C) counted over every
+training image with one pseudo-count (add-one smoothing, so that a fragment never seen in a
+category does not rule it out; the seed's exact fractions are reported beside), flat priors,
+the maximum a posteriori category (ties split evenly). It also
+reports each category's mean nearest-sibling Procrustes distance (the within-category
+variation at that level). It writes ``sweep.csv`` and ``difficulty.png`` into ``--out``
+(default ``difficulty-sweep/``) and prints one line per level.
+
+A sweep of the seven default levels takes about fifteen minutes on two cores; it is a script,
+not a test. Measured on 2026-12-18 (32 test images per level): 0.469, 0.688, 0.781, 0.812,
+0.688, 0.844, 0.938 at mutation 0, 1, 2, 3, 4.5, 6, 9: from chance to 0.94, not monotone
+within its standard errors (about 0.07).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+LINEAGE = """\
+seed = {seed}
+division_until = 1
+[ancestor]
+kind = "icosahedron"
+[[generations]]
+children = 2
+cycles = 40
+differentiate = 10
+mutation = {level}
+[[generations]]
+children = 6
+cycles = 6
+[[generations]]
+children = 5
+cycles = 6
+[mutation]
+strength = 0.1
+turn = 0.15
+"""
+
+SET = """\
+name = "difficulty"
+seed = {seed}
+lineage = "lineage.toml"
+[[categories]]
+name = "K"
+exemplars = 24
+train = 16
+[[categories]]
+name = "L"
+exemplars = 24
+train = 16
+[rendering]
+views_train = 3
+views_test = 2
+[rendering.scene]
+width = 256
+height = 256
+[rendering.vary]
+azimuth = [0.0, 360.0]
+elevation = [-15.0, 30.0]
+fill = [0.6, 0.75]
+texture_seed = false
+"""
+
+
+def level_result(level: float, seed: int, folder: Path, workers: int) -> dict[str, float]:
+    """Build the set of one level and measure its fragment ideal observer."""
+    from toolkit.inference.bayes import likelihoods, posteriors
+    from toolkit.inference.fragments import binary, load_luminance, ncc_max
+    from toolkit.inference.study import FragmentSettings, select_fragments
+    from toolkit.io import read_mesh
+    from toolkit.phylogenesis.similarity import distance_matrix
+    from toolkit.stimset.build import build
+    from toolkit.stimset.executors import Local
+    from toolkit.stimset.recipe import read_recipe
+
+    (folder / "lineage.toml").write_text(LINEAGE.format(seed=seed, level=level))
+    (folder / "set.toml").write_text(SET.format(seed=seed))
+    with Local(workers) as executor:
+        stimset = build(read_recipe(folder / "set.toml"), folder / "set", executor)
+    settings = FragmentSettings(k=8, sizes=(24, 32, 48), candidates=400, controls=False,
+                                seed=seed)
+    informative, _ = select_fragments(stimset, settings)
+    train, test = stimset.select(role="train"), stimset.select(role="test")
+
+    def features(stimuli: list) -> np.ndarray:
+        images = [load_luminance(stimset.path(s.image)) for s in stimuli]
+        return binary(ncc_max(images, informative.fragments), informative.thresholds)
+
+    trained, tested = features(train), features(test)
+    accuracy = {}
+    for alpha in (0, 1):
+        lik = likelihoods(trained, [s.category for s in train], alpha=alpha)
+        best = posteriors(lik, "flat", tested).map_set()
+        truth = np.array([lik.categories.index(s.category) for s in test])
+        accuracy[alpha] = float(np.mean(best[np.arange(len(test)), truth] / best.sum(axis=1)))
+    nearest = {}
+    for category in stimset.categories:
+        members = [e for e in stimset.exemplars if e.category == category]
+        d = distance_matrix([read_mesh(stimset.path(e.mesh)) for e in members])
+        np.fill_diagonal(d, np.inf)
+        nearest[category] = float(d.min(axis=1).mean())
+    return {"level": level, "accuracy": accuracy[1], "accuracy_exact": accuracy[0],
+            "test_images": len(test),
+            "mi_bits": float(sum(informative.mi)),
+            "nearest_sibling_K": nearest["K"], "nearest_sibling_L": nearest["L"]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--levels", default="0,1,2,3,4.5,6,9",
+                        help="founder mutation strengths, comma-separated")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("difficulty-sweep"))
+    args = parser.parse_args(argv)
+    import pandas as pd
+
+    from toolkit.inference.report import new_figure, save_figure
+    from toolkit.io import write_text
+
+    levels = [float(v) for v in args.levels.split(",")]
+    rows = []
+    with tempfile.TemporaryDirectory() as scratch:
+        for level in levels:
+            folder = Path(scratch) / f"level-{level:g}"
+            folder.mkdir()
+            row = level_result(level, args.seed, folder, args.workers)
+            rows.append(row)
+            print(f"founder mutation {level:g}: ideal-observer accuracy on novel exemplars "
+                  f"{row['accuracy']:.3f} (exact fractions: {row['accuracy_exact']:.3f}), "
+                  f"fragments' MI {row['mi_bits']:.2f} bits, nearest "
+                  f"sibling (Procrustes) K {row['nearest_sibling_K']:.4f}, L "
+                  f"{row['nearest_sibling_L']:.4f}", flush=True)
+    table = pd.DataFrame(rows)
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_text(args.out / "sweep.csv", table.to_csv(index=False, lineterminator="\n"))
+    fig = new_figure((4.8, 3.4))
+    ax = fig.add_subplot()
+    # One binomial standard error: the test set is small, so neighbouring levels overlap.
+    se = np.sqrt(table["accuracy"] * (1 - table["accuracy"]) / table["test_images"])
+    ax.errorbar(table["level"], table["accuracy"], yerr=se, fmt="o-", color="tab:blue",
+                capsize=3)
+    ax.axhline(0.5, color="0.6", lw=0.8, ls=":")
+    ax.set_xlabel("founder mutation strength (G1 mutation)")
+    ax.set_ylabel("ideal observer, novel exemplars")
+    ax.set_ylim(0.4, 1.02)
+    save_figure(fig, args.out / "difficulty.png")
+    print(f"{args.out / 'sweep.csv'}, {args.out / 'difficulty.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+    raise SystemExit(main())
