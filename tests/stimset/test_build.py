@@ -200,6 +200,8 @@ keys = ["a", "s", "d"]
 
 @pytest.mark.parametrize(("extra", "message"), [
     ("colour = 3\n", "unknown setting 'counterbalance.colour'"),
+    ("folds = 2\n", "each needs as many images; expected views_train = views_test"),
+    ("folds = 1\n", "'counterbalance.folds' = 1; expected 0"),
     ("[[categories]]\nname = \"L\"\n", "category names"),
     ("[[categories]]\nname = \"Q\"\nsource = \"meshes\"\npaths = [\"nope.obj\"]\n"
      "exemplars = 1\ntrain = 1\n", "mesh file not found"),

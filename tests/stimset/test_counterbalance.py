@@ -15,6 +15,7 @@ from PIL import Image
 
 from conftest import run_embryo
 from toolkit.stimset import counterbalance as cb
+from toolkit.stimset import sequences
 from toolkit.stimset.manifest import Exemplar, Stimulus, StimulusSet, write_manifest
 
 
@@ -208,7 +209,7 @@ def trials(counts: list[int], views: int) -> list[tuple[str, str]]:
 
 def runs_and_gaps(order: list[tuple[str, str]]) -> tuple[int, int | None]:
     labels = [c for c, _ in order]
-    longest = max(cb.longest_runs(labels).values())
+    longest = max(sequences.longest_runs(labels).values())
     last: dict[str, int] = {}
     gap = None
     for position, (_, exemplar) in enumerate(order):
@@ -230,8 +231,8 @@ def test_every_order_obeys_its_constraints_or_is_refused_for_a_reason(counts, vi
     biggest = max(counts) * views
     others = len(items) - biggest
     try:
-        order = cb.constrained_order(items, rng, max_run, gap)
-    except cb.AssignmentError as exc:
+        order = sequences.constrained_order(items, rng, max_run, gap)
+    except sequences.SequenceError as exc:
         message = str(exc)
         if "cannot be ordered" in message:  # impossible by counting: say so only then
             assert max_run and biggest > max_run * (others + 1)
@@ -254,8 +255,8 @@ def test_constrained_assignments_continue_runs_across_blocks_and_print_their_sta
     for slot in range(12):
         a = cb.assignment(stimset, design, slot)
         whole = [i.split("-")[0] for block in a.training for i in block]
-        assert max(cb.longest_runs(whole).values()) <= 2
-        assert max(cb.longest_runs([i.split("-")[0] for i in a.test]).values()) <= 2
+        assert max(sequences.longest_runs(whole).values()) <= 2
+        assert max(sequences.longest_runs([i.split("-")[0] for i in a.test]).values()) <= 2
         assert sorted(i for b in a.training for i in b) == sorted(
             s.id for s in stimset.select(role="train"))
     plain = cb.assignment(stimset, cb.Design(keys=("a", "s", "d"), blocks=3, seed=2), 0)
@@ -270,8 +271,8 @@ def test_constrained_assignments_continue_runs_across_blocks_and_print_their_sta
 
 def test_an_impossible_run_limit_is_one_line_and_status_2(tmp_path):
     stimset = make_set(tmp_path / "a", train=8, test=2)
-    with pytest.raises(cb.AssignmentError, match="cannot be ordered with max_run = 1"):
-        cb.constrained_order(trials([6, 2], 1), np.random.default_rng(0), 1, 0)
+    with pytest.raises(sequences.SequenceError, match="cannot be ordered with max_run = 1"):
+        sequences.constrained_order(trials([6, 2], 1), np.random.default_rng(0), 1, 0)
     result = run_embryo("assign", str(stimset.root), "--participants", "2", "--max-run", "0")
     assert result.returncode == 0
     bad = run_embryo("assign", str(stimset.root), "--participants", "2", "--max-run", "-1")

@@ -31,6 +31,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="most trials of one category in a row (0: any)")
     p.add_argument("--exemplar-gap", type=int,
                    help="least other trials between two images of one exemplar (0: any)")
+    p.add_argument("--folds", type=int,
+                   help="deal each category's exemplars into this many folds and rotate "
+                        "which train and which test (0: the manifest's roles)")
+    p.add_argument("--test-folds", type=int, help="folds each participant is tested on (1)")
+    p.add_argument("--block-sizes",
+                   help="training trials per block, comma-separated (default: as equal as "
+                        "the counts allow)")
+    p.add_argument("--carryover", action=argparse.BooleanOptionalAction, default=None,
+                   help="every category follows every category equally often in each block "
+                        "and the test")
     p.set_defaults(run=run)
 
 
@@ -46,7 +56,9 @@ def run(args: argparse.Namespace) -> int:
         changes["keys"] = tuple(k.strip() for k in args.keys.split(","))
     if args.blocks is not None:
         changes["blocks"] = args.blocks
-    for option in ("seed", "max_run", "exemplar_gap"):
+    if args.block_sizes is not None:
+        changes["block_sizes"] = tuple(_integers(args.block_sizes, "--block-sizes"))
+    for option in ("seed", "max_run", "exemplar_gap", "folds", "test_folds", "carryover"):
         if getattr(args, option) is not None:
             changes[option] = getattr(args, option)
     design = cb.Design.from_dict({**design.to_dict(), **changes}, "counterbalance")
@@ -58,24 +70,54 @@ def run(args: argparse.Namespace) -> int:
         f"{cb.cycle(stimset, design)} participants")
     say("  keys: " + "; ".join(f"{m} x{n}" for m, n in sorted(mappings.items())))
     say("  block orders: " + "; ".join(f"{o} x{n}" for o, n in sorted(orders.items())))
+    say("  " + _roles(chosen, cb.cycle(stimset, design)))
     say("  " + _sequences(stimset, chosen))
     return 0
 
 
+def _integers(text: str, option: str) -> list[int]:
+    from toolkit.errors import InputError
+
+    try:
+        return [int(x) for x in text.split(",")]
+    except ValueError:
+        raise InputError(f"{option} {text!r}; expected integers separated by commas, such as "
+                         "40,40") from None
+
+
+def _roles(chosen: list[Any], cycle: int) -> str:
+    """How many of these participants train and test on each exemplar."""
+    train: Counter[str] = Counter()
+    test: Counter[str] = Counter()
+    for a in chosen:
+        for exemplar, role in a.roles.items():
+            (train if role == "train" else test)[exemplar] += 1
+    shares = Counter(f"{train[e]}/{test[e]}" for e in chosen[0].roles)
+    table = "; ".join(f"{share} x{n}" for share, n in sorted(shares.items()))
+    whole = "" if len(chosen) % cycle == 0 else f", part of a cycle of {cycle}"
+    return (f"roles (training/test participants per exemplar, over {len(chosen)}{whole}): "
+            f"{table}")
+
+
 def _sequences(stimset: Any, chosen: list[Any]) -> str:
-    """The sequence statistics over these assignments: runs, gaps, transitions."""
-    from toolkit.stimset.counterbalance import longest_runs
+    """The sequence statistics over these assignments: runs, gaps, transitions, and the
+    largest spread of the pair counts within one order (a block or a test)."""
+    from toolkit.stimset.sequences import longest_runs, transitions
 
     of = {s.id: s for s in stimset.stimuli}
     runs: dict[str, int] = {}
     gap: int | None = None
-    transitions: Counter[tuple[str, str]] = Counter()
+    pairs: Counter[tuple[str, str]] = Counter()
+    spread = 0
     for a in chosen:
+        for order in (*a.training, a.test):
+            counted = transitions([of[i].category for i in order], list(stimset.categories))
+            spread = max(spread, max(counted.values()) - min(counted.values()))
         for phase in ([i for block in a.training for i in block], list(a.test)):
             labels = [of[i].category for i in phase]
             for c, n in longest_runs(labels).items():
                 runs[c] = max(runs.get(c, 0), n)
-            transitions.update(pairwise(labels))
+            pairs.update(pairwise(labels))
             last: dict[str, int] = {}
             for position, i in enumerate(phase):
                 e = of[i].exemplar
@@ -84,7 +126,8 @@ def _sequences(stimset: Any, chosen: list[Any]) -> str:
                     gap = between if gap is None else min(gap, between)
                 last[e] = position
     longest = ", ".join(f"{c} {n}" for c, n in sorted(runs.items()))
-    pairs = ", ".join(f"{a}>{b} {n}" for (a, b), n in sorted(transitions.items()))
+    counts = ", ".join(f"{a}>{b} {n}" for (a, b), n in sorted(pairs.items()))
     fewest = "no exemplar shown twice" if gap is None else f"fewest trials between two " \
         f"images of one exemplar {gap}"
-    return f"sequences: longest run {longest}; {fewest}; transitions {pairs}"
+    return (f"sequences: longest run {longest}; {fewest}; transitions {counts}; "
+            f"within any one block or test the pair counts differ by at most {spread}")

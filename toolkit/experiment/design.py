@@ -116,9 +116,16 @@ def check_assignment(stimset: StimulusSet, assignment: Assignment, config: Confi
     if clash:
         raise ScheduleError(f"response key '{clash[0]}' of the {who} is also a quit or advance "
                             "key in the config; expected distinct keys")
+    exemplars = {e.id for e in stimset.exemplars}
+    odd = sorted(exemplars ^ set(assignment.roles)) or sorted(
+        e for e, role in assignment.roles.items() if role not in ("train", "test"))
+    if odd:
+        raise ScheduleError(f"{who} gives exemplar '{odd[0]}' the role "
+                            f"{assignment.roles.get(odd[0])!r}; expected 'train' or 'test' "
+                            "for each of the set's exemplars and no others")
     for role, ids in (("train", [i for b in assignment.training for i in b]),
                       ("test", list(assignment.test))):
-        expected = {s.id for s in stimset.select(role=role)}
+        expected = {s.id for s in stimset.stimuli if assignment.roles[s.exemplar] == role}
         if len(ids) != len(set(ids)):
             twice = next(i for i in ids if ids.count(i) > 1)
             raise ScheduleError(f"{who} shows {role} stimulus '{twice}' twice; expected each "

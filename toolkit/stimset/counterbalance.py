@@ -1,29 +1,42 @@
-"""Counterbalanced per-participant assignments: response keys, training blocks, test order.
+"""Counterbalanced per-participant assignments: roles, response keys, blocks, trial orders.
 
 Each participant takes the next *slot*. A slot decides
 
+- which exemplars train and which test: the manifest's roles, or, when the design sets
+  ``folds``, a rotation of them: the exemplars of each category are dealt into ``folds``
+  folds (in manifest order, the deal running on from one category to the next so the folds
+  are as equal as the counts allow), and rotation ``r`` tests on folds ``r, r + 1, ...,
+  r + test_folds - 1`` (mod ``folds``) and trains on the others, a cyclic Latin square over
+  folds. Over a full cycle every exemplar is a training item for the same number of
+  participants and a test item for the same number, so an exemplar's own difficulty is no
+  longer confounded with its role;
 - the response key of each category: every permutation of the keys over the categories
   (for up to 3 categories; beyond that the cyclic shifts, a Latin square), so each key serves
   each category equally often;
 - the order of the training blocks: the training images are dealt into ``blocks`` blocks,
-  each holding an equal share of every category, and the blocks are presented in the order
-  of one row of a balanced Latin square (Williams 1949: every block comes in every position
-  equally often, and follows every other block equally often; ``2 * blocks`` rows when
-  ``blocks`` is odd);
+  each holding an equal share of every category (the block sizes as equal as the counts
+  allow, or the design's ``block_sizes``), and the blocks are presented in the order of one
+  row of a balanced Latin square (Williams 1949: every block comes in every position equally
+  often, and follows every other block equally often; ``2 * blocks`` rows when ``blocks`` is
+  odd);
 - the order of the trials within each block and of the test trials: shuffled from
   ``SeedSequence(seed, spawn_key=(slot,))``, under the design's sequence constraints when it
-  sets any (:func:`constrained_order`): at most ``max_run`` trials of one category in a row
-  (across the boundaries of training blocks too), and at least ``exemplar_gap`` other trials
-  between two images of one exemplar.
+  sets any (:mod:`toolkit.stimset.sequences`): at most ``max_run`` trials of one category in a
+  row (across the boundaries of training blocks too), at least ``exemplar_gap`` other trials
+  between two images of one exemplar, and with ``carryover`` every category following every
+  category equally often (within one) in each block and in the test.
 
-Slot ``s`` takes key mapping ``s mod M`` and block order ``(s mod M + s div M) mod R``: over
-every ``M * R`` participants from slot 0 each combination of mapping and order occurs exactly
-once, and the mappings take turns and so do the orders, so a study stopped part-way through
-a cycle is still close to balanced in both. Assignments are deterministic from the set, the
-design and the slot, and are kept in ``<set>/assignments/``: ``design.json`` (the design:
-the recipe's ``[counterbalance]`` table unless ``embryo assign`` chose another),
-``slot-NNN.json`` (one per slot), and ``registry.json`` (which participant took which
-slot), so that the next participant takes the next balanced slot and no id is used twice.
+With ``M`` key mappings, ``R`` block orders and ``F`` rotations (1 without folds), slot ``s``
+is ``p = s mod MR`` of run ``q = s div MR``; it takes mapping ``p mod M``, block order
+``(p mod M + p div M) mod R`` and rotation ``(p div M + q) mod F``. Over every ``M * R * F``
+participants from slot 0 each combination occurs exactly once; the mappings take turns, so
+do the orders, and the rotation moves on after every ``M`` participants, so a study stopped
+part-way through a cycle is still close to balanced in all three. Assignments are
+deterministic from the set, the design and the slot, and are kept in ``<set>/assignments/``:
+``design.json`` (the design: the recipe's ``[counterbalance]`` table unless ``embryo
+assign`` chose another), ``slot-NNN.json`` (one per slot), and ``registry.json`` (which
+participant took which slot), so that the next participant takes the next balanced slot and
+no id is used twice.
 """
 
 from __future__ import annotations
@@ -31,7 +44,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import permutations
 from pathlib import Path
 from typing import Any, ClassVar
@@ -41,6 +54,7 @@ import numpy as np
 from toolkit.errors import InputError
 from toolkit.params import Params, number
 from toolkit.stimset.manifest import StimulusSet
+from toolkit.stimset.sequences import SequenceError, constrained_order
 
 FORMAT = "embryo-assignment/1"
 FOLDER = "assignments"
@@ -64,6 +78,13 @@ class Design(Params):
     max_run: int = number(0, 0, 10000, "most trials of one category in a row (0: any)")
     exemplar_gap: int = number(0, 0, 10000, "least other trials between two images of one "
                                             "exemplar (0: any)")
+    folds: int = number(0, 0, 1000, "folds the exemplars are dealt into, whose roles rotate "
+                                    "over participants (0: the manifest's roles)")
+    test_folds: int = number(1, 1, 999, "folds each participant is tested on")
+    block_sizes: tuple[int, ...] = ()
+    """Training trials in each block (empty: as equal as the counts allow)."""
+    carryover: bool = False
+    """Every category follows every category equally often in each block and the test."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -71,6 +92,28 @@ class Design(Params):
                 isinstance(k, str) and k for k in self.keys):
             raise AssignmentError(f"setting 'keys' = {list(self.keys)!r}; expected distinct "
                                   "key names such as ['f', 'j']")
+        if self.folds == 1:
+            raise AssignmentError("setting 'folds' = 1; expected 0 (the manifest's roles) or "
+                                  "at least 2 folds to rotate")
+        if self.folds and self.test_folds >= self.folds:
+            raise AssignmentError(f"setting 'test_folds' = {self.test_folds} of {self.folds} "
+                                  "folds; expected fewer, so that some fold trains")
+        if not self.folds and self.test_folds != 1:
+            raise AssignmentError(f"setting 'test_folds' = {self.test_folds} without folds; "
+                                  "expected 'folds' as well")
+        if self.block_sizes and (len(self.block_sizes) != self.blocks
+                                 or min(self.block_sizes) < 1):
+            raise AssignmentError(f"setting 'block_sizes' = {list(self.block_sizes)}; "
+                                  f"expected {self.blocks} sizes of at least 1, one per block")
+        if self.carryover and self.max_run == 1:
+            raise AssignmentError("settings 'carryover' and 'max_run' = 1: carry-over balance "
+                                  "has each category follow itself too; expected max_run 0 or "
+                                  "at least 2")
+
+    @property
+    def rotations(self) -> int:
+        """Ways the roles rotate (1: the manifest's roles)."""
+        return self.folds or 1
 
 
 @dataclass(frozen=True)
@@ -93,6 +136,11 @@ class Assignment:
         Stimulus ids of the test trials, in presentation order.
     manifest_sha256 : str
         The stimulus set it belongs to.
+    design : Design
+    rotation : int
+        Which rotation of the folds' roles (0 without folds).
+    roles : dict
+        This participant's own split: the role (``"train"`` or ``"test"``) of every exemplar.
     """
 
     slot: int
@@ -103,11 +151,14 @@ class Assignment:
     test: tuple[str, ...]
     manifest_sha256: str
     design: Design
+    rotation: int
+    roles: dict[str, str]
 
     def to_dict(self) -> dict[str, Any]:
         return {"format": FORMAT, "slot": self.slot, "participant": self.participant,
                 "manifest_sha256": self.manifest_sha256, "design": self.design.to_dict(),
                 "keys": self.keys, "block_order": list(self.block_order),
+                "rotation": self.rotation, "roles": self.roles,
                 "training": [list(b) for b in self.training], "test": list(self.test)}
 
     @classmethod
@@ -118,7 +169,8 @@ class Assignment:
             return cls(int(data["slot"]), data["participant"], dict(data["keys"]),
                        tuple(data["block_order"]), tuple(tuple(b) for b in data["training"]),
                        tuple(data["test"]), str(data["manifest_sha256"]),
-                       Design.from_dict(data["design"], "design"))
+                       Design.from_dict(data["design"], "design"), int(data["rotation"]),
+                       dict(data["roles"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise AssignmentError(f"{where}: malformed assignment ({exc})") from None
 
@@ -148,186 +200,134 @@ def williams(n: int) -> list[tuple[int, ...]]:
     return rows
 
 
-def deal(stimset: StimulusSet, blocks: int) -> list[list[str]]:
-    """Training stimulus ids dealt into ``blocks`` blocks, each an equal share of every
-    category (in manifest order; the order within a block is shuffled per participant)."""
-    dealt: list[list[str]] = [[] for _ in range(blocks)]
+def folds(stimset: StimulusSet, design: Design) -> dict[str, int]:
+    """The fold of every exemplar (all in fold 0 without folds).
+
+    Each category's exemplars are dealt in manifest order, the deal running on from one
+    category to the next, so every fold holds ``n // folds`` or one more of each category
+    and the folds differ in size by at most one.
+    """
+    if not design.folds:
+        return {e.id: 0 for e in stimset.exemplars}
+    dealt: dict[str, int] = {}
     for category in stimset.categories:
-        ids = [s.id for s in stimset.select(category, "train")]
-        if len(ids) < blocks:
-            raise AssignmentError(f"category '{category}' has {len(ids)} training images; "
-                                  f"expected at least one per block ({blocks} blocks)")
-        for i, stimulus_id in enumerate(ids):
-            dealt[i % blocks].append(stimulus_id)
+        members = [e for e in stimset.exemplars if e.category == category]
+        if len(members) < design.folds:
+            raise AssignmentError(f"category '{category}' has {len(members)} exemplars; "
+                                  f"expected at least one per fold ({design.folds} folds)")
+        for e in members:
+            dealt[e.id] = len(dealt) % design.folds
+    views = {e: sum(s.exemplar == e for s in stimset.stimuli) for e in dealt}
+    if len(set(views.values())) > 1:
+        most, fewest = max(views, key=views.__getitem__), min(views, key=views.__getitem__)
+        raise AssignmentError(f"folds rotate the exemplars' roles, so each needs as many "
+                              f"images; {most} has {views[most]} and {fewest} {views[fewest]} "
+                              "(expected views_train = views_test in the recipe)")
     return dealt
 
 
-def assignment(stimset: StimulusSet, design: Design, slot: int) -> Assignment:
-    """The assignment of ``slot`` (pure: the same inputs give the same assignment)."""
+def roles(stimset: StimulusSet, design: Design, rotation: int) -> dict[str, str]:
+    """The role of every exemplar under ``rotation`` (the manifest's without folds)."""
+    if not design.folds:
+        return {e.id: e.role for e in stimset.exemplars}
+    return {e: "test" if (fold - rotation) % design.folds < design.test_folds else "train"
+            for e, fold in folds(stimset, design).items()}
+
+
+def deal(training: list[tuple[str, str]], sizes: list[int]) -> list[list[str]]:
+    """Training stimulus ids, given as (id, category) grouped by category, dealt into blocks
+    of these ``sizes``: each item goes to the block furthest behind its share so far, so
+    every block holds its share of every category (within one) and equal sizes deal round
+    robin."""
+    n = len(training)
+    dealt: list[list[str]] = [[] for _ in sizes]
+    for j, (stimulus_id, _) in enumerate(training):
+        # Block b is owed (j + 1) * sizes[b] / n items by now and holds len(dealt[b]) (times
+        # n, in integers); a full block is owed nothing; ties go to the first block.
+        owed = [(len(got) < size, (j + 1) * size - len(got) * n)
+                for size, got in zip(sizes, dealt, strict=True)]
+        dealt[owed.index(max(owed))].append(stimulus_id)
+    return dealt
+
+
+def block_sizes(design: Design, trials: int) -> list[int]:
+    """Training trials in each block: the design's, or as equal as ``trials`` allow."""
+    if design.block_sizes:
+        if sum(design.block_sizes) != trials:
+            raise AssignmentError(f"setting 'block_sizes' = {list(design.block_sizes)} adds "
+                                  f"up to {sum(design.block_sizes)}; expected the {trials} "
+                                  "training trials of each participant")
+        return list(design.block_sizes)
+    base, more = divmod(trials, design.blocks)
+    return [base + (b < more) for b in range(design.blocks)]
+
+
+def combination(stimset: StimulusSet, design: Design, slot: int
+                ) -> tuple[dict[str, str], tuple[int, ...], int]:
+    """The key mapping, block order and rotation of ``slot`` (see the module docstring)."""
     if slot < 0:
         raise AssignmentError(f"slot {slot}; expected 0 or more")
     mappings = key_mappings(stimset.categories, design.keys)
     orders = williams(design.blocks)
-    mapping = mappings[slot % len(mappings)]
-    order = orders[(slot % len(mappings) + slot // len(mappings)) % len(orders)]
+    m = len(mappings)
+    q, p = divmod(slot, m * len(orders))
+    return (mappings[p % m], orders[(p % m + p // m) % len(orders)],
+            (p // m + q) % design.rotations)
+
+
+def assignment(stimset: StimulusSet, design: Design, slot: int) -> Assignment:
+    """The assignment of ``slot`` (pure: the same inputs give the same assignment)."""
+    mapping, order, rotation = combination(stimset, design, slot)
+    split = roles(stimset, design, rotation)
     rng = np.random.default_rng(np.random.SeedSequence(design.seed, spawn_key=(slot,)))
-    dealt = deal(stimset, design.blocks)
-    test_ids = [s.id for s in stimset.select(role="test")]
+    by_category = {c: [s for s in stimset.stimuli if s.category == c and split[s.exemplar] ==
+                       "train"] for c in stimset.categories}
+    for category, shown in by_category.items():
+        if len(shown) < design.blocks:
+            raise AssignmentError(f"category '{category}' has {len(shown)} training images"
+                                  f"{f' in rotation {rotation}' if design.folds else ''}; "
+                                  f"expected at least one per block ({design.blocks} blocks)")
+    training_items = [(s.id, c) for c, shown in by_category.items() for s in shown]
+    dealt = deal(training_items, block_sizes(design, len(training_items)))
+    test_ids = [s.id for s in stimset.stimuli if split[s.exemplar] == "test"]
     if not test_ids:
         raise AssignmentError(f"stimulus set {stimset.root} has no test images")
-    if not (design.max_run or design.exemplar_gap):
+    try:
+        training, test = _orders(stimset, design, rng, [dealt[b] for b in order], test_ids)
+    except SequenceError as exc:
+        raise AssignmentError(str(exc)) from None
+    return Assignment(slot, None, mapping, order, training, test, stimset.sha256, design,
+                      rotation, split)
+
+
+def _orders(stimset: StimulusSet, design: Design, rng: np.random.Generator,
+            blocks: list[list[str]], test_ids: list[str]
+            ) -> tuple[tuple[tuple[str, ...], ...], tuple[str, ...]]:
+    """The training blocks (in presentation order) and the test, each in trial order."""
+    if not (design.max_run or design.exemplar_gap or design.carryover):
         # No constraints: plain shuffles (the orders of designs from before constraints).
-        training = tuple(tuple(dealt[b][i] for i in rng.permutation(len(dealt[b])))
-                         for b in order)
-        test = tuple(test_ids[i] for i in rng.permutation(len(test_ids)))
-    else:
-        by_id = {s.id: (s.category, s.exemplar) for s in stimset.stimuli}
-        blocks: list[tuple[str, ...]] = []
-        before: list[tuple[str, str]] = []  # a run goes on across a block boundary
-        for b in order:
-            items = [by_id[i] for i in dealt[b]]
-            shown = constrained_order(items, rng, design.max_run, design.exemplar_gap, before)
-            blocks.append(tuple(dealt[b][i] for i in shown))
-            before += [items[i] for i in shown]
-        training = tuple(blocks)
-        items = [by_id[i] for i in test_ids]
-        shown = constrained_order(items, rng, design.max_run, design.exemplar_gap)
-        test = tuple(test_ids[i] for i in shown)
-    return Assignment(slot, None, mapping, order, training, test, stimset.sha256, design)
-
-
-ORDER_ATTEMPTS = 200
-"""Fresh starts :func:`constrained_order` makes before it gives up on a design."""
-
-
-def constrained_order(items: list[tuple[str, str]], rng: np.random.Generator, max_run: int,
-                      exemplar_gap: int, before: list[tuple[str, str]] | None = None
-                      ) -> list[int]:
-    """A random order of ``items`` that obeys the sequence constraints.
-
-    Parameters
-    ----------
-    items : list of (category, exemplar)
-        The trials to order.
-    rng : numpy.random.Generator
-        Draws the order (a pure function of its state).
-    max_run : int
-        At most this many trials of one category in a row (0: any).
-    exemplar_gap : int
-        At least this many other trials between two trials of one exemplar (0: any).
-    before : list of (category, exemplar), optional
-        Trials already shown just before (earlier blocks): runs and gaps continue from them.
-
-    Returns
-    -------
-    list of int
-        Indices into ``items``, in presentation order.
-
-    Raises
-    ------
-    AssignmentError
-        When no order can obey the constraints (a category too many for its run limit), or
-        none was found in :data:`ORDER_ATTEMPTS` random starts.
-
-    Each trial is drawn at random from those that break no constraint and leave the rest
-    arrangeable under the run limit (each category at most ``max_run`` times one more than
-    the trials of other categories left); a start that runs into a dead end (an exemplar's
-    gap) is abandoned for a fresh one.
-    """
-    tail = list(before or [])
-    counts: dict[str, int] = {}
-    for category, _ in items:
-        counts[category] = counts.get(category, 0) + 1
-    if max_run and not _arrangeable(counts, *_run_at_end(tail), max_run):
-        biggest = max(counts, key=lambda c: counts[c])
-        raise AssignmentError(
-            f"{counts[biggest]} trials of category '{biggest}' among {len(items)} cannot be "
-            f"ordered with max_run = {max_run} (at most {max_run} in a row needs at least "
-            f"{-(-counts[biggest] // max_run) - 1} trials of other categories between them); "
-            "expected a larger max_run or more even categories")
-    for _ in range(ORDER_ATTEMPTS):
-        order = _attempt(items, rng, max_run, exemplar_gap, tail, dict(counts))
-        if order is not None:
-            return order
-    raise AssignmentError(f"no order of {len(items)} trials found with max_run = {max_run} and "
-                          f"exemplar_gap = {exemplar_gap} in {ORDER_ATTEMPTS} attempts; "
-                          "expected a smaller exemplar_gap (fewer views per exemplar) or a "
-                          "larger max_run")
-
-
-def _run_at_end(shown: list[tuple[str, str]]) -> tuple[str | None, int]:
-    """The category of the last trial shown and how many of it end the sequence."""
-    if not shown:
-        return None, 0
-    last, run = shown[-1][0], 0
-    for category, _ in reversed(shown):
-        if category != last:
-            break
-        run += 1
-    return last, run
-
-
-def _arrangeable(counts: dict[str, int], last: str | None, run: int, max_run: int) -> bool:
-    """Whether trials in these ``counts`` can follow a run of ``run`` trials of ``last``
-    without any category running longer than ``max_run``: each category needs a trial of
-    another between every ``max_run`` of its own (the first ``max_run - run`` of ``last``)."""
-    total = sum(counts.values())
-    for category, n in counts.items():
-        first = max_run - run if category == last else max_run
-        if n > first + max_run * (total - n):
-            return False
-    return True
-
-
-def _attempt(items: list[tuple[str, str]], rng: np.random.Generator, max_run: int,
-             exemplar_gap: int, tail: list[tuple[str, str]], counts: dict[str, int]
-             ) -> list[int] | None:
-    shown = list(tail)
-    seen = {exemplar: len(shown) - 1 - i for i, (_, exemplar) in enumerate(reversed(shown))}
-    left = list(range(len(items)))
-    order: list[int] = []
-    while left:
-        last, run = _run_at_end(shown)
-        allowed = []
-        for i in left:
-            category, exemplar = items[i]
-            if max_run and category == last and run >= max_run:
-                continue
-            if exemplar_gap and exemplar in seen and len(shown) - seen[exemplar] <= exemplar_gap:
-                continue
-            if max_run:
-                counts[category] -= 1
-                ok = _arrangeable(counts, category, run + 1 if category == last else 1,
-                                  max_run)
-                counts[category] += 1
-                if not ok:
-                    continue
-            allowed.append(i)
-        if not allowed:
-            return None
-        pick = allowed[int(rng.integers(len(allowed)))]
-        left.remove(pick)
-        order.append(pick)
-        category, exemplar = items[pick]
-        counts[category] -= 1
-        seen[exemplar] = len(shown)
-        shown.append(items[pick])
-    return order
-
-
-def longest_runs(sequence: list[str]) -> dict[str, int]:
-    """The longest run of each label in ``sequence``."""
-    out: dict[str, int] = {}
-    run = 0
-    for i, label in enumerate(sequence):
-        run = run + 1 if i and sequence[i - 1] == label else 1
-        out[label] = max(out.get(label, 0), run)
-    return out
+        training = tuple(tuple(ids[i] for i in rng.permutation(len(ids))) for ids in blocks)
+        return training, tuple(test_ids[i] for i in rng.permutation(len(test_ids)))
+    by_id = {s.id: (s.category, s.exemplar) for s in stimset.stimuli}
+    shown_blocks: list[tuple[str, ...]] = []
+    before: list[tuple[str, str]] = []  # a run goes on across a block boundary
+    for ids in blocks:
+        items = [by_id[i] for i in ids]
+        shown = constrained_order(items, rng, design.max_run, design.exemplar_gap, before,
+                                  design.carryover)
+        shown_blocks.append(tuple(ids[i] for i in shown))
+        before += [items[i] for i in shown]
+    items = [by_id[i] for i in test_ids]
+    shown = constrained_order(items, rng, design.max_run, design.exemplar_gap,
+                              carryover=design.carryover)
+    return tuple(shown_blocks), tuple(test_ids[i] for i in shown)
 
 
 def cycle(stimset: StimulusSet, design: Design) -> int:
-    """Participants in one full counterbalancing cycle (every mapping with every order)."""
-    return len(key_mappings(stimset.categories, design.keys)) * len(williams(design.blocks))
+    """Participants in one full counterbalancing cycle (every mapping with every order and
+    every rotation)."""
+    return (len(key_mappings(stimset.categories, design.keys)) * len(williams(design.blocks))
+            * design.rotations)
 
 
 def folder(stimset: StimulusSet) -> Path:
@@ -443,8 +443,7 @@ def claim(stimset: StimulusSet, participant: str) -> Assignment:
         if design is None:
             design = recipe_design(stimset)
             write_text(where / "design.json", _design_text(stimset, design))
-        chosen = Assignment(slot, participant, chosen.keys, chosen.block_order,
-                            chosen.training, chosen.test, chosen.manifest_sha256, design)
+        chosen = replace(chosen, participant=participant, design=design)
         taken[participant] = slot
         write_text(where / "registry.json",
                    json.dumps({"format": FORMAT, "participants": taken}, indent=1) + "\n")
@@ -458,6 +457,4 @@ def assigned(stimset: StimulusSet, participant: str) -> Assignment:
         raise AssignmentError(f"participant '{participant}' has no slot in "
                               f"{folder(stimset)}; nothing to resume")
     design = load_design(stimset) or recipe_design(stimset)
-    chosen = assignment(stimset, design, taken[participant])
-    return Assignment(chosen.slot, participant, chosen.keys, chosen.block_order,
-                      chosen.training, chosen.test, chosen.manifest_sha256, design)
+    return replace(assignment(stimset, design, taken[participant]), participant=participant)

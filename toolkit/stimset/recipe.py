@@ -216,6 +216,24 @@ class SetRecipe(_Settings):
         for category in self.categories:
             if category.sized:
                 _check_image_size(category, self.rendering)
+        _check_folds(self)
+
+
+def _check_folds(recipe: SetRecipe) -> None:
+    """Refuse a rotation of roles the set could not serve (the checks assignments make,
+    here before anything is built)."""
+    folds = recipe.counterbalance.folds
+    if not folds:
+        return
+    views = recipe.rendering
+    if views.views_train != views.views_test:
+        raise RecipeError(f"setting 'counterbalance.folds' = {folds} rotates the exemplars' "
+                          f"roles, so each needs as many images; expected views_train = "
+                          f"views_test (got {views.views_train} and {views.views_test})")
+    few = [c for c in recipe.categories if c.exemplars < folds]
+    if few:
+        raise RecipeError(f"category '{few[0].name}' has {few[0].exemplars} exemplars; "
+                          f"expected at least one per fold ({folds} folds)")
 
 
 def _check_image_size(category: Source, rendering: Rendering) -> None:
