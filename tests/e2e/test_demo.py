@@ -45,24 +45,26 @@ exemplars = 8
 train = 6
 [rendering]
 views_train = 2
-views_test = 1
+views_test = 2
 [rendering.scene]
 width = 160
 height = 160
 [counterbalance]
 blocks = 2
+folds = 4
 """
 
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """``embryo demo`` with 2 participants on the small recipe (run once for the module)."""
+    """``embryo demo`` with 3 participants on the small recipe (run once for the module):
+    the exemplars are dealt into 4 folds, so P03 (slot 2) tests on another fold than P01."""
     base = tmp_path_factory.mktemp("demo")
     (base / "lineage.toml").write_text(LINEAGE)
     (base / "small.toml").write_text(RECIPE)
     out = base / "out"
     result = run_embryo("demo", "--out", str(out), "--recipe", str(base / "small.toml"),
-                        "--participants", "2", "--parallel", "2")
+                        "--participants", "3", "--parallel", "2")
     assert result.returncode == 0, result.stderr
     assert f"report: {(out / 'report' / 'index.html').resolve()}" in result.stdout
     return out
@@ -75,18 +77,18 @@ def test_the_demo_writes_every_part(demo):
                  "report/subjects.csv", "report/test-trials.csv"):
         assert (demo / part).is_file(), part
     subjects = pd.read_csv(demo / "report" / "subjects.csv")
-    assert subjects["participant"].tolist() == ["P01", "P02", "pooled"]
+    assert subjects["participant"].tolist() == ["P01", "P02", "P03", "pooled"]
     # every training image once: 6 exemplars x 2 views x 2 categories = 24 exposures
-    assert (subjects["n_train"] == [24, 24, 48]).all()
-    assert (subjects["n_test"] == [4, 4, 8]).all()
-    for slot, p in enumerate(("P01", "P02")):
+    assert (subjects["n_train"] == [24, 24, 24, 72]).all()
+    assert (subjects["n_test"] == [8, 8, 8, 24]).all()
+    for slot, p in enumerate(("P01", "P02", "P03")):
         sidecar = json.loads((demo / "data" / f"{p}_session1.json").read_text())
         assert sidecar["completed"] is True
         assert sidecar["slot"] == slot  # participants take slots in order, not by speed
     page = (demo / "report" / "index.html").read_text()
     for name in ("contact-sheet-category-K.png", "family-tree.png", "morph-strip.png",
                  "PCA-strip.png", "model-against-behaviour.png", "agreement-per-subject.png",
-                 "learning-curves.png", "informative-fragments.png"):
+                 "learning-curves.png", "item-effects.png", "informative-fragments.png"):
         assert f'src="{name}"' in page, name
 
 
@@ -98,7 +100,7 @@ def test_the_report_opens_in_chromium_with_every_figure(demo):
              str(demo / "report" / "index.html")]
     done = subprocess.run(check, capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr
-    assert "all 9 figures shown" in done.stdout
+    assert "all 10 figures shown" in done.stdout
     broken = demo / "broken-report"
     shutil.copytree(demo / "report", broken)
     (broken / "PCA-strip.png").unlink()
@@ -108,11 +110,36 @@ def test_the_report_opens_in_chromium_with_every_figure(demo):
 
 
 @pytest.mark.slow
+def test_participants_on_other_folds_learn_from_their_own_exposures(demo):
+    """P01 and P03 train and test on different exemplars (rotated folds); each one's p(F|C)
+    in the report is counted over exactly the images that participant was shown."""
+    sets = {}
+    for p in ("P01", "P03"):
+        trials = pd.read_csv(demo / "data" / f"{p}_session1.csv")
+        exemplar = trials["stimulus"].str.rsplit("-", n=1).str[0]
+        sets[p] = (set(exemplar[trials["phase"] == "training"]),
+                   set(exemplar[trials["phase"] == "test"]))
+        assert not sets[p][0] & sets[p][1]  # never tested on an exemplar it trained on
+        sidecar = json.loads((demo / "data" / f"{p}_session1.json").read_text())
+        roles = sidecar["assignment"]["roles"]
+        assert {e for e, r in roles.items() if r == "test"} == sets[p][1]
+    assert sets["P01"][1] != sets["P03"][1] and sets["P01"][1] & sets["P03"][0]
+    likelihoods = pd.read_csv(demo / "report" / "likelihoods.csv")
+    mine = {p: likelihoods[likelihoods["participant"] == p].drop(columns="participant")
+            .reset_index(drop=True) for p in ("P01", "P03")}
+    assert not mine["P01"].equals(mine["P03"])
+    items = pd.read_csv(demo / "report" / "items.csv")
+    # 8 exemplars a category over 4 folds: P01 and P02 test on one fold, P03 on the next
+    assert len(items) == 8 and sorted(items["participants"]) == [1] * 4 + [2] * 4
+    assert "Item effects: 8 test exemplars" in (demo / "report" / "index.html").read_text()
+
+
+@pytest.mark.slow
 def test_a_rerun_reuses_everything(demo):
     before = {p: p.stat().st_mtime_ns for p in (demo / "stimuli").rglob("*.png")}
     data = (demo / "data" / "P01_session1.csv").read_bytes()
     result = run_embryo("demo", "--out", str(demo), "--recipe",
-                        str(demo.parent / "small.toml"), "--participants", "2")
+                        str(demo.parent / "small.toml"), "--participants", "3")
     assert result.returncode == 0, result.stderr
     assert "P01: complete (kept)" in result.stderr
     assert {p: p.stat().st_mtime_ns for p in (demo / "stimuli").rglob("*.png")} == before

@@ -433,6 +433,61 @@ def fit_link(evidence: Any, choices: Any, *, level: float = LEVEL, intervals: bo
                    link.n_cat, level)
 
 
+def item_effects(trials: pd.DataFrame, exemplar_of: Mapping[str, str],
+                 level: float = LEVEL) -> tuple[pd.DataFrame, dict[str, float]]:
+    """Accuracy on each test exemplar across participants, the model's beside it.
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        :attr:`Analysis.trials` (``stimulus_id``, ``participant``, ``category``,
+        ``responded``, ``human_correct``, ``model_correct``).
+    exemplar_of : mapping
+        Stimulus id -> exemplar id.
+    level : float
+        Coverage of the Clopper-Pearson interval of each exemplar's accuracy.
+
+    Returns
+    -------
+    items : pandas.DataFrame
+        One row per exemplar tested, hardest first: ``exemplar``, ``category``,
+        ``participants``, ``trials``, ``human_accuracy`` with ``_lo`` and ``_hi``, and
+        ``model_accuracy``.
+    homogeneity : dict
+        Pearson's chi-square test that every exemplar is equally hard (``chi2``, ``df``,
+        ``p``; nan with fewer than two exemplars or no error at all).
+    """
+    if "stimulus_id" not in trials.columns:
+        raise InputError("trial table lacks column 'stimulus_id'; expected the trials table "
+                         "of behaviour.analyze on data that name each stimulus")
+    done = trials[trials["responded"].astype(bool)]
+    unknown = sorted(set(done["stimulus_id"].astype(str)) - set(exemplar_of))
+    if unknown:
+        raise InputError(f"test stimulus '{unknown[0]}' has no exemplar in the stimulus set")
+    table = done.assign(exemplar=done["stimulus_id"].astype(str).map(exemplar_of))
+    rows = []
+    for exemplar, group in table.groupby("exemplar", sort=True):
+        n, x = len(group), int(group["human_correct"].sum())
+        lo, hi = proportion_ci(x, n, level)
+        rows.append({"exemplar": exemplar, "category": str(group["category"].iloc[0]),
+                     "participants": int(group["participant"].nunique()), "trials": n,
+                     "human_correct": x, "human_accuracy": x / n, "human_accuracy_lo": lo,
+                     "human_accuracy_hi": hi,
+                     "model_accuracy": float(group["model_correct"].mean())})
+    items = pd.DataFrame(rows, columns=["exemplar", "category", "participants", "trials",
+                                        "human_correct", "human_accuracy",
+                                        "human_accuracy_lo", "human_accuracy_hi",
+                                        "model_accuracy"])
+    items = items.sort_values(["human_accuracy", "exemplar"], kind="stable",
+                              ignore_index=True)
+    homogeneity = {"chi2": math.nan, "df": math.nan, "p": math.nan}
+    counts = np.stack([items["human_correct"], items["trials"] - items["human_correct"]], 1)
+    if len(items) >= 2 and counts[:, 0].sum() and counts[:, 1].sum():
+        chi2, p, df, _ = stats.chi2_contingency(counts, correction=False)
+        homogeneity = {"chi2": float(chi2), "df": float(df), "p": float(p)}
+    return items, homogeneity
+
+
 def chance_loglik(n_trials: int, n_categories: int) -> float:
     """Log-likelihood of ``n_trials`` choices made uniformly at random."""
     return n_trials * math.log(1.0 / n_categories)

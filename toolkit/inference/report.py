@@ -30,10 +30,11 @@ if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
-__all__ = ["new_figure", "plot_agreement", "plot_fragments", "plot_learning_curves",
-           "plot_psychometric", "save_figure", "write_report"]
+__all__ = ["new_figure", "plot_agreement", "plot_fragments", "plot_item_effects",
+           "plot_learning_curves", "plot_psychometric", "save_figure", "write_report"]
 
 DPI = 110
+_PALETTE = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 HTML_ROWS = 60
 """Rows of a table shown in the page; the CSV always has all of them."""
 
@@ -175,6 +176,40 @@ def plot_agreement(subjects: pd.DataFrame) -> Figure:
     ax.set_ylim(0, 1.02)
     ax.set_ylabel("fraction of test trials")
     ax.set_xlabel("participant")
+    ax.legend(fontsize=7, loc="lower right")
+    return fig
+
+
+def plot_item_effects(items: pd.DataFrame) -> Figure:
+    """Each test exemplar's accuracy across participants with its interval, hardest first,
+    coloured by category, with the model's accuracy on it.
+
+    Parameters
+    ----------
+    items : pandas.DataFrame
+        The items table of :func:`~toolkit.inference.behaviour.item_effects`.
+    """
+    for col in ("exemplar", "category", "human_accuracy", "human_accuracy_lo",
+                "human_accuracy_hi", "model_accuracy"):
+        if col not in items.columns:
+            raise InputError(f"items table lacks column {col!r}; expected the items table of "
+                             "behaviour.item_effects")
+    fig = new_figure((max(4.5, 0.16 * len(items) + 2.0), 3.8))
+    ax = fig.add_subplot()
+    colours = dict(zip(sorted(set(items["category"])), _PALETTE * 4, strict=False))
+    pos = np.arange(len(items))
+    a = items["human_accuracy"].to_numpy(float)
+    for category, colour in colours.items():
+        sel = (items["category"] == category).to_numpy()
+        ax.errorbar(pos[sel], a[sel], yerr=[a[sel] - items["human_accuracy_lo"].to_numpy(float)[
+            sel], items["human_accuracy_hi"].to_numpy(float)[sel] - a[sel]], fmt="o",
+            color=colour, ms=3, capsize=1.5, lw=0.8, label=f"{category}: participants (95% CI)")
+    ax.plot(pos, items["model_accuracy"].to_numpy(float), "x", color="black", ms=3,
+            label="model")
+    ax.set_xticks(pos, items["exemplar"].astype(str).tolist(), rotation=90, fontsize=6)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_ylabel("proportion correct")
+    ax.set_xlabel("test exemplar (hardest first)")
     ax.legend(fontsize=7, loc="lower right")
     return fig
 

@@ -248,9 +248,10 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     """
     import matplotlib.pyplot as plt
 
-    from toolkit.inference.behaviour import analyze
+    from toolkit.inference.behaviour import analyze, item_effects
     from toolkit.inference.report import (
         plot_agreement,
+        plot_item_effects,
         plot_learning_curves,
         plot_psychometric,
         write_report,
@@ -269,29 +270,43 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     if not np.isfinite(pooled.get("beta", np.nan)):
         raise InputError(f"no test trial in {data} has a response; expected choices to "
                          "compare with the model")
+    items, homogeneity = item_effects(result.trials, {s.id: s.exemplar for s in stimset.stimuli})
     figures: dict[str, Any] = {
         **(extra or {}),
         "model against behaviour": plot_psychometric(result.trials, float(pooled["beta"]),
                                                      float(pooled["lapse"])),
         "agreement per subject": plot_agreement(result.subjects),
         "learning curves": plot_learning_curves(result.learning, block_size=10),
+        "item effects": plot_item_effects(items),
         "informative fragments": _fragment_png(out, stimset, selection),
     }
     likelihoods = pd.concat([lik.to_frame().assign(participant=p)
                              for p, lik in result.likelihoods.items()], ignore_index=True)
     tables = {"subjects": result.subjects, "test trials": result.trials,
-              "likelihoods": likelihoods, "learning": result.learning}
+              "items": items, "likelihoods": likelihoods, "learning": result.learning}
     notes = [f"Stimulus set '{stimset.name}' (manifest sha256 {stimset.sha256[:12]}), "
              f"{len(selection)} informative fragments, priors '{priors}', alpha {alpha}.",
              "p(F|C) is counted, for each subject, over exactly the training images that "
              "subject saw (with the category given as feedback); each test choice is predicted "
-             "by Bayes' rule (naive Bayes over the fragments)."]
+             "by Bayes' rule (naive Bayes over the fragments).",
+             _homogeneity_note(items, homogeneity)]
     path = write_report(out, tables, figures, title="Category learning: model and behaviour",
                         notes=notes)
     for figure in figures.values():
         if hasattr(figure, "savefig"):
             plt.close(figure)
     return path
+
+
+def _homogeneity_note(items: pd.DataFrame, test: Mapping[str, float]) -> str:
+    """One sentence on whether the test exemplars differ in difficulty."""
+    tested = f"{len(items)} test exemplars, each seen by {items['participants'].min()}" \
+        f"-{items['participants'].max()} participants"
+    if not np.isfinite(test["chi2"]):
+        return f"Item effects: {tested}; too few (or no) errors to test whether they differ."
+    return (f"Item effects: {tested}; accuracy ranges {items['human_accuracy'].min():.2f}-"
+            f"{items['human_accuracy'].max():.2f} (chi-square test of equal accuracy: "
+            f"chi2({test['df']:.0f}) = {test['chi2']:.1f}, p = {test['p']:.3g}).")
 
 
 def _fragment_png(out: Path, stimset: StimulusSet, selection: Selection) -> bytes:
