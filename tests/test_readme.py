@@ -45,6 +45,9 @@ SKIPPED = {
     ".venv/bin/embryo build stimuli/recipes/bimodal-size.toml": "120 images of the Figure-3 "
         "lineage, minutes: tests/stimset/test_sizes.py builds the same kind of targets on a "
         "small recipe and checks them on the masks",
+    ".venv/bin/embryo demo --recipe stimuli/recipes/camouflage3.toml": "the main job on "
+        "96 camouflaged images and 4 sessions, minutes: tests/inference/test_camouflage.py "
+        "runs `embryo demo` on a small camouflaged 3-category recipe",
     ".venv/bin/embryo assign stimuli/sets/demo": "needs the demo's own set (120 images, "
         "`make run` builds it): tests/stimset/test_rotation.py assigns rotating folds under "
         "carry-over balance and a run limit, and checks the same printout",

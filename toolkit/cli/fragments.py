@@ -44,8 +44,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                               "fragment's origin (default: whole image)")
     s.add_argument("--seed", type=int, default=0, help="seed of the candidate sampling")
     s.add_argument("--no-controls", action="store_true", help="skip uninformative controls")
-    s.add_argument("--control-mi", type=float, default=0.05,
-                   help="most information a control may carry, bits (0.05)")
+    s.add_argument("--control-mi", type=float,
+                   help="most information a control may carry, bits (default: what a "
+                        "fragment carries by chance on these images, the median MI once the "
+                        "categories are shuffled)")
+    s.add_argument("--images", choices=("auto", "shown", "clean"), default="auto",
+                   help="cut and measure fragments on the images shown, or on a camouflaged "
+                        "set's clean renders of the same views (an observer who has found "
+                        "the object); auto (default): clean where the set has them")
     s.set_defaults(run=run)
 
 
@@ -77,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
                                 controls=not args.no_controls,
                                 control_mi=args.control_mi,
                                 window=args.window,
-                                seed=args.seed)
+                                seed=args.seed, images=args.images)
     from toolkit.io import folder_out, staged
 
     folder_out(out)
@@ -85,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
     with staged(out, inputs=[stimset.path(f) for f in stimset.files]) as stage:
         path = out / save_fragments(stage, stimset, informative, controls).relative_to(stage)
     bits = ", ".join(f"{mi:.3f}" for mi in informative.mi)
-    say(f"{path}: {len(informative)} fragments (MI {bits} bits)"
+    on = " on the clean renders" if informative.meta["images"] == "clean" else ""
+    say(f"{path}: {len(informative)} fragments{on} (MI {bits} bits)"
         + (f"; {len(controls)} controls in {out / 'controls'}" if controls else ""))
     return 0

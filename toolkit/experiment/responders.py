@@ -131,16 +131,19 @@ def fragment_features(stimset: StimulusSet, selection: str) -> dict[str, np.ndar
 
     ``selection`` is a fragment selection's ``selection.json`` or folder, relative to the
     stimulus set; F = 1 where the image's maximum absolute normalised cross-correlation with
-    the fragment reaches the fragment's threshold.
+    the fragment reaches the fragment's threshold (measured on the clean render of each view
+    when the fragments were selected on clean renders).
     """
     from pathlib import Path
 
     from toolkit.inference.fragments import binary, load_luminance, ncc_max
     from toolkit.inference.informativeness import load_selection
+    from toolkit.inference.study import measured_images, measured_path
 
     path = Path(selection)
     chosen = load_selection(path if path.is_absolute() else stimset.root / path)
-    images = [load_luminance(stimset.path(s.image)) for s in stimset.stimuli]
+    measured = measured_images(stimset, chosen.meta.get("images", "shown"))
+    images = [load_luminance(measured_path(stimset, s, measured)) for s in stimset.stimuli]
     window = chosen.meta.get("window")
     values = binary(ncc_max(images, chosen.fragments, window=window), chosen.thresholds)
     return {s.id: row for s, row in zip(stimset.stimuli, values, strict=True)}

@@ -244,6 +244,20 @@ def _feature_counts(features: np.ndarray, codes: np.ndarray, n_cat: int) -> np.n
     return np.stack([onehot.sum(0)[None, :] - ones, ones], axis=1)
 
 
+def chance_mi(scores: np.ndarray, labels: Sequence[Any] | np.ndarray, rng: Any = None
+              ) -> float:
+    """The information (bits) a fragment carries by chance on these images: the median MI
+    of the candidates, each at its best threshold, once the labels are shuffled.
+
+    Every thresholded feature carries some information on a finite sample (the threshold is
+    chosen to maximise it), the more so with few images and many categories; a control that
+    carries no more than this is as uninformative as these images allow.
+    """
+    order = np.random.default_rng(rng).permutation(len(labels))
+    _, mi = best_thresholds(np.asarray(scores, dtype=np.float64), np.asarray(labels)[order])
+    return float(np.median(mi))
+
+
 def uninformative(scores: np.ndarray, labels: Sequence[Any] | np.ndarray, count: int | None = None,
                   *, matched_to: Sequence[int], sizes: Sequence[int | tuple[int, int]],
                   rng: Any = None, max_mi: float = 0.02) -> Choice:
@@ -292,8 +306,8 @@ def uninformative(scores: np.ndarray, labels: Sequence[Any] | np.ndarray, count:
         if not pool:
             have = sum(1 for i in range(s.shape[1]) if shape[i] == want and mi[i] <= max_mi)
             raise InputError(f"only {have} candidates of size {want[0]}x{want[1]} carry at most "
-                             f"{max_mi} bits; expected more (sample more candidates, or let a "
-                             "control carry more bits)")
+                             f"{max_mi} bits; expected more (sample more candidates: --candidates, "
+                             "let a control carry more bits: --control-mi, or --no-controls)")
         pick = int(pool[gen.integers(len(pool))])
         picks.append(pick)
         taken.add(pick)
@@ -382,8 +396,8 @@ def candidates(images: Sequence[np.ndarray], masks: Sequence[np.ndarray],
         if attempt >= tries:
             raise InputError(f"found only {len(out)} of {count} distinct candidates with a "
                              f"luminance standard deviation of at least {min_std} in {tries} "
-                             "draws; expected more texture (or ask for fewer candidates, or a "
-                             "lower least standard deviation)")
+                             "draws; expected more texture, fewer candidates (--candidates) "
+                             "or a lower least standard deviation (--min-std)")
         h, w = shapes[len(out) % len(shapes)]
         attempt += 1
         i, where = allowed[(h, w)][gen.integers(len(allowed[(h, w)]))]

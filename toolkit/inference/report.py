@@ -80,8 +80,9 @@ def _interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float
 
 def plot_psychometric(trials: pd.DataFrame, beta: float, lapse: float,
                       category: str | None = None, bins: int = 10) -> Figure:
-    """p(human chooses ``category``) against the model's posterior for it, binned, with the
-    fitted softmax-with-lapse curve.
+    """p(human chooses a category) against the model's posterior for it, binned, with the
+    fitted softmax-with-lapse curve: one panel (the first category's) for two categories,
+    one panel per category for more (or the one ``category`` asked for).
 
     Parameters
     ----------
@@ -90,24 +91,35 @@ def plot_psychometric(trials: pd.DataFrame, beta: float, lapse: float,
     beta, lapse : float
         The fitted link (e.g. the pooled row of :attr:`Analysis.subjects`).
     category : str, optional
-        Default: the first category.
+        Only this category's panel.
     bins : int
         Equal-width bins of the posterior on [0, 1]; each shows the proportion with its
         Clopper-Pearson 95% interval.
     """
+    cats = _categories(trials)
+    if category is not None and category not in cats:
+        raise InputError(f"unknown category {category!r}; expected one of {', '.join(cats)}")
+    shown = [category] if category is not None else cats[:1] if len(cats) == 2 else cats
+    done = trials[trials["responded"].astype(bool)] if "responded" in trials else trials
+    columns = min(len(shown), 3)
+    rows = -(-len(shown) // columns)
+    fig = new_figure((4.6 * columns + 0.6, 3.9 * rows))
+    axes = fig.subplots(rows, columns, squeeze=False).ravel().tolist()
+    for ax in axes[len(shown):]:
+        ax.set_visible(False)
+    for ax, name in zip(axes, shown, strict=False):
+        _psychometric_panel(ax, done, cats, name, beta, lapse, bins)
+    return fig
+
+
+def _psychometric_panel(ax: Any, done: pd.DataFrame, cats: list[str], category: str,
+                        beta: float, lapse: float, bins: int) -> None:
     from toolkit.inference.behaviour import choice_probabilities
 
-    cats = _categories(trials)
-    category = cats[0] if category is None else category
-    if category not in cats:
-        raise InputError(f"unknown category {category!r}; expected one of {', '.join(cats)}")
-    done = trials[trials["responded"].astype(bool)] if "responded" in trials else trials
     x = done[f"posterior_{category}"].to_numpy(dtype=float)
     chose = (done["choice"].astype(str).to_numpy() == category)
     edges = np.linspace(0, 1, bins + 1)
     which = np.clip(np.digitize(x, edges) - 1, 0, bins - 1)
-    fig = new_figure((5.2, 4.0))
-    ax = fig.add_subplot()
     for b in range(bins):
         sel = which == b
         n = int(sel.sum())
@@ -118,18 +130,21 @@ def plot_psychometric(trials: pd.DataFrame, beta: float, lapse: float,
         mid = float(x[sel].mean())
         ax.errorbar(mid, k / n, yerr=[[k / n - lo], [hi - k / n]], fmt="o", color="black",
                     ms=3 + 4 * min(1.0, n / max(1, len(x)) * bins), capsize=2)
-    grid = np.linspace(1e-4, 1 - 1e-4, 200)
     if len(cats) == 2:
         # Two categories: the curve is exact, p = lapse/2 + (1-lapse) logistic(beta logit(x)).
+        grid = np.linspace(1e-4, 1 - 1e-4, 200)
         logp = np.log(np.column_stack([grid, 1 - grid]))
         curve = choice_probabilities(logp, beta, lapse)[:, 0]
         ax.plot(grid, curve, color="tab:blue", label=f"fit: beta {beta:.2f}, lapse {lapse:.3f}")
     else:
-        # More categories: the prediction depends on the others too; show its bin means.
-        logp = np.log(np.clip(done[[f"posterior_{c}" for c in cats]].to_numpy(float), 0, 1))
+        # More categories: the prediction depends on the others too; show its mean in each
+        # bin that holds trials, at the trials' mean posterior.
+        with np.errstate(divide="ignore"):  # a posterior of 0 is log 0 = -inf, as it should
+            logp = np.log(done[[f"posterior_{c}" for c in cats]].to_numpy(float).clip(0, 1))
         pred = choice_probabilities(logp, beta, lapse)[:, cats.index(category)]
-        means = [pred[which == b].mean() if (which == b).any() else np.nan for b in range(bins)]
-        ax.plot(0.5 * (edges[1:] + edges[:-1]), means, "-", color="tab:blue",
+        held = [b for b in range(bins) if (which == b).any()]
+        ax.plot([float(x[which == b].mean()) for b in held],
+                [float(pred[which == b].mean()) for b in held], "-", color="tab:blue",
                 label=f"fit (bin means): beta {beta:.2f}, lapse {lapse:.3f}")
     ax.plot([0, 1], [0, 1], ":", color="gray", lw=0.8, label="probability matching")
     ax.set_xlim(0, 1)
@@ -137,7 +152,6 @@ def plot_psychometric(trials: pd.DataFrame, beta: float, lapse: float,
     ax.set_xlabel(f"model posterior p({category} | F)")
     ax.set_ylabel(f"p(human chooses {category})")
     ax.legend(fontsize=7, loc="upper left")
-    return fig
 
 
 def plot_agreement(subjects: pd.DataFrame) -> Figure:

@@ -25,7 +25,7 @@ import pandas as pd
 
 from toolkit.errors import InputError
 from toolkit.inference.informativeness import Selection
-from toolkit.stimset.manifest import StimulusSet
+from toolkit.stimset.manifest import Stimulus, StimulusSet
 
 TRAINING, TEST = "training", "test"
 """The experiment's phase names of exposures (with feedback) and of test trials."""
@@ -49,15 +49,43 @@ class FragmentSettings:
     """Least standard deviation of a candidate's luminance: smooth shading alone matches
     almost anywhere (NCC near 1), so candidates must hold an edge or a fold."""
     controls: bool = True
-    control_mi: float = 0.05
-    """The most information (bits) a control fragment may carry on the training images."""
+    control_mi: float | None = None
+    """The most information (bits) a control fragment may carry on the training images
+    (``None``: what a fragment carries by chance there, :func:`chance_mi`)."""
     window: int | None = None
     seed: int = 0
+    images: str = "auto"
+    """Which images fragments are cut from and measured on: ``"shown"`` (what the
+    participant saw), ``"clean"`` (a camouflaged set's clean renders of the same views: an
+    observer who has found the object), or ``"auto"`` (clean where the set has them)."""
 
 
-def training_images(stimset: StimulusSet) -> tuple[list[str], list[np.ndarray],
-                                                     list[np.ndarray], list[str]]:
-    """(stimulus ids, luminance images, object masks, categories) of the training images."""
+IMAGES = ("auto", "shown", "clean")
+"""The values of :attr:`FragmentSettings.images`."""
+
+
+def measured_images(stimset: StimulusSet, images: str) -> str:
+    """``"shown"`` or ``"clean"``: which images of ``stimset`` fragments are measured on."""
+    if images not in IMAGES:
+        raise InputError(f"fragment images {images!r}; expected one of {', '.join(IMAGES)}")
+    has_clean = bool(stimset.stimuli) and all(s.clean for s in stimset.stimuli)
+    if images == "clean" and not has_clean:
+        raise InputError(f"stimulus set {stimset.root} has no clean renders (a build writes "
+                         "them for camouflaged sets only); expected images 'shown'")
+    if images == "auto":
+        return "clean" if has_clean else "shown"
+    return images
+
+
+def measured_path(stimset: StimulusSet, stimulus: Stimulus, images: str) -> Path:
+    """The file of ``stimulus`` that fragments are measured on (``images``: shown, clean)."""
+    return stimset.path(stimulus.clean if images == "clean" else stimulus.image)
+
+
+def training_images(stimset: StimulusSet, images: str = "shown"
+                    ) -> tuple[list[str], list[np.ndarray], list[np.ndarray], list[str]]:
+    """(stimulus ids, luminance images, object masks, categories) of the training images
+    (``images``: the shown images or the clean renders, see :func:`measured_images`)."""
     from PIL import Image
 
     from toolkit.inference.fragments import load_luminance
@@ -66,12 +94,12 @@ def training_images(stimset: StimulusSet) -> tuple[list[str], list[np.ndarray],
     if not chosen:
         raise InputError(f"stimulus set {stimset.root} has no training images to cut "
                          "fragments from")
-    images, masks = [], []
+    images_, masks = [], []
     for s in chosen:
-        images.append(load_luminance(stimset.path(s.image)))
+        images_.append(load_luminance(measured_path(stimset, s, images)))
         with Image.open(stimset.path(s.mask)) as mask:
             masks.append(np.asarray(mask.convert("L")) >= 128)
-    return [s.id for s in chosen], images, masks, [s.category for s in chosen]
+    return [s.id for s in chosen], images_, masks, [s.category for s in chosen]
 
 
 def select_fragments(stimset: StimulusSet, settings: FragmentSettings = FragmentSettings()
@@ -86,9 +114,15 @@ def select_fragments(stimset: StimulusSet, settings: FragmentSettings = Fragment
         ``settings.controls`` is off.
     """
     from toolkit.inference.fragments import ncc_max
-    from toolkit.inference.informativeness import candidates, select_greedy, uninformative
+    from toolkit.inference.informativeness import (
+        candidates,
+        chance_mi,
+        select_greedy,
+        uninformative,
+    )
 
-    ids, images, masks, labels = training_images(stimset)
+    measured = measured_images(stimset, settings.images)
+    ids, images, masks, labels = training_images(stimset, measured)
     rng = np.random.default_rng(np.random.SeedSequence(settings.seed))
     pool = candidates(images, masks, settings.sizes, settings.candidates, rng, sources=ids,
                       inside=settings.inside, min_std=settings.min_std)
@@ -96,28 +130,38 @@ def select_fragments(stimset: StimulusSet, settings: FragmentSettings = Fragment
     meta = {"stimulus_set": {"name": stimset.name, "sha256": stimset.sha256},
             "seed": settings.seed, "categories": list(stimset.categories),
             "sizes": list(settings.sizes), "candidates": len(pool), "inside": settings.inside,
-            "min_std": settings.min_std,
+            "min_std": settings.min_std, "images": measured,
             "training_images": len(ids), "window": settings.window}
     choice = select_greedy(scores, labels, settings.k)
     informative = Selection.from_choice(pool, choice, "informative", meta)
     if not settings.controls:
         return informative, None
+    bound = settings.control_mi
+    if bound is None:
+        bound = chance_mi(scores, labels, rng)
     control = uninformative(scores, labels, settings.k, matched_to=choice.indices.tolist(),
-                            sizes=[p.size for p in pool], rng=rng, max_mi=settings.control_mi)
-    return informative, Selection.from_choice(pool, control, "uninformative", meta)
+                            sizes=[p.size for p in pool], rng=rng, max_mi=bound)
+    return informative, Selection.from_choice(pool, control, "uninformative",
+                                              {**meta, "control_mi": bound})
 
 
 def save_fragments(folder: str | Path, stimset: StimulusSet, informative: Selection,
                    controls: Selection | None) -> Path:
     """Write the selection (and ``controls/``) with a figure each; returns the JSON path."""
     root = Path(folder)
-    sources = {s.id: stimset.path(s.image) for s in stimset.stimuli}
+    sources = _sources(stimset, informative)
     path = informative.save(root)
     _figure(informative, sources, root / "fragments.png")
     if controls is not None:
         controls.save(root / "controls")
         _figure(controls, sources, root / "controls" / "fragments.png")
     return path
+
+
+def _sources(stimset: StimulusSet, selection: Selection) -> dict[str, Path]:
+    """Each stimulus's image the selection's fragments were cut from, by stimulus id."""
+    images = selection.meta.get("images", "shown")
+    return {s.id: measured_path(stimset, s, images) for s in stimset.stimuli}
 
 
 def _figure(selection: Selection, sources: Mapping[str, Path], path: Path) -> None:
@@ -218,17 +262,25 @@ def image_features(stimset: StimulusSet, selection: Selection, shas: Sequence[st
     """
     from toolkit.inference.fragments import FeatureCache, binary
 
-    by_sha = {stimset.files[s.image]: stimset.path(s.image) for s in stimset.stimuli}
+    images = selection.meta.get("images", "shown")
+    if images == "clean":
+        measured_images(stimset, "clean")  # a set without clean renders: say so
+    # Each shown image is measured on its own file, or on its clean render (cached by that).
+    by_sha = {stimset.files[s.image]: (stimset.files[s.clean if images == "clean" else
+                                                     s.image], measured_path(stimset, s, images))
+              for s in stimset.stimuli}
     wanted = sorted(set(shas))
     unknown = [s for s in wanted if s not in by_sha]
     if unknown:
         raise InputError(f"image sha256 {unknown[0][:12]}... is not in the stimulus set "
                          f"{stimset.root}")
     Path(cache).mkdir(parents=True, exist_ok=True)
-    scores = FeatureCache(cache).scores({s: by_sha[s] for s in wanted}, selection.fragments,
+    files = {by_sha[s][0]: by_sha[s][1] for s in wanted}
+    scores = FeatureCache(cache).scores(files, selection.fragments,
                                         window=selection.meta.get("window"))
-    values = binary(scores, selection.thresholds)  # rows in the order of ``wanted``
-    return dict(zip(wanted, values, strict=True))
+    values = binary(scores, selection.thresholds)  # rows in the order of ``files``
+    measured = dict(zip(files, values, strict=True))
+    return {s: measured[by_sha[s][0]] for s in wanted}
 
 
 def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
@@ -312,7 +364,7 @@ def _homogeneity_note(items: pd.DataFrame, test: Mapping[str, float]) -> str:
 def _fragment_png(out: Path, stimset: StimulusSet, selection: Selection) -> bytes:
     import tempfile
 
-    sources = {s.id: stimset.path(s.image) for s in stimset.stimuli}
+    sources = _sources(stimset, selection)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out) as tmp:
         path = Path(tmp) / "fragments.png"

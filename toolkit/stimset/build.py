@@ -69,8 +69,9 @@ class ExemplarTask:
     exemplar: str
     vertices: np.ndarray
     faces: np.ndarray
-    stimuli: tuple[tuple[str, dict[str, Any]], ...]
-    """(stimulus id, scene as a dict with absolute image paths), in order."""
+    stimuli: tuple[tuple[str, dict[str, Any], dict[str, Any] | None], ...]
+    """(stimulus id, scene as a dict with absolute image paths, the clean scene of a
+    camouflaged one or ``None``), in order."""
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,8 @@ class Rendered:
 
     images: list[tuple[str, bytes, bytes]]
     """(stimulus id, image PNG, mask PNG) for each image."""
+    clean: dict[str, bytes]
+    """Per stimulus id of a camouflaged image, the PNG of its clean render."""
     measures: dict[str, dict[str, Any]]
     """Per stimulus id, what its image shows (:func:`toolkit.stimset.measures.image_measures`)."""
     features: dict[str, float]
@@ -93,14 +96,16 @@ def render_exemplar(task: ExemplarTask) -> Rendered:
     from toolkit.stimset.measures import image_measures
 
     mesh = Mesh(task.vertices, task.faces)
-    images, measures = [], {}
-    for stimulus_id, record in task.stimuli:
+    images, measures, clean = [], {}, {}
+    for stimulus_id, record, clean_record in task.stimuli:
         scene = Scene.from_dict(record)
         rendering = render(mesh, scene)
         images.append((stimulus_id, rendering.png(), rendering.mask_png()))
         measures[stimulus_id] = image_measures(rendering.image, rendering.coverage,
                                                scene.size.monitor)
-    return Rendered(images, measures, measure(mesh))
+        if clean_record is not None:
+            clean[stimulus_id] = render(mesh, Scene.from_dict(clean_record)).png()
+    return Rendered(images=images, clean=clean, measures=measures, features=measure(mesh))
 
 
 def build(source: RecipeFile, out: str | Path, executor: Executor) -> StimulusSet:
@@ -422,14 +427,19 @@ def _plan(source: RecipeFile, exemplars: list[Exemplar], meshes: dict[str, Mesh]
             scene: Scene = replace(base, view=view, size=size,
                                    material=replace(base.material, seed=texture_seed),
                                    background=replace(base.background, seed=texture_seed))
+            stimulus_id = f"{exemplar.id}-v{vi}"
+            clean, clean_path = None, ""
             if rendering.camouflage:
+                # The same view, size and place without camouflage, for fragments to be cut
+                # from and measured on (an observer who has found the object).
+                clean, clean_path = _with_paths(scene.to_dict(), source), \
+                    f"clean/{stimulus_id}.png"
                 scene = camouflage(scene, rendering.texture, texture_seed,
                                    base.material.tile, rendering.distractors)
-            stimulus_id = f"{exemplar.id}-v{vi}"
             stimuli.append(Stimulus(stimulus_id, exemplar.id, exemplar.category, exemplar.role,
                                     f"images/{stimulus_id}.png", f"masks/{stimulus_id}.png",
-                                    key, scene.to_dict()))
-            jobs.append((stimulus_id, _with_paths(scene.to_dict(), source)))
+                                    key, scene.to_dict(), clean=clean_path))
+            jobs.append((stimulus_id, _with_paths(scene.to_dict(), source), clean))
         mesh = meshes[exemplar.id]
         tasks.append(ExemplarTask(exemplar.id, mesh.vertices, mesh.faces, tuple(jobs)))
     return stimuli, tasks
@@ -497,7 +507,11 @@ def _render(out: Path, tasks: list[ExemplarTask], executor: Executor
     for task, rendered in zip(pending, results, strict=True):
         hashes = {}
         for stimulus_id, png, mask in rendered.images:
-            for folder, data in (("images", png), ("masks", mask)):
+            files = [("images", png), ("masks", mask)]
+            if stimulus_id in rendered.clean:
+                (out / "clean").mkdir(exist_ok=True)
+                files.append(("clean", rendered.clean[stimulus_id]))
+            for folder, data in files:
                 relative = f"{folder}/{stimulus_id}.png"
                 write_bytes(out / relative, data)
                 hashes[relative] = _sha256(data)

@@ -6,6 +6,7 @@ A stimulus set is a folder::
     meshes/<exemplar>.obj    one mesh per exemplar
     images/<stimulus>.png    one trial image per stimulus (an exemplar seen in one way)
     masks/<stimulus>.png     the object's coverage in that image
+    clean/<stimulus>.png     camouflaged sets only: the same view without camouflage
     sheets/<category>.png    a contact sheet per category
     assignments/             per-participant assignments (:mod:`toolkit.stimset.counterbalance`)
 
@@ -94,6 +95,10 @@ class Stimulus:
         What the image shows, measured from its pixels: the object's area, extent and
         position, and the luminance and contrast of object and background
         (:func:`toolkit.stimset.measures.image_measures`).
+    clean : str
+        In a camouflaged set, the path of the same view rendered without camouflage (the
+        recipe's own material, background and light, no distractors): what an observer who
+        has found the object sees of it. ``""`` otherwise.
     """
 
     id: str
@@ -105,6 +110,12 @@ class Stimulus:
     seed: list[int] = field(default_factory=list)
     scene: dict[str, Any] = field(default_factory=dict)
     measures: dict[str, Any] = field(default_factory=dict)
+    clean: str = ""
+
+    @property
+    def files(self) -> tuple[str, ...]:
+        """Its files, relative to the set's folder: image, mask (and clean render)."""
+        return (self.image, self.mask, self.clean) if self.clean else (self.image, self.mask)
 
 
 @dataclass(frozen=True)
@@ -198,7 +209,7 @@ def write_manifest(folder: str | Path, name: str, seed: int, recipe: Mapping[str
     from toolkit.io import sha256_of, write_bytes
 
     root = Path(folder)
-    named = [e.mesh for e in exemplars] + [p for s in stimuli for p in (s.image, s.mask)]
+    named = [e.mesh for e in exemplars] + [p for s in stimuli for p in s.files]
     files: dict[str, str] = {}
     for relative in [*named, *extra]:
         path = root / relative
@@ -253,7 +264,7 @@ def load_set(folder: str | Path) -> StimulusSet:
             raise ManifestError(f"{path}: stimulus '{s.id}' has category {s.category!r} and "
                                 f"role {s.role!r}; expected one of {list(stimset.categories)} "
                                 f"and one of {list(ROLES)}")
-        for relative in (s.image, s.mask):
+        for relative in s.files:
             if relative not in stimset.files:
                 raise ManifestError(f"{path}: stimulus '{s.id}' names {relative}, which has "
                                     "no sha256 in 'files'")
