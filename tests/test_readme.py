@@ -48,6 +48,8 @@ SKIPPED = {
     ".venv/bin/embryo demo --recipe stimuli/recipes/camouflage3.toml": "the main job on "
         "96 camouflaged images and 4 sessions, minutes: tests/inference/test_camouflage.py "
         "runs `embryo demo` on a small camouflaged 3-category recipe",
+    ".venv/bin/python analysis/recovery.py": "200 simulated participants analysed one by one, "
+        "half a minute: tests/inference/test_recovery.py recovers 30 of them the same way",
     ".venv/bin/embryo assign stimuli/sets/demo": "needs the demo's own set (120 images, "
         "`make run` builds it): tests/stimset/test_rotation.py assigns rotating folds under "
         "carry-over balance and a run limit, and checks the same printout",

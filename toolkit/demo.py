@@ -10,8 +10,10 @@ previous run finished:
    screen (``embryo run --simulate bayes``; complete sessions are kept, incomplete ones
    resumed). The observers learn p(F|C) of the selected fragments from feedback and choose
    by softmax with lapses, each participant with its own inverse temperature;
-5. analyses every participant (``embryo analyze``) and writes the HTML report, with the
-   stimuli's pictures: contact sheets, the family tree, a morph strip and a PCA strip.
+5. analyses every participant (``embryo analyze``, with the observers' own pseudo-count on
+   p(F|C) as its alpha, so the chain is checked end to end: the report sets each observer's
+   own beta and lapse beside the fitted ones) and writes the HTML report, with the stimuli's
+   pictures: contact sheets, the family tree, a morph strip and a PCA strip.
 """
 
 from __future__ import annotations
@@ -120,7 +122,11 @@ def run_demo(out: str | Path = "out/demo", recipe: str | Path = DEMO_RECIPE,
     say("figures of the stimuli (morph and PCA strips)")
     extra = _stimulus_figures(where, stimset)
     say("analysing every participant")
-    report = analyze_study(where.data, stimset, selection, where.report, extra=extra)
+    # With the observers' own model (their pseudo-count on p(F|C)), so that their beta and
+    # lapse are what the fits recover.
+    prior = Config.from_toml(config).simulate.prior
+    report = analyze_study(where.data, stimset, selection, where.report, alpha=prior,
+                           extra=extra)
     return report
 
 

@@ -81,6 +81,11 @@ def test_the_demo_writes_every_part(demo):
     # every training image once: 6 exemplars x 2 views x 2 categories = 24 exposures
     assert (subjects["n_train"] == [24, 24, 24, 72]).all()
     assert (subjects["n_test"] == [8, 8, 8, 24]).all()
+    # simulated observers are labelled so, with their own beta beside the fitted one
+    assert (subjects["observer"][:3] == "simulated bayes").all()
+    configs = [(demo / "data" / "configs" / f"{p}.toml").read_text() for p in ("P01", "P02")]
+    assert [f"beta = {b}" in c for b, c in zip(subjects["true_beta"][:2], configs,
+                                                 strict=True)] == [True, True]
     for slot, p in enumerate(("P01", "P02", "P03")):
         sidecar = json.loads((demo / "data" / f"{p}_session1.json").read_text())
         assert sidecar["completed"] is True
@@ -88,7 +93,8 @@ def test_the_demo_writes_every_part(demo):
     page = (demo / "report" / "index.html").read_text()
     for name in ("contact-sheet-category-K.png", "family-tree.png", "morph-strip.png",
                  "PCA-strip.png", "model-against-behaviour.png", "agreement-per-subject.png",
-                 "learning-curves.png", "item-effects.png", "informative-fragments.png"):
+                 "learning-curves.png", "item-effects.png", "informative-fragments.png",
+                 "recovery-of-the-simulated-observers.png"):
         assert f'src="{name}"' in page, name
 
 
@@ -100,7 +106,7 @@ def test_the_report_opens_in_chromium_with_every_figure(demo):
              str(demo / "report" / "index.html")]
     done = subprocess.run(check, capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr
-    assert "all 10 figures shown" in done.stdout
+    assert "all 11 figures shown" in done.stdout
     broken = demo / "broken-report"
     shutil.copytree(demo / "report", broken)
     (broken / "PCA-strip.png").unlink()

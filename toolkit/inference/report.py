@@ -31,7 +31,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = ["new_figure", "plot_agreement", "plot_fragments", "plot_item_effects",
-           "plot_learning_curves", "plot_psychometric", "save_figure", "write_report"]
+           "plot_learning_curves", "plot_psychometric", "plot_recovery", "save_figure",
+           "write_report"]
 
 DPI = 110
 _PALETTE = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
@@ -150,7 +151,7 @@ def _psychometric_panel(ax: Any, done: pd.DataFrame, cats: list[str], category: 
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1)
     ax.set_xlabel(f"model posterior p({category} | F)")
-    ax.set_ylabel(f"p(human chooses {category})")
+    ax.set_ylabel(f"p(participant chooses {category})")
     ax.legend(fontsize=7, loc="upper left")
 
 
@@ -182,7 +183,7 @@ def plot_agreement(subjects: pd.DataFrame) -> Figure:
                 label="model accuracy")
     if "human_accuracy" in subs:
         ax.plot(pos, subs["human_accuracy"].to_numpy(float), "+", color="tab:green",
-                label="human accuracy")
+                label="participant accuracy")
     if len(pooled):
         p = float(pooled["agreement"].iloc[0])
         ax.axhline(p, color="tab:blue", lw=1, label=f"pooled agreement {p:.3f}")
@@ -225,6 +226,48 @@ def plot_item_effects(items: pd.DataFrame) -> Figure:
     ax.set_ylabel("proportion correct")
     ax.set_xlabel("test exemplar (hardest first)")
     ax.legend(fontsize=7, loc="lower right")
+    return fig
+
+
+def plot_recovery(subjects: pd.DataFrame) -> Figure:
+    """Simulated observers' own beta and lapse against the fitted ones, with the fits'
+    profile-likelihood intervals (an unbounded upper end drawn to the panel's edge).
+
+    Parameters
+    ----------
+    subjects : pandas.DataFrame
+        Rows of :attr:`Analysis.subjects` with ``true_beta`` and ``true_lapse`` beside
+        ``beta``, ``beta_lo``, ``beta_hi``, ``lapse``, ``lapse_lo``, ``lapse_hi``.
+    """
+    for col in ("true_beta", "true_lapse", "beta", "beta_lo", "beta_hi", "lapse", "lapse_lo",
+                "lapse_hi"):
+        if col not in subjects.columns:
+            raise InputError(f"subject table lacks column {col!r}; expected the subjects table "
+                             "of the analysis with the simulated observers' own values")
+    fig = new_figure((8.4, 3.8))
+    for ax, name in zip(fig.subplots(1, 2), ("beta", "lapse"), strict=True):
+        true = subjects[f"true_{name}"].to_numpy(float)
+        fitted = subjects[name].to_numpy(float)
+        lo, hi = subjects[f"{name}_lo"].to_numpy(float), subjects[f"{name}_hi"].to_numpy(float)
+        finite = np.concatenate([true, fitted, lo, hi[np.isfinite(hi)]])
+        top = 1.15 * float(np.nanmax(finite)) if np.isfinite(finite).any() else 1.0
+        bottom = 0.0
+        if name == "beta":  # beta spans decades: a log axis, its lower end below the least
+            positive = finite[np.isfinite(finite) & (finite > 0)]
+            bottom = float(positive.min()) / 1.5 if positive.size else 0.1
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        hi = np.where(np.isfinite(hi), hi, top)
+        fitted, lo = np.maximum(fitted, bottom), np.maximum(lo, bottom)
+        ax.errorbar(true, fitted, yerr=[fitted - lo, hi - fitted], fmt="o", color="black",
+                    ms=4, capsize=2, label="fitted (95% interval; open ends to the edge)")
+        ax.plot([bottom, top], [bottom, top], ":", color="gray", lw=0.8,
+                label="recovered exactly")
+        ax.set_xlim(bottom, top)
+        ax.set_ylim(bottom, top)
+        ax.set_xlabel(f"the observer's own {name}")
+        ax.set_ylabel(f"fitted {name}")
+        ax.legend(fontsize=7, loc="upper left")
     return fig
 
 
@@ -273,7 +316,7 @@ def plot_learning_curves(learning: pd.DataFrame, block_size: int | None = None) 
     fig = new_figure((5.4, 3.8))
     ax = fig.add_subplot()
     ax.fill_between(pos, hlo, hhi, color="tab:green", alpha=0.2, lw=0)
-    ax.plot(pos, human, "o-", color="tab:green", ms=3, label="humans (95% CI)")
+    ax.plot(pos, human, "o-", color="tab:green", ms=3, label="participants (95% CI)")
     ax.plot(pos, model, "s--", color="tab:blue", ms=3, label="ideal learner (earlier trials)")
     ax.set_xticks(pos, [str(k) for k in keys], fontsize=7)
     ax.set_ylim(0, 1.02)

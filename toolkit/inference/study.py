@@ -15,6 +15,7 @@ The steps the paper's Protocol 6 takes, over the files the earlier stages wrote:
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -232,6 +233,37 @@ def read_data(folder: str | Path, stimset: StimulusSet) -> pd.DataFrame:
     return pd.concat(tables, ignore_index=True)
 
 
+def observers(folder: str | Path) -> pd.DataFrame:
+    """Who answered in each participant's sessions, from the sidecars: ``observer`` is
+    ``"person"`` (the keyboard) or ``"simulated <kind>"`` (``embryo run --simulate``), with a
+    simulated observer's own ``true_beta``, ``true_lapse`` and ``true_prior`` (its
+    pseudo-count on p(F|C)); NaN for a person, and ``"mixed"`` when the parts differ."""
+    rows: dict[str, dict[str, Any]] = {}
+    for sidecar in sorted(Path(folder).glob("*_session*.json")):
+        try:
+            record = json.loads(sidecar.read_text(encoding="utf-8"))
+            participant = str(record["participant"])
+            parts = [p["responder"] for p in record.get("parts", []) if "responder" in p]
+        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+            raise InputError(f"{sidecar}: not a session sidecar ({exc})") from None
+        for responder in parts:
+            kind = str(responder.get("kind", "keyboard"))
+            settings = responder.get("settings", {}) if kind != "keyboard" else {}
+            row = {"observer": "person" if kind == "keyboard" else f"simulated {kind}",
+                   "true_beta": float(settings.get("beta", math.nan)),
+                   "true_lapse": float(settings.get("lapse", math.nan)),
+                   "true_prior": float(settings.get("prior", math.nan))}
+            before = rows.setdefault(participant, row)
+            if before != row and not all(  # NaN != NaN: compare by observer and numbers
+                    before[k] == row[k] or (before[k] != before[k] and row[k] != row[k])
+                    for k in row):
+                before.update(observer="mixed", true_beta=math.nan, true_lapse=math.nan,
+                              true_prior=math.nan)
+    return pd.DataFrame([{"participant": p, **r} for p, r in rows.items()],
+                        columns=["participant", "observer", "true_beta", "true_lapse",
+                                 "true_prior"])
+
+
 def _read_session(path: Path, participant: str, session: int) -> pd.DataFrame:
     """One data file as a table (a last line cut short by a kill is left out)."""
     from toolkit.experiment.datafile import COLUMNS as WRITTEN
@@ -306,10 +338,12 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
         plot_item_effects,
         plot_learning_curves,
         plot_psychometric,
+        plot_recovery,
         write_report,
     )
 
     trials = read_data(data, stimset)
+    who = observers(data)
     shown = trials[trials["phase"].isin((TRAINING, TEST))].copy()
     out = Path(out)
     features = image_features(stimset, selection, shown["image_sha256"].tolist(),
@@ -323,6 +357,9 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
         raise InputError(f"no test trial in {data} has a response; expected choices to "
                          "compare with the model")
     items, homogeneity = item_effects(result.trials, {s.id: s.exemplar for s in stimset.stimuli})
+    subjects = result.subjects.merge(who, on="participant", how="left")
+    subjects.insert(1, "observer", subjects.pop("observer").fillna(""))
+    simulated = subjects[subjects["observer"] == "simulated bayes"]
     figures: dict[str, Any] = {
         **(extra or {}),
         "model against behaviour": plot_psychometric(result.trials, float(pooled["beta"]),
@@ -332,22 +369,43 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
         "item effects": plot_item_effects(items),
         "informative fragments": _fragment_png(out, stimset, selection),
     }
+    if len(simulated):
+        figures["recovery of the simulated observers"] = plot_recovery(simulated)
     likelihoods = pd.concat([lik.to_frame().assign(participant=p)
                              for p, lik in result.likelihoods.items()], ignore_index=True)
-    tables = {"subjects": result.subjects, "test trials": result.trials,
+    tables = {"subjects": subjects, "test trials": result.trials,
               "items": items, "likelihoods": likelihoods, "learning": result.learning}
     notes = [f"Stimulus set '{stimset.name}' (manifest sha256 {stimset.sha256[:12]}), "
              f"{len(selection)} informative fragments, priors '{priors}', alpha {alpha}.",
              "p(F|C) is counted, for each subject, over exactly the training images that "
              "subject saw (with the category given as feedback); each test choice is predicted "
              "by Bayes' rule (naive Bayes over the fragments).",
-             _homogeneity_note(items, homogeneity)]
+             _homogeneity_note(items, homogeneity), *_observer_notes(subjects, alpha)]
     path = write_report(out, tables, figures, title="Category learning: model and behaviour",
                         notes=notes)
     for figure in figures.values():
         if hasattr(figure, "savefig"):
             plt.close(figure)
     return path
+
+
+def _observer_notes(subjects: pd.DataFrame, alpha: float) -> list[str]:
+    """Which participants are simulated, and whether this analysis can recover them."""
+    rows = subjects[subjects["level"] == "subject"]
+    simulated = rows[rows["observer"].str.startswith("simulated")]
+    if not len(simulated):
+        return []
+    names = ", ".join(simulated["participant"].astype(str))
+    notes = [f"Simulated observers (embryo run --simulate), not people: {names}. Their own "
+             "beta and lapse are in the subjects table (true_beta, true_lapse) beside the "
+             "fitted ones."]
+    priors = sorted(set(simulated["true_prior"].dropna().tolist()))
+    if priors and priors != [alpha]:
+        notes.append(f"The simulated observers smoothed p(F|C) with pseudo-count "
+                     f"{', '.join(f'{p:g}' for p in priors)}, but this analysis uses alpha "
+                     f"{alpha:g}: it does not share their model, so their beta and lapse are "
+                     f"not what it recovers (analyse with --alpha {priors[0]:g}).")
+    return notes
 
 
 def _homogeneity_note(items: pd.DataFrame, test: Mapping[str, float]) -> str:

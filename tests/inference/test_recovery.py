@@ -1,0 +1,30 @@
+"""The analysis recovers the beta and lapse of the toolkit's own simulated observer."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "analysis"))
+
+from recovery import simulate
+
+from toolkit.inference.behaviour import analyze
+
+
+def test_fitted_intervals_cover_the_observers_own_beta_and_lapse():
+    inside = {"beta": [], "lapse": []}
+    errors = []
+    for p in range(30):
+        trials, features, truth = simulate(p, seed=7, fragments=8, train=40, test=100,
+                                           prior=1.0)
+        row = analyze(trials, features, priors="flat", alpha=1.0, train_phase="training",
+                      test_phase="test", learning=False).subjects.iloc[0]
+        for name in inside:
+            inside[name].append(row[f"{name}_lo"] <= truth[f"true_{name}"] <= row[f"{name}_hi"])
+        errors.append(abs(np.log(row["beta"] / truth["true_beta"])))
+    assert np.mean(inside["beta"]) >= 0.85 and np.mean(inside["lapse"]) >= 0.85
+    assert np.median(errors) < np.log(1.5)  # beta within a factor 1.5 for most
+
