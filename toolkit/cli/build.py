@@ -34,6 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from toolkit.stimset.build import build
     from toolkit.stimset.executors import Dask, Local
+    from toolkit.stimset.measures import size_spread
     from toolkit.stimset.recipe import read_recipe
 
     source = read_recipe(args.recipe, seed=args.seed)
@@ -46,12 +47,8 @@ def run(args: argparse.Namespace) -> int:
         f"{len(stimset.stimuli)} images ({counts}) on {ran_on}; manifest sha256 "
         f"{stimset.sha256[:12]}")
     for category in stimset.categories:
-        sizes = [s.measures["size_px"] for s in stimset.select(category)
-                 if s.measures.get("size_px") is not None]
-        if len(sizes) >= 4 and max(sizes) > min(sizes):
-            from toolkit.stimset.measures import spread
-
-            d = spread(sizes)
+        d = size_spread(stimset.select(category))
+        if d is not None:
             say(f"  {category}: image size (sqrt of mask area) mean {d['mean']:.1f} px, CV "
                 f"{d['cv']:.3f}, bimodality coefficient {d['bimodality']:.2f}, two groups "
                 f"{d['modes_ratio']:.2f}x apart")

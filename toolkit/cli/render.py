@@ -63,7 +63,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def scene_from_args(args: argparse.Namespace) -> Any:
     """The scene: the TOML file's (or the default), with the command-line options applied."""
-    from toolkit.rendering.scene import Scene, camouflage
+    from toolkit.rendering.scene import Scene, Size, camouflage
 
     scene = Scene.from_toml(args.scene) if args.scene else Scene()
     data = scene.to_dict()
@@ -74,7 +74,7 @@ def scene_from_args(args: argparse.Namespace) -> Any:
         if getattr(args, key) is not None:
             data["view"][key] = getattr(args, key)
     # Each size option replaces whatever size the scene file sets (one of them at most).
-    unset = dict.fromkeys(("pixels", "degrees", "pixels_per_unit", "degrees_per_unit"), 0.0)
+    unset = dict.fromkeys(Size.EXTENTS + Size.SCALES, 0.0)
     for option, key in (("size_px", "pixels"), ("size_deg", "degrees"), ("fill", "fill"),
                         ("px_per_unit", "pixels_per_unit")):
         if getattr(args, option) is not None:

@@ -20,12 +20,15 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from toolkit.errors import InputError
 from toolkit.mesh import Mesh
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 LINKAGE_METHODS = ("single", "complete", "average", "weighted", "centroid", "median", "ward")
 DISTANCE_METHODS = ("auto", "procrustes", "descriptor")
@@ -474,7 +477,22 @@ def genealogy_correlation(linkage: np.ndarray, tree: np.ndarray) -> float:
 
 def plot_dendrogram(linkage: np.ndarray, labels: Sequence[str], categories: Sequence[str],
                     path: str | os.PathLike[str], title: str = "") -> Path:
-    """Draw the dendrogram to a PNG, leaves coloured by category.
+    """Draw the dendrogram to a PNG (atomically), leaves coloured by category; ``path``.
+
+    See :func:`dendrogram_figure` for the parameters.
+    """
+    from toolkit.io.atomic import atomic_path
+
+    fig = dendrogram_figure(linkage, labels, categories, title)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    return Path(path)
+
+
+def dendrogram_figure(linkage: np.ndarray, labels: Sequence[str], categories: Sequence[str],
+                      title: str = "") -> Figure:
+    """The dendrogram as a matplotlib Figure (on its own Agg canvas), leaves coloured by
+    category.
 
     Parameters
     ----------
@@ -485,22 +503,13 @@ def plot_dendrogram(linkage: np.ndarray, labels: Sequence[str], categories: Sequ
     categories : sequence of k str
         Category of each leaf: sets the colour of its label and of its cell in the strip of
         category colours under the leaves.
-    path : path-like
-        The PNG to write (atomically).
     title : str
         Figure title.
-
-    Returns
-    -------
-    Path
-        ``path``.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
     from scipy.cluster.hierarchy import dendrogram
-
-    from toolkit.io.atomic import atomic_path
 
     z = np.asarray(linkage, dtype=np.float64)
     k = _leaves(z)
@@ -544,9 +553,7 @@ def plot_dendrogram(linkage: np.ndarray, labels: Sequence[str], categories: Sequ
               fontsize=7, title_fontsize=7, loc="upper right", frameon=False,
               ncol=max(1, len(names) // 8 + 1))
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    return Path(path)
+    return fig
 
 
 def _palette(n: int) -> list[tuple[float, float, float, float]]:

@@ -95,14 +95,22 @@ class Size(_Settings):
     degrees_per_unit: float = number(0.0, 0.0, 1e6, "world scale, degrees per mesh unit")
     monitor: Monitor = Monitor()
 
+    EXTENTS: ClassVar[tuple[str, ...]] = ("pixels", "degrees")
+    """The settings that fix the largest extent in the image."""
+    SCALES: ClassVar[tuple[str, ...]] = ("pixels_per_unit", "degrees_per_unit")
+    """The settings that fix a world scale instead."""
+
     def __post_init__(self) -> None:
         super().__post_init__()
-        given = [name for name in ("pixels", "degrees", "pixels_per_unit", "degrees_per_unit")
-                 if getattr(self, name) > 0]
+        given = self.given()
         if len(given) > 1:
             raise SceneError(f"size settings {' and '.join(given)} are both given; expected "
-                             "at most one of pixels, degrees, pixels_per_unit, "
-                             "degrees_per_unit (or fill alone)")
+                             f"at most one of {', '.join(self.EXTENTS + self.SCALES)} "
+                             "(or fill alone)")
+
+    def given(self, names: tuple[str, ...] | None = None) -> list[str]:
+        """Which of ``names`` (default: every extent and scale setting) are set."""
+        return [n for n in (names or self.EXTENTS + self.SCALES) if getattr(self, n) > 0]
 
     def in_pixels(self, width: int, height: int) -> float:
         """The requested largest extent in pixels for a ``width`` x ``height`` image (not

@@ -121,3 +121,12 @@ def spread(values: Any) -> dict[str, float]:
     return {"mean": float(x.mean()), "cv": float(x.std(ddof=1) / x.mean()),
             "bimodality": bimodality_coefficient(x),
             "modes_ratio": float(np.median(x[cut:]) / np.median(x[:cut]))}
+
+
+def size_spread(stimuli: Any) -> dict[str, float] | None:
+    """:func:`spread` of the image sizes (``size_px``, sqrt of the mask area) of these
+    stimuli; ``None`` when fewer than 4 show their object or all are the same size."""
+    sizes = [s.measures["size_px"] for s in stimuli if s.measures.get("size_px") is not None]
+    if len(sizes) < 4 or max(sizes) == min(sizes):
+        return None
+    return spread(sizes)

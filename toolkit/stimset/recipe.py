@@ -174,9 +174,7 @@ class Rendering(_Settings):
     def __post_init__(self) -> None:
         super().__post_init__()
         size = self.scene.size
-        fixed = [f"rendering.scene.size.{name}" for name in
-                 ("pixels", "degrees", "pixels_per_unit", "degrees_per_unit")
-                 if getattr(size, name) > 0]
+        fixed = [f"rendering.scene.size.{name}" for name in size.given()]
         if fixed and self.vary.degrees[1] > 0:
             raise RecipeError(f"setting 'rendering.vary.degrees' draws each image's extent, but "
                               f"'{fixed[0]}' fixes it; expected one of them")
@@ -247,7 +245,7 @@ def _check_image_size(category: Source, rendering: Rendering) -> None:
         raise RecipeError(f"{where} kind '{target.kind}' needs {' and '.join(target.unset)} "
                           f"(in {rendering.size_unit}); expected every setting of its shape")
     size = rendering.scene.size
-    scaled = [name for name in ("pixels_per_unit", "degrees_per_unit") if getattr(size, name) > 0]
+    scaled = size.given(size.SCALES)
     if scaled or rendering.vary.degrees[1] > 0:
         other = (f"rendering.scene.size.{scaled[0]}" if scaled else "rendering.vary.degrees")
         raise RecipeError(f"{where} sets each exemplar's extent, but '{other}' sets it too; "

@@ -57,8 +57,8 @@ def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str
     import pandas as pd
 
     from toolkit.inference.report import write_report
-    from toolkit.phylogenesis.similarity import cluster, distance_matrix, plot_dendrogram
-    from toolkit.stimset.measures import spread
+    from toolkit.phylogenesis.similarity import cluster, dendrogram_figure, distance_matrix
+    from toolkit.stimset.measures import size_spread
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -89,23 +89,20 @@ def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str
         "Shape distance between every two exemplars (Procrustes where the meshes correspond "
         "vertex for vertex, the D2 shape distribution otherwise), ordered by category.")
     if len(ids) >= 2:
-        tree = folder / "dendrogram.png"
-        plot_dendrogram(cluster(distances), ids, [e.category for e in exemplars], tree,
-                        title=f"{name}: exemplars clustered by shape (UPGMA)")
-        figures["dendrogram"] = tree.read_bytes()
-        tree.unlink()
+        figures["dendrogram"] = dendrogram_figure(
+            cluster(distances), ids, [e.category for e in exemplars],
+            title=f"{name}: exemplars clustered by shape (UPGMA)")
         captions["dendrogram"] = "Exemplars clustered by shape distance (average linkage)."
 
     rows = []
     for category in categories:
         shown = [s for s in stimuli if s.category == category]
-        sizes = [s.measures["size_px"] for s in shown if s.measures.get("size_px") is not None]
         row: dict[str, Any] = {"category": category,
                                "exemplars": sum(e.category == category for e in exemplars),
                                "images": len(shown),
                                "target": tables.get(category, {}).get("image_size_kind", "")}
-        if len(sizes) >= 4 and max(sizes) > min(sizes):
-            d = spread(sizes)
+        d = size_spread(shown)
+        if d is not None:
             row.update({"size_px mean": d["mean"], "size_px CV": d["cv"],
                         "bimodality": d["bimodality"], "modes ratio": d["modes_ratio"]})
         rows.append(row)
@@ -161,16 +158,25 @@ def _panels(count: int) -> tuple[Figure, list[Any]]:
     return fig, axes[:count]
 
 
-def _histogram(ax: Any, values: np.ndarray, target: Target | None, label: str) -> None:
+def _histogram(ax: Any, values: np.ndarray, target: Target | None, label: str,
+               pool: np.ndarray | None = None) -> None:
+    """A histogram of ``values`` (grey; a blue outline over the ``pool`` they were selected
+    from, in grey, when given) with the ``target``'s density dashed."""
     from toolkit.phylogenesis.selection import density, quantile
 
-    lo, hi = float(values.min()), float(values.max())
+    both = values if pool is None else np.concatenate([pool, values])
+    lo, hi = float(both.min()), float(both.max())
     if target is not None:
         ends = quantile(target, [0.001, 0.999])
         lo, hi = min(lo, float(ends[0])), max(hi, float(ends[1]))
     if not hi > lo:
         lo, hi = lo - 0.5, hi + 0.5
-    ax.hist(values, bins=np.linspace(lo, hi, 21).tolist(), density=True, color="0.7")
+    edges = np.linspace(lo, hi, 21).tolist()
+    if pool is None:
+        ax.hist(values, bins=edges, density=True, color="0.7")
+    else:
+        ax.hist(pool, bins=edges, density=True, color="0.8")
+        ax.hist(values, bins=edges, density=True, histtype="step", color="tab:blue", lw=1.8)
     if target is not None:
         x = np.linspace(lo, hi, 400)
         ax.plot(x, density(target, x), "--", color="tab:red", lw=1.5)
@@ -230,7 +236,7 @@ def _pools(root: Path, categories: Sequence[str], tables: dict[str, dict[str, An
 def _plot_mesh_features(categories: Sequence[str], exemplars: Sequence[Exemplar],
                         tables: dict[str, dict[str, Any]], pools: dict[str, np.ndarray]
                         ) -> Figure:
-    from toolkit.phylogenesis.selection import density, resolve
+    from toolkit.phylogenesis.selection import Target, resolve
 
     fig, axes = _panels(len(categories))
     for ax, category in zip(axes, categories, strict=True):
@@ -244,17 +250,8 @@ def _plot_mesh_features(categories: Sequence[str], exemplars: Sequence[Exemplar]
         if pool is None or len(pool) == 0:
             _histogram(ax, values, None, f"mesh {feature}")
         else:
-            both = np.concatenate([pool, values])
-            edges = np.linspace(both.min(), both.max() + 1e-12, 21).tolist()
-            ax.hist(pool, bins=edges, density=True, color="0.8")
-            ax.hist(values, bins=edges, density=True, histtype="step", color="tab:blue",
-                    lw=1.8)
-            from toolkit.phylogenesis.selection import Target
-
             target = resolve(Target.from_dict(table.get("target", {})), pool)
-            x = np.linspace(edges[0], edges[-1], 400)
-            ax.plot(x, density(target, x), "--", color="tab:red", lw=1.5)
-            _axis(ax, f"mesh {feature}")
+            _histogram(ax, values, target, f"mesh {feature}", pool)
         shown = f", pool {len(pool)}" if pool is not None else ""
         ax.set_title(f"{category} (n = {len(values)} exemplars{shown})", fontsize=9)
     return fig
