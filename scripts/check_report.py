@@ -2,10 +2,10 @@
 
 Usage: ``.venv/bin/python scripts/check_report.py REPORT/index.html``
 
-Chromium loads a copy of the page with a small script added that, once the page has loaded,
-lists each image's decoded width and any script error. Exit 0 when every figure decoded
-(width > 0) and nothing failed; 1 naming each broken figure or error; 2 when the page or
-Chromium is missing.
+Chromium loads a copy of the page in a 1280 x 1024 window with a small script added that,
+once the page has loaded, lists each image's decoded width, any script error and the page's
+width. Exit 0 when every figure decoded (width > 0), nothing failed and nothing runs off the
+side of the window; 1 naming each problem; 2 when the page or Chromium is missing.
 """
 
 from __future__ import annotations
@@ -25,10 +25,16 @@ window.addEventListener("load", () => {
   const images = [...document.images].map(i => i.getAttribute("src") + "=" + i.naturalWidth);
   const probe = document.createElement("pre");
   probe.id = "report-probe";
-  probe.textContent = JSON.stringify({images: images, errors: window.__errors});
+  const page = document.documentElement;
+  probe.textContent = JSON.stringify({images: images, errors: window.__errors,
+                                      width: page.scrollWidth, window: page.clientWidth});
   document.body.appendChild(probe);
 });
 </script>"""
+
+
+WINDOW = (1280, 1024)
+"""The browser window the page is laid out in (a common laptop screen)."""
 
 
 def chromium() -> str | None:
@@ -53,7 +59,8 @@ def check(page: Path) -> tuple[list[str], list[str], int]:
     try:
         done = subprocess.run(
             [browser, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-             "--virtual-time-budget=10000", "--dump-dom", probe_page.resolve().as_uri()],
+             f"--window-size={WINDOW[0]},{WINDOW[1]}", "--virtual-time-budget=10000",
+             "--dump-dom", probe_page.resolve().as_uri()],
             capture_output=True, text=True, timeout=120)
     finally:
         probe_page.unlink(missing_ok=True)
@@ -63,6 +70,9 @@ def check(page: Path) -> tuple[list[str], list[str], int]:
             len(referenced)
     result = json.loads(html.unescape(found.group(1)))
     problems = [f"script error: {e}" for e in result["errors"]]
+    if result["width"] > result["window"]:
+        problems.append(f"the page is {result['width']} px wide in a {result['window']} px "
+                        "window: a table or figure runs off it")
     seen = []
     for entry in result["images"]:
         src, _, width = entry.rpartition("=")

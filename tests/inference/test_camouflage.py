@@ -175,5 +175,5 @@ def test_three_camouflaged_categories_run_through_sessions_and_the_analysis(tmp_
     assert sorted(set(trials["category"])) == ["K", "L", "M"]
     page = (out / "report" / "index.html").read_text()
     for part in ("contact-sheet-category-M.png", "model-against-behaviour.png",
-                 "item-effects.png"):
+                 "item-effects.png", "confusion-matrices.png"):
         assert part in page

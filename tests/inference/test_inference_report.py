@@ -10,11 +10,12 @@ import pytest
 
 from toolkit.errors import InputError
 from toolkit.inference.bayes import likelihoods, posteriors
-from toolkit.inference.behaviour import analyze, choice_probabilities
+from toolkit.inference.behaviour import analyze, choice_probabilities, confusion
 from toolkit.inference.fragments import Fragment
 from toolkit.inference.informativeness import Selection
 from toolkit.inference.report import (
     plot_agreement,
+    plot_confusion,
     plot_fragments,
     plot_learning_curves,
     plot_psychometric,
@@ -58,7 +59,10 @@ def test_report_links_resolve_and_nothing_is_fetched(tmp_path, categories):
         "agreement": plot_agreement(result.subjects),
         "learning curves": plot_learning_curves(result.learning),
         "fragments": plot_fragments(sel, {"e0": image}),
+        "confusion": plot_confusion(confusion(result.trials)),
     }
+    # a panel per category beyond two
+    assert len(figures["psychometric"].axes) == (1 if len(categories) == 2 else 3)
     index = write_report(tmp_path / "report", {"subjects": result.subjects,
                                                "trials": result.trials},
                          figures, title="Study <1>", notes=["seed 0"],
@@ -69,7 +73,8 @@ def test_report_links_resolve_and_nothing_is_fetched(tmp_path, categories):
     assert "Study &lt;1&gt;" in page and "One row per subject" in page
     links = re.findall(r'(?:src|href)="([^"]+)"', page)
     assert sorted(links) == sorted(["psychometric.png", "agreement.png", "learning-curves.png",
-                                    "fragments.png", "subjects.csv", "trials.csv"])
+                                    "fragments.png", "confusion.png", "subjects.csv",
+                                    "trials.csv"])
     for link in links:
         path = tmp_path / "report" / link
         assert path.is_file()
@@ -92,3 +97,35 @@ def test_report_errors(tmp_path):
     with pytest.raises(InputError, match="posterior_"):
         plot_psychometric(pd.DataFrame({"choice": ["K"]}), 1.0, 0.0)
     assert not (tmp_path / "index.html").exists()  # nothing half-written looks complete
+
+
+def test_confusion_counts_each_categorys_answers():
+    trials = pd.DataFrame({"category": ["A", "A", "A", "B", "B", "C"],
+                           "choice": ["A", "B", "", "B", "B", "A"],
+                           "model_choice": ["A", "A", "A", "C", "B", "C"],
+                           "responded": [True, True, False, True, True, True]})
+    table = confusion(trials).set_index(["observer", "category", "chosen"])
+    assert table.loc[("participants", "A", "A"), "count"] == 1  # the unanswered trial: out
+    assert table.loc[("participants", "A", "B"), "proportion"] == 0.5
+    assert table.loc[("model", "A", "A"), "proportion"] == 1.0
+    assert table.loc[("model", "B", "C"), "count"] == 1
+    assert table.loc[("participants", "C", "A"), "proportion"] == 1.0
+    assert len(table) == 2 * 3 * 3
+
+
+def test_a_page_wider_than_the_window_is_caught_in_chromium(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    wide = pd.DataFrame({f"column {i}": [1.0] for i in range(80)})
+    write_report(tmp_path / "ok", {"wide": wide})
+    check = [sys.executable, str(Path(__file__).parents[2] / "scripts" / "check_report.py")]
+    done = subprocess.run([*check, str(tmp_path / "ok" / "index.html")], capture_output=True,
+                          text=True, timeout=180)
+    assert done.returncode == 0, done.stderr  # the wide table scrolls in its own box
+    page = (tmp_path / "ok" / "index.html").read_text()
+    (tmp_path / "ok" / "index.html").write_text(page.replace('<div class="table">', "<div>"))
+    done = subprocess.run([*check, str(tmp_path / "ok" / "index.html")], capture_output=True,
+                          text=True, timeout=180)
+    assert done.returncode == 1 and "runs off it" in done.stderr

@@ -433,6 +433,39 @@ def fit_link(evidence: Any, choices: Any, *, level: float = LEVEL, intervals: bo
                    link.n_cat, level)
 
 
+def confusion(trials: pd.DataFrame) -> pd.DataFrame:
+    """How often each category's test trials were answered with each category, by the
+    participants (pooled) and by the model.
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        :attr:`Analysis.trials` (``category``, ``choice``, ``model_choice``, ``responded``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per observer (``participants``, ``model``), true category and chosen
+        category: ``count`` and ``proportion`` (of that category's answered trials).
+    """
+    for col in ("category", "choice", "model_choice"):
+        if col not in trials.columns:
+            raise InputError(f"trial table lacks column {col!r}; expected the trials table of "
+                             "behaviour.analyze")
+    done = trials[trials["responded"].astype(bool)] if "responded" in trials else trials
+    cats = sorted(set(trials["category"].astype(str)))
+    rows = []
+    for who, column in (("participants", "choice"), ("model", "model_choice")):
+        for true in cats:
+            answered = done.loc[done["category"].astype(str) == true, column].astype(str)
+            for chosen in cats:
+                n = int((answered == chosen).sum())
+                rows.append({"observer": who, "category": true, "chosen": chosen, "count": n,
+                             "proportion": n / len(answered) if len(answered) else math.nan})
+    return pd.DataFrame(rows, columns=["observer", "category", "chosen", "count",
+                                       "proportion"])
+
+
 def item_effects(trials: pd.DataFrame, exemplar_of: Mapping[str, str],
                  level: float = LEVEL) -> tuple[pd.DataFrame, dict[str, float]]:
     """Accuracy on each test exemplar across participants, the model's beside it.

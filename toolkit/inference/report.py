@@ -30,7 +30,8 @@ if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
-__all__ = ["new_figure", "plot_agreement", "plot_fragments", "plot_item_effects",
+__all__ = ["new_figure", "plot_agreement", "plot_confusion", "plot_fragments",
+           "plot_item_effects",
            "plot_learning_curves", "plot_psychometric", "plot_recovery", "save_figure",
            "write_report"]
 
@@ -229,6 +230,43 @@ def plot_item_effects(items: pd.DataFrame) -> Figure:
     return fig
 
 
+def plot_confusion(confusion: pd.DataFrame) -> Figure:
+    """The participants' and the model's confusion matrices side by side: the proportion of
+    each category's test trials answered with each category.
+
+    Parameters
+    ----------
+    confusion : pandas.DataFrame
+        From :func:`~toolkit.inference.behaviour.confusion`.
+    """
+    for col in ("observer", "category", "chosen", "proportion", "count"):
+        if col not in confusion.columns:
+            raise InputError(f"confusion table lacks column {col!r}; expected the table of "
+                             "behaviour.confusion")
+    cats = sorted(set(confusion["category"].astype(str)))
+    k = len(cats)
+    fig = new_figure((2.0 + 2.2 * k, 0.9 + 1.0 * k))
+    for ax, who in zip(fig.subplots(1, 2), ("participants", "model"), strict=True):
+        table = confusion[confusion["observer"] == who].pivot(
+            index="category", columns="chosen", values="proportion").reindex(
+            index=cats, columns=cats)
+        counts = confusion[confusion["observer"] == who].pivot(
+            index="category", columns="chosen", values="count").reindex(
+            index=cats, columns=cats)
+        ax.imshow(table.to_numpy(float), vmin=0, vmax=1, cmap="Blues")
+        for i in range(k):
+            for j in range(k):
+                p = float(table.iloc[i, j])
+                ax.text(j, i, f"{p:.2f}\n({int(counts.iloc[i, j])})", ha="center",
+                        va="center", fontsize=7, color="white" if p > 0.6 else "black")
+        ax.set_xticks(range(k), cats, fontsize=8)
+        ax.set_yticks(range(k), cats, fontsize=8)
+        ax.set_xlabel("chosen", fontsize=8)
+        ax.set_ylabel("true category", fontsize=8)
+        ax.set_title(who, fontsize=9)
+    return fig
+
+
 def plot_recovery(subjects: pd.DataFrame) -> Figure:
     """Simulated observers' own beta and lapse against the fitted ones, with the fits'
     profile-likelihood intervals (an unbounded upper end drawn to the panel's edge).
@@ -335,7 +373,7 @@ _STYLE = """body{font-family:sans-serif;margin:2em;max-width:1200px;color:#222}
 table{border-collapse:collapse;font-size:12px;margin:0.5em 0 1.5em}
 th,td{border:1px solid #ccc;padding:2px 6px;text-align:right}th{background:#f0f0f0}
 img{max-width:100%;border:1px solid #ddd}figure{margin:1em 0 2em}
-.note{color:#666;font-size:12px}"""
+.note{color:#666;font-size:12px}.table{overflow-x:auto;max-width:100%}"""
 
 
 def _slug(name: str, used: set[str]) -> str:
@@ -417,8 +455,10 @@ def write_report(folder: str | os.PathLike[str], tables: Mapping[str, pd.DataFra
         parts.append(f"<h3>{html.escape(captions.get(name, name))}</h3>"
                      f'<p class="note"><a href="{html.escape(file)}">{html.escape(file)}</a>'
                      f"{more}</p>")
-        parts.append(shown.to_html(index=False, float_format=lambda v: f"{v:.4g}",
-                                   na_rep="", border=0, escape=True))
+        # A wide table scrolls in its own box rather than running off the page.
+        parts.append('<div class="table">' + shown.to_html(
+            index=False, float_format=lambda v: f"{v:.4g}", na_rep="", border=0,
+            escape=True) + "</div>")
     page = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>\n"
             + "\n".join(parts) + "\n</body></html>\n")

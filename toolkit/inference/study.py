@@ -332,9 +332,10 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     """
     import matplotlib.pyplot as plt
 
-    from toolkit.inference.behaviour import analyze, item_effects
+    from toolkit.inference.behaviour import analyze, confusion, item_effects
     from toolkit.inference.report import (
         plot_agreement,
+        plot_confusion,
         plot_item_effects,
         plot_learning_curves,
         plot_psychometric,
@@ -360,12 +361,17 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     subjects = result.subjects.merge(who, on="participant", how="left")
     subjects.insert(1, "observer", subjects.pop("observer").fillna(""))
     simulated = subjects[subjects["observer"] == "simulated bayes"]
+    confused = confusion(result.trials)
     figures: dict[str, Any] = {
         **(extra or {}),
         "model against behaviour": plot_psychometric(result.trials, float(pooled["beta"]),
                                                      float(pooled["lapse"])),
         "agreement per subject": plot_agreement(result.subjects),
-        "learning curves": plot_learning_curves(result.learning, block_size=10),
+        "confusion matrices": plot_confusion(confused),
+        # By the design's blocks when there are enough of them to make a curve.
+        "learning curves": plot_learning_curves(
+            result.learning, block_size=None if "block" in result.learning
+            and result.learning["block"].nunique() >= 3 else 10),
         "item effects": plot_item_effects(items),
         "informative fragments": _fragment_png(out, stimset, selection),
     }
@@ -374,7 +380,8 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     likelihoods = pd.concat([lik.to_frame().assign(participant=p)
                              for p, lik in result.likelihoods.items()], ignore_index=True)
     tables = {"subjects": subjects, "test trials": result.trials,
-              "items": items, "likelihoods": likelihoods, "learning": result.learning}
+              "items": items, "confusion": confused, "likelihoods": likelihoods,
+              "learning": result.learning}
     notes = [f"Stimulus set '{stimset.name}' (manifest sha256 {stimset.sha256[:12]}), "
              f"{len(selection)} informative fragments, priors '{priors}', alpha {alpha}.",
              "p(F|C) is counted, for each subject, over exactly the training images that "
