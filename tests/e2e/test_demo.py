@@ -189,3 +189,32 @@ def test_analysis_refuses_bad_data(demo, tmp_path):
     empty.mkdir()
     result = run_embryo("analyze", "--data", str(empty), *args, "--out", str(tmp_path / "r2"))
     assert result.returncode == 2 and "holds no data files" in result.stderr
+
+
+@pytest.mark.slow
+def test_a_session_that_did_not_finish_is_left_out_and_named(demo, tmp_path):
+    data = tmp_path / "data"
+    shutil.copytree(demo / "data", data, ignore=shutil.ignore_patterns("configs", "logs"))
+    sidecar = data / "P02_session1.json"
+    record = json.loads(sidecar.read_text())
+    sidecar.write_text(json.dumps({**record, "completed": False}))
+    args = ["--stimuli", str(demo / "stimuli"), "--fragments", str(demo / "fragments")]
+    result = run_embryo("analyze", "--data", str(data), *args, "--out", str(tmp_path / "r"))
+    assert result.returncode == 0, result.stderr
+    lines = [x for x in result.stderr.splitlines() if "left out" in x]
+    assert len(lines) == 1 and "P02 session 1 did not finish" in lines[0]
+    subjects = pd.read_csv(tmp_path / "r" / "subjects.csv")
+    assert subjects["participant"].tolist() == ["P01", "P03", "pooled"]
+    assert "Left out: P02 session 1" in (tmp_path / "r" / "index.html").read_text()
+    # asked to, the analysis takes what it has; a participant with no test trial is named
+    csv = data / "P03_session1.csv"
+    rows = csv.read_text().splitlines()
+    csv.write_text("\n".join(r for r in rows if ",test," not in r) + "\n")
+    sidecar = data / "P03_session1.json"
+    sidecar.write_text(json.dumps({**json.loads(sidecar.read_text()), "completed": False}))
+    result = run_embryo("analyze", "--data", str(data), *args, "--out", str(tmp_path / "r2"),
+                        "--incomplete")
+    assert result.returncode == 0, result.stderr
+    assert "P03 has no test trial; left out" in result.stderr
+    subjects = pd.read_csv(tmp_path / "r2" / "subjects.csv")
+    assert subjects["participant"].tolist() == ["P01", "P02", "pooled"]

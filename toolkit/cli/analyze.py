@@ -33,6 +33,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="category priors: exposure frequencies (default) or flat")
     p.add_argument("--alpha", type=float, default=0.0,
                    help="add-alpha smoothing of p(F|C) (default 0, as in the paper)")
+    p.add_argument("--incomplete", action="store_true",
+                   help="include what sessions that did not finish have (default: leave "
+                        "them out, naming each)")
     p.set_defaults(run=run)
 
 
@@ -57,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
     kept = args.out / "feature-cache"  # a cache from an earlier run: reused, not an output
     with staged(args.out, inputs=[args.fragments]) as stage:
         path = analyze_study(args.data, stimset, selection, stage, args.priors, args.alpha,
-                             cache=kept if kept.is_dir() else None)
+                             cache=kept if kept.is_dir() else None,
+                             incomplete=args.incomplete)
     say(f"report: {args.out / path.relative_to(stage)}")
     return 0

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,7 @@ import pandas as pd
 
 from toolkit.errors import InputError
 from toolkit.inference.informativeness import Selection
+from toolkit.progress import say
 from toolkit.stimset.manifest import Stimulus, StimulusSet
 
 TRAINING, TEST = "training", "test"
@@ -317,13 +319,15 @@ def image_features(stimset: StimulusSet, selection: Selection, shas: Sequence[st
 
 def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
                   out: str | Path, priors: str = "exposure", alpha: float = 0.0,
-                  extra: Mapping[str, Any] | None = None, cache: str | Path | None = None
-                  ) -> Path:
+                  extra: Mapping[str, Any] | None = None, cache: str | Path | None = None,
+                  incomplete: bool = False) -> Path:
     """Analyse every subject in ``data`` and write the report into ``out``.
 
     ``extra`` figures (name -> PNG path, bytes or matplotlib figure), such as pictures of the
     stimuli, come first in the report. ``cache`` is the folder of the image features
-    (default ``out/feature-cache``).
+    (default ``out/feature-cache``). Sessions that did not finish are left out unless
+    ``incomplete``, and so is a participant left with no training or no test trial; each
+    is named in one line on stderr and in the report's notes.
 
     Returns
     -------
@@ -343,7 +347,9 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
         write_report,
     )
 
-    trials = read_data(data, stimset)
+    trials, left_out = _analysable(read_data(data, stimset), incomplete)
+    for line in left_out:
+        say(f"{data}: {line}", sys.stderr)
     who = observers(data)
     shown = trials[trials["phase"].isin((TRAINING, TEST))].copy()
     out = Path(out)
@@ -387,13 +393,38 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
              "p(F|C) is counted, for each subject, over exactly the training images that "
              "subject saw (with the category given as feedback); each test choice is predicted "
              "by Bayes' rule (naive Bayes over the fragments).",
-             _homogeneity_note(items, homogeneity), *_observer_notes(subjects, alpha)]
+             _homogeneity_note(items, homogeneity), *_observer_notes(subjects, alpha),
+             *(f"Left out: {line}." for line in left_out)]
     path = write_report(out, tables, figures, title="Category learning: model and behaviour",
                         notes=notes)
     for figure in figures.values():
         if hasattr(figure, "savefig"):
             plt.close(figure)
     return path
+
+
+def _analysable(trials: pd.DataFrame, incomplete: bool) -> tuple[pd.DataFrame, list[str]]:
+    """The trials to analyse, and a line for each session or participant left out."""
+    lines = []
+    if not incomplete:
+        sessions = trials.groupby(["participant", "session"], sort=True)["completed"]
+        for (participant, session), done in sessions:
+            if not done.all():
+                lines.append(f"{participant} session {session} did not finish "
+                             f"({len(done)} trials on disk); left out (--incomplete analyses "
+                             "what it has)")
+        trials = trials[trials["completed"].astype(bool)]
+    for participant, mine in trials.groupby("participant", sort=True):
+        phases = set(mine["phase"])
+        if not {TRAINING, TEST} <= phases:
+            lacking = "training" if TRAINING not in phases else "test"
+            lines.append(f"{participant} has no {lacking} trial; left out")
+            trials = trials[trials["participant"] != participant]
+    if trials.empty:
+        raise InputError("no session has both training and test trials to analyse"
+                         + ("" if incomplete else " (--incomplete includes sessions that did "
+                            "not finish)"))
+    return trials, lines
 
 
 def _observer_notes(subjects: pd.DataFrame, alpha: float) -> list[str]:
