@@ -28,3 +28,23 @@ def test_fitted_intervals_cover_the_observers_own_beta_and_lapse():
     assert np.mean(inside["beta"]) >= 0.85 and np.mean(inside["lapse"]) >= 0.85
     assert np.median(errors) < np.log(1.5)  # beta within a factor 1.5 for most
 
+
+
+def test_the_sidecars_say_who_answered(tmp_path):
+    import json
+    import math
+
+    from toolkit.inference.study import observers
+
+    bayes = {"kind": "bayes", "settings": {"beta": 2.5, "lapse": 0.05, "prior": 1.0}}
+    sessions = {"P01_session1": [{"responder": {"kind": "keyboard"}}],
+                "S01_session1": [{"responder": bayes}, {"responder": bayes}],
+                "S02_session1": [{"responder": bayes}],
+                "S02_session2": [{"responder": {**bayes, "settings": {"beta": 4.0}}}]}
+    for name, parts in sessions.items():
+        (tmp_path / f"{name}.json").write_text(json.dumps(
+            {"participant": name.split("_")[0], "parts": parts}))
+    who = observers(tmp_path).set_index("participant")
+    assert who.loc["P01", "observer"] == "person" and math.isnan(who.loc["P01", "true_beta"])
+    assert who.loc["S01", "observer"] == "simulated bayes" and who.loc["S01", "true_beta"] == 2.5
+    assert who.loc["S02", "observer"] == "mixed"  # two sessions by different observers

@@ -235,6 +235,11 @@ def read_data(folder: str | Path, stimset: StimulusSet) -> pd.DataFrame:
     return pd.concat(tables, ignore_index=True)
 
 
+def _same(row: Mapping[str, Any]) -> tuple[Any, ...]:
+    """A row's values with NaN as None, so that two rows compare equal (NaN != NaN)."""
+    return tuple(None if isinstance(v, float) and math.isnan(v) else v for v in row.values())
+
+
 def observers(folder: str | Path) -> pd.DataFrame:
     """Who answered in each participant's sessions, from the sidecars: ``observer`` is
     ``"person"`` (the keyboard) or ``"simulated <kind>"`` (``embryo run --simulate``), with a
@@ -256,9 +261,7 @@ def observers(folder: str | Path) -> pd.DataFrame:
                    "true_lapse": float(settings.get("lapse", math.nan)),
                    "true_prior": float(settings.get("prior", math.nan))}
             before = rows.setdefault(participant, row)
-            if before != row and not all(  # NaN != NaN: compare by observer and numbers
-                    before[k] == row[k] or (before[k] != before[k] and row[k] != row[k])
-                    for k in row):
+            if _same(before) != _same(row):
                 before.update(observer="mixed", true_beta=math.nan, true_lapse=math.nan,
                               true_prior=math.nan)
     return pd.DataFrame([{"participant": p, **r} for p, r in rows.items()],
