@@ -95,6 +95,10 @@ def test_every_camouflaged_image_has_a_clean_render_of_its_view(camo):
         # the same view at the same size and place: the object covers the same pixels
         assert abs((clean[mask] != clean[0, 0]).mean() - 1.0) < 0.05
     assert measured_images(stimset, "auto") == "clean"
+    # a person sees the objects on the clean contact sheets, in the set's report too
+    assert {"sheets/K-clean.png", "sheets/M-clean.png"} <= set(stimset.files)
+    assert 'src="contact-sheet-K-without-camouflage.png"' in (
+        camo / "report" / "index.html").read_text()
     (camo / stimset.stimuli[0].clean).rename(camo / "moved.png")
     try:
         assert verify(stimset) == [f"missing: {stimset.stimuli[0].clean}"]

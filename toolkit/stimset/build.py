@@ -533,7 +533,9 @@ def _sha256(data: bytes) -> str:
 
 def _sheets(out: Path, name: str, categories: list[str], exemplars: list[Exemplar],
             stimuli: list[Stimulus]) -> list[str]:
-    """One contact sheet per category: the first image of each exemplar, labelled."""
+    """One contact sheet per category: the first image of each exemplar, labelled (and in a
+    camouflaged set a second, ``<category>-clean.png``, of the clean renders, where a
+    person can see the objects)."""
     import io
 
     from PIL import Image
@@ -545,19 +547,24 @@ def _sheets(out: Path, name: str, categories: list[str], exemplars: list[Exempla
     for s in stimuli:
         first.setdefault(s.exemplar, s)
     written = []
+    kinds = [("", "image")] + ([("-clean", "clean")] if stimuli and stimuli[0].clean else [])
     for category in categories:
         members = [e for e in exemplars if e.category == category]
-        pictures = []
-        for e in members:
-            with Image.open(out / first[e.id].image) as image:
-                pictures.append(image.convert("RGB").resize((160, 160), Image.Resampling.LANCZOS))
-        sheet = contact_sheet(pictures, [f"{e.id} {e.role}" for e in members],
-                              title=f"{name}: category {category} ({len(members)} exemplars)")
-        buffer = io.BytesIO()
-        sheet.save(buffer, format="PNG", compress_level=6)
-        relative = f"sheets/{category}.png"
-        write_bytes(out / relative, buffer.getvalue())
-        written.append(relative)
+        for suffix, field in kinds:
+            pictures = []
+            for e in members:
+                with Image.open(out / getattr(first[e.id], field)) as image:
+                    pictures.append(image.convert("RGB").resize((160, 160),
+                                                                Image.Resampling.LANCZOS))
+            shown = " without camouflage" if suffix else ""
+            sheet = contact_sheet(pictures, [f"{e.id} {e.role}" for e in members],
+                                  title=f"{name}: category {category} ({len(members)} "
+                                        f"exemplars){shown}")
+            buffer = io.BytesIO()
+            sheet.save(buffer, format="PNG", compress_level=6)
+            relative = f"sheets/{category}{suffix}.png"
+            write_bytes(out / relative, buffer.getvalue())
+            written.append(relative)
     return written
 
 

@@ -71,6 +71,11 @@ def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str
             figures[f"contact sheet {category}"] = sheet
             captions[f"contact sheet {category}"] = (
                 f"Category {category}: the first image of each exemplar.")
+        clean = root / "sheets" / f"{category}-clean.png"
+        if clean.is_file():
+            figures[f"contact sheet {category} without camouflage"] = clean
+            captions[f"contact sheet {category} without camouflage"] = (
+                f"Category {category}: the clean render of each exemplar's first view.")
     unit = recipe.get("set", {}).get("rendering", {}).get("size_unit", "pixels")
     figures["image sizes"] = _plot_image_sizes(categories, stimuli, tables, unit)
     captions["image sizes"] = (
