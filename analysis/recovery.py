@@ -28,9 +28,11 @@ CATEGORIES = ("A", "B")
 
 
 def simulate(participant: int, seed: int, fragments: int, train: int, test: int,
-             prior: float) -> tuple[pd.DataFrame, dict[str, np.ndarray], dict[str, float]]:
-    """One participant's trials, the features of every image, and the observer's own
-    beta and lapse."""
+             prior: float, rt_entropy: float = 0.0
+             ) -> tuple[pd.DataFrame, dict[str, np.ndarray], dict[str, float]]:
+    """One participant's trials (with response times, ``rt_entropy`` log seconds slower per
+    bit of the observer's posterior entropy), the features of every image, and the
+    observer's own beta and lapse."""
     from toolkit.experiment.config import Simulate
     from toolkit.experiment.responders import BayesianObserver
 
@@ -49,10 +51,11 @@ def simulate(participant: int, seed: int, fragments: int, train: int, test: int,
                          (phase == "test"), "trial": number, "stimulus_id": image,
                          "image_sha256": image, "category": CATEGORIES[c]})
     observer = BayesianObserver(CATEGORIES, features, int(rng.integers(2**31)),
-                                Simulate(beta=beta, lapse=lapse, prior=prior))
+                                Simulate(beta=beta, lapse=lapse, prior=prior,
+                                         rt_entropy=rt_entropy))
     for row in rows:
         trial = {**row, "stimulus": row["stimulus_id"]}  # as the session's schedule names it
-        row["choice"] = observer.decide(trial)[0]
+        row["choice"], row["rt"] = observer.decide(trial)
         observer.learn(trial)
     return pd.DataFrame(rows), features, {"true_beta": beta, "true_lapse": lapse}
 

@@ -94,7 +94,8 @@ def test_the_demo_writes_every_part(demo):
     for name in ("contact-sheet-category-K.png", "family-tree.png", "morph-strip.png",
                  "PCA-strip.png", "model-against-behaviour.png", "agreement-per-subject.png",
                  "learning-curves.png", "item-effects.png", "informative-fragments.png",
-                 "recovery-of-the-simulated-observers.png", "confusion-matrices.png"):
+                 "recovery-of-the-simulated-observers.png", "confusion-matrices.png",
+                 "response-time-against-uncertainty.png"):
         assert f'src="{name}"' in page, name
 
 
@@ -106,7 +107,7 @@ def test_the_report_opens_in_chromium_with_every_figure(demo):
              str(demo / "report" / "index.html")]
     done = subprocess.run(check, capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr
-    assert "all 12 figures shown" in done.stdout
+    assert "all 13 figures shown" in done.stdout
     broken = demo / "broken-report"
     shutil.copytree(demo / "report", broken)
     (broken / "PCA-strip.png").unlink()

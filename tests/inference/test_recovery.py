@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "analysis"))
 
@@ -48,3 +49,20 @@ def test_the_sidecars_say_who_answered(tmp_path):
     assert who.loc["P01", "observer"] == "person" and math.isnan(who.loc["P01", "true_beta"])
     assert who.loc["S01", "observer"] == "simulated bayes" and who.loc["S01", "true_beta"] == 2.5
     assert who.loc["S02", "observer"] == "mixed"  # two sessions by different observers
+
+
+@pytest.mark.parametrize("rt_entropy", [0.0, 0.8])
+def test_response_times_follow_uncertainty_when_the_observer_makes_them(rt_entropy):
+    """Observers slower by ``rt_entropy`` log seconds per bit of their posterior entropy:
+    the analysis, sharing their model, recovers that slope (and none when there is none)."""
+    from toolkit.inference.behaviour import rt_uncertainty
+
+    trials, features, _ = simulate(0, seed=3, fragments=8, train=40, test=150, prior=1.0,
+                                   rt_entropy=rt_entropy)
+    result = analyze(trials, features, priors="flat", alpha=1.0, train_phase="training",
+                     test_phase="test", learning=False, intervals=False)
+    fits = rt_uncertainty(result.trials).set_index("participant")
+    row = fits.loc["S000"]
+    assert row["n"] == 300 and row["slope_lo"] <= rt_entropy <= row["slope_hi"]
+    if rt_entropy:
+        assert row["slope_lo"] > 0 and row["spearman_p"] < 0.001

@@ -237,6 +237,8 @@ class Simulate(_Section):
                           "pseudo-count of the Beta prior on p(F|C) (0: plain fractions)")
     rt_s: float = number(0.6, 0.001, 60.0, "median simulated response time, seconds")
     rt_sd: float = number(0.25, 0.0, 5.0, "spread of the log response time")
+    rt_entropy: float = number(0.0, 0.0, 10.0, "growth of the log response time per bit of "
+                                               "the observer's posterior entropy")
     features: str = ""
     """The Bayesian observer's features: empty for coarse grid features of each image, or a
     fragment selection (``selection.json`` of ``embryo fragments select``, or its folder;

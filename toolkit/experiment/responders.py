@@ -28,6 +28,7 @@ shown, and learnt from, again, as a person would see it twice.
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import subprocess
@@ -286,8 +287,16 @@ class SimulatedObserver(Responder):
         rng = self.rng(trial)
         p = self.probabilities(trial)
         category = self.categories[int(rng.choice(len(p), p=p))]
-        rt = float(self.settings.rt_s * np.exp(self.settings.rt_sd * rng.standard_normal()))
+        # Log-normal around rt_s, slower the less sure the observer is (rt_entropy per bit).
+        slower = self.settings.rt_entropy * self.uncertainty(trial)
+        rt = float(self.settings.rt_s * np.exp(self.settings.rt_sd * rng.standard_normal()
+                                               + slower))
         return category, rt
+
+    def uncertainty(self, trial: Trial) -> float:
+        """How unsure the observer is on ``trial``, in bits (0 for one that keeps no
+        posterior)."""
+        return 0.0
 
     def on_screen(self, screen: str, now: float) -> None:
         self._due.append((now + ADVANCE_DELAY_S, self.advance))
@@ -369,6 +378,14 @@ class BayesianObserver(SimulatedObserver):
         log -= log.max()
         post = np.exp(log)
         return post / post.sum()
+
+    def uncertainty(self, trial: Trial) -> float:
+        """The entropy (bits) of the observer's posterior over the categories."""
+        if trial["stimulus"] not in self.features:
+            return math.log2(len(self.categories))
+        post = self.posterior(trial["stimulus"])
+        nonzero = post[post > 0]
+        return float(-(nonzero * np.log2(nonzero)).sum())
 
     def probabilities(self, trial: Trial) -> np.ndarray:
         k = len(self.categories)

@@ -433,6 +433,56 @@ def fit_link(evidence: Any, choices: Any, *, level: float = LEVEL, intervals: bo
                    link.n_cat, level)
 
 
+def rt_uncertainty(trials: pd.DataFrame, level: float = LEVEL) -> pd.DataFrame:
+    """Response time against the model's uncertainty on each test trial, per subject and
+    pooled: the least-squares slope of log RT on the entropy (bits) of the model's posterior,
+    with its interval, and Spearman's rank correlation of RT with the entropy.
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        :attr:`Analysis.trials` with ``rt`` (seconds; the data's column), ``participant``,
+        ``responded`` and ``posterior_<c>``.
+    level : float
+        Coverage of the slope's t interval.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per participant and a pooled one: ``n``, ``slope`` (log seconds per bit),
+        ``slope_lo``, ``slope_hi``, ``spearman``, ``spearman_p`` (NaN with fewer than three
+        trials or no spread of entropy).
+    """
+    if "rt" not in trials.columns:
+        raise InputError("trial table lacks column 'rt'; expected the trials table of "
+                         "behaviour.analyze on data with response times")
+    cats = [c[len("posterior_"):] for c in trials.columns if str(c).startswith("posterior_")]
+    post = trials[[f"posterior_{c}" for c in cats]].to_numpy(float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        entropy = -np.where(post > 0, post * np.log2(post), 0.0).sum(axis=1)
+    rt = pd.to_numeric(trials["rt"], errors="coerce").to_numpy(float)
+    ok = trials["responded"].astype(bool).to_numpy() & (rt > 0) & np.isfinite(entropy)
+    groups = [(str(p), ok & (trials["participant"].astype(str).to_numpy() == str(p)))
+              for p in dict.fromkeys(trials["participant"].astype(str))]
+    rows = []
+    for (who, sel), level_name in zip([*groups, ("pooled", ok)],
+                                      ["subject"] * len(groups) + ["pooled"], strict=True):
+        x, y = entropy[sel], np.log(rt[sel])
+        row: dict[str, Any] = {"participant": who, "level": level_name, "n": int(sel.sum()),
+                               "slope": math.nan, "slope_lo": math.nan, "slope_hi": math.nan,
+                               "spearman": math.nan, "spearman_p": math.nan}
+        if len(x) >= 3 and np.ptp(x) > 0:
+            fit = stats.linregress(x, y)
+            half = float(stats.t.ppf((1 + level) / 2, len(x) - 2)) * fit.stderr
+            rho = stats.spearmanr(x, y)
+            row.update(slope=float(fit.slope), slope_lo=float(fit.slope - half),
+                       slope_hi=float(fit.slope + half), spearman=float(rho.statistic),
+                       spearman_p=float(rho.pvalue))
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["participant", "level", "n", "slope", "slope_lo",
+                                       "slope_hi", "spearman", "spearman_p"])
+
+
 def confusion(trials: pd.DataFrame) -> pd.DataFrame:
     """How often each category's test trials were answered with each category, by the
     participants (pooled) and by the model.
@@ -719,7 +769,7 @@ def analyze(trials: pd.DataFrame, features: Mapping[str, Any] | pd.DataFrame, *,
     choice_code = np.array([code.get(c, -1) for c in choice.tolist()], dtype=np.int64)
     cat_names = np.array(cats, dtype=object)
     # Columns once as arrays: slicing pandas columns per participant costs more than the model.
-    extra = {c: data[c].to_numpy() for c in ("session", "block", "trial", "stimulus_id")
+    extra = {c: data[c].to_numpy() for c in ("session", "block", "trial", "stimulus_id", "rt")
              if c in data.columns}
     who_code, order = pd.factorize(pd.Series(participant), sort=False)
     by_who = np.split(np.argsort(who_code, kind="stable"),

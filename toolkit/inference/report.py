@@ -30,10 +30,19 @@ if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
-__all__ = ["new_figure", "plot_agreement", "plot_confusion", "plot_fragments",
-           "plot_item_effects",
-           "plot_learning_curves", "plot_psychometric", "plot_recovery", "save_figure",
-           "write_report"]
+__all__ = [
+    "new_figure",
+    "plot_agreement",
+    "plot_confusion",
+    "plot_fragments",
+    "plot_item_effects",
+    "plot_learning_curves",
+    "plot_psychometric",
+    "plot_recovery",
+    "plot_response_times",
+    "save_figure",
+    "write_report",
+]
 
 DPI = 110
 _PALETTE = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
@@ -265,6 +274,68 @@ def plot_confusion(confusion: pd.DataFrame) -> Figure:
         ax.set_ylabel("true category", fontsize=8)
         ax.set_title(who, fontsize=9)
     return fig
+
+
+def plot_response_times(trials: pd.DataFrame, fits: pd.DataFrame) -> Figure:
+    """Response time against the model's posterior entropy: every answered test trial with
+    the mean log RT per bin of entropy and the pooled fit (left), and each participant's
+    slope with its interval (right).
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        :attr:`Analysis.trials` (``rt``, ``responded``, ``posterior_<c>``).
+    fits : pandas.DataFrame
+        From :func:`~toolkit.inference.behaviour.rt_uncertainty`.
+    """
+    cats = _categories(trials)
+    post = trials[[f"posterior_{c}" for c in cats]].to_numpy(float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        entropy = -np.where(post > 0, post * np.log2(post), 0.0).sum(axis=1)
+    rt = _numeric(trials["rt"])
+    ok = trials["responded"].astype(bool).to_numpy() & (rt > 0)
+    fig = new_figure((9.0, 3.8))
+    left, right = fig.subplots(1, 2)
+    left.scatter(entropy[ok], rt[ok], s=6, color="0.6", label="test trials")
+    edges = np.linspace(0, math.log2(len(cats)), 9)
+    which = np.clip(np.digitize(entropy[ok], edges) - 1, 0, len(edges) - 2)
+    held = [b for b in range(len(edges) - 1) if (which == b).any()]
+    left.plot([float(entropy[ok][which == b].mean()) for b in held],
+              [float(np.exp(np.log(rt[ok][which == b]).mean())) for b in held], "o-",
+              color="black", ms=4, label="geometric mean per bin")
+    pooled = fits[fits["level"] == "pooled"]
+    if len(pooled) and np.isfinite(pooled["slope"].iloc[0]):
+        x = np.linspace(0, math.log2(len(cats)), 50)
+        y = np.log(rt[ok])
+        centre = float(y.mean() - pooled["slope"].iloc[0] * entropy[ok].mean())
+        left.plot(x, np.exp(centre + pooled["slope"].iloc[0] * x), color="tab:blue",
+                  label=f"pooled fit: {pooled['slope'].iloc[0]:.2f} log s per bit")
+    from matplotlib.ticker import FormatStrFormatter
+
+    left.set_yscale("log")
+    for axis in (left.yaxis.set_major_formatter, left.yaxis.set_minor_formatter):
+        axis(FormatStrFormatter("%.2g"))  # seconds, not powers of ten
+    left.set_xlabel("entropy of the model's posterior, bits")
+    left.set_ylabel("response time, s")
+    left.legend(fontsize=7, loc="upper left")
+    subs = fits[fits["level"] == "subject"]
+    pos = np.arange(len(subs))
+    slope = subs["slope"].to_numpy(float)
+    right.errorbar(pos, slope, yerr=[slope - subs["slope_lo"].to_numpy(float),
+                                     subs["slope_hi"].to_numpy(float) - slope],
+                   fmt="o", color="black", ms=4, capsize=2)
+    right.axhline(0, color="gray", lw=0.8, ls=":")
+    right.set_xticks(pos, subs["participant"].astype(str).tolist(), rotation=90, fontsize=7)
+    right.set_ylabel("slope, log s per bit (95% CI)")
+    right.set_xlabel("participant")
+    return fig
+
+
+def _numeric(values: Any) -> np.ndarray:
+    """A column as floats, anything unreadable as NaN."""
+    import pandas as pd
+
+    return pd.to_numeric(values, errors="coerce").to_numpy(float)
 
 
 def plot_recovery(subjects: pd.DataFrame) -> Figure:

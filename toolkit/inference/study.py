@@ -339,7 +339,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     """
     import matplotlib.pyplot as plt
 
-    from toolkit.inference.behaviour import analyze, confusion, item_effects
+    from toolkit.inference.behaviour import analyze, confusion, item_effects, rt_uncertainty
     from toolkit.inference.report import (
         plot_agreement,
         plot_confusion,
@@ -347,6 +347,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
         plot_learning_curves,
         plot_psychometric,
         plot_recovery,
+        plot_response_times,
         write_report,
     )
 
@@ -371,6 +372,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     subjects.insert(1, "observer", subjects.pop("observer").fillna(""))
     simulated = subjects[subjects["observer"] == "simulated bayes"]
     confused = confusion(result.trials)
+    timing = rt_uncertainty(result.trials)
     figures: dict[str, Any] = {
         **(extra or {}),
         "model against behaviour": plot_psychometric(result.trials, float(pooled["beta"]),
@@ -382,6 +384,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
             result.learning, block_size=None if "block" in result.learning
             and result.learning["block"].nunique() >= 3 else 10),
         "item effects": plot_item_effects(items),
+        "response time against uncertainty": plot_response_times(result.trials, timing),
         "informative fragments": _fragment_png(out, stimset, selection),
     }
     if len(simulated):
@@ -389,7 +392,8 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     likelihoods = pd.concat([lik.to_frame().assign(participant=p)
                              for p, lik in result.likelihoods.items()], ignore_index=True)
     tables = {"subjects": subjects, "test trials": result.trials,
-              "items": items, "confusion": confused, "likelihoods": likelihoods,
+              "items": items, "confusion": confused, "response times": timing,
+              "likelihoods": likelihoods,
               "learning": result.learning}
     notes = [f"Stimulus set '{stimset.name}' (manifest sha256 {stimset.sha256[:12]}), "
              f"{len(selection)} informative fragments, priors '{priors}', alpha {alpha}.",
