@@ -1,25 +1,30 @@
 """The difficulty dial: how far apart the founders grow sets how learnable the categories are.
 
-Usage: ``.venv/bin/python scripts/difficulty_sweep.py [--levels 0,1,2,3,4.5,6] [--out DIR]``
+Usage: ``.venv/bin/python scripts/difficulty_sweep.py [--levels 0,1,2,3,4.5,6] [--seeds 1,2,3]
+[--azimuth 0,90] [--out DIR]``
 
 Issue 15 asks for one recipe setting that acts as a difficulty dial. Here it is the founders'
 mutation strength (the ``mutation`` of generation G1 in a Figure-3 lineage recipe: how much the
-genotypes of the K and L founders differ before each grows on alone). For each level the
-script evolves the lineage, builds a two-category stimulus set from it (24 exemplars per
-category: 16 for training, 8 novel ones for test, 256-pixel images), selects the 8 most
-informative fragments from the training images (:func:`toolkit.inference.study.select_fragments`)
-and measures the fragment ideal observer on the test images: p(F|C) counted over every
-training image with one pseudo-count (add-one smoothing, so that a fragment never seen in a
-category does not rule it out; the seed's exact fractions are reported beside), flat priors,
-the maximum a posteriori category (ties split evenly). It also
-reports each category's mean nearest-sibling Procrustes distance (the within-category
-variation at that level). It writes ``sweep.csv`` and ``difficulty.png`` into ``--out``
-(default ``difficulty-sweep/``) and prints one line per level.
+genotypes of the K and L founders differ before each grows on alone). For each level and
+seed the script evolves the lineage, builds a two-category stimulus set from it (24 exemplars
+per category: 16 for training, 8 novel ones for test, 256-pixel images, the views' azimuths
+drawn from ``--azimuth``), selects the 8 most informative fragments from the training images
+(:func:`toolkit.inference.study.select_fragments`) and measures the fragment ideal observer on
+the test images: p(F|C) counted over every training image with one pseudo-count (add-one
+smoothing, so that a fragment never seen in a category does not rule it out; the seed's exact
+fractions are reported beside), flat priors, the maximum a posteriori category (ties split
+evenly). Each level's accuracy is pooled over the seeds' lineages: a single pair of founders
+is one draw of how far apart a mutation strength takes them. It also reports each
+category's mean nearest-sibling Procrustes distance (the within-category variation at that
+level). It writes ``sweep.csv`` and ``difficulty.png`` into ``--out`` (default
+``difficulty-sweep/``) and prints one line per level and seed, then one per level.
 
-A sweep of the seven default levels takes about fifteen minutes on two cores; it is a script,
-not a test. Measured on 2026-12-18 (32 test images per level): 0.469, 0.688, 0.781, 0.812,
-0.688, 0.844, 0.938 at mutation 0, 1, 2, 3, 4.5, 6, 9: from chance to 0.94, not monotone
-within its standard errors (about 0.07).
+A sweep takes about a minute per level and seed on two cores; it is a script, not a test.
+Measured on 2026-12-18, one lineage, views all round (32 test images per level): 0.469,
+0.688, 0.781, 0.812, 0.688, 0.844, 0.938 at mutation 0, 1, 2, 3, 4.5, 6, 9. Measured on
+2026-12-19 with ``--levels 0,0.25,0.5,1,2 --seeds 1,2,3 --azimuth 0,90`` (96 test images
+per level): 0.448, 0.677, 0.812, 0.750, 0.885: from chance to 0.89, rising but for the dip
+at 1 (one lineage of the three at 0.625), short of the 0.95 the issue asks for.
 """
 
 from __future__ import annotations
@@ -73,14 +78,15 @@ views_test = 2
 width = 256
 height = 256
 [rendering.vary]
-azimuth = [0.0, 360.0]
+azimuth = [{azimuth}]
 elevation = [-15.0, 30.0]
 fill = [0.6, 0.75]
 texture_seed = false
 """
 
 
-def level_result(level: float, seed: int, folder: Path, workers: int) -> dict[str, float]:
+def level_result(level: float, seed: int, folder: Path, workers: int, azimuth: str = "0.0, 360.0"
+                 ) -> dict[str, float]:
     """Build the set of one level and measure its fragment ideal observer."""
     from toolkit.inference.bayes import likelihoods, posteriors
     from toolkit.inference.fragments import binary, load_luminance, ncc_max
@@ -92,7 +98,7 @@ def level_result(level: float, seed: int, folder: Path, workers: int) -> dict[st
     from toolkit.stimset.recipe import read_recipe
 
     (folder / "lineage.toml").write_text(LINEAGE.format(seed=seed, level=level))
-    (folder / "set.toml").write_text(SET.format(seed=seed))
+    (folder / "set.toml").write_text(SET.format(seed=seed, azimuth=azimuth))
     with Local(workers) as executor:
         stimset = build(read_recipe(folder / "set.toml"), folder / "set", executor)
     settings = FragmentSettings(k=8, sizes=(24, 32, 48), candidates=400, controls=False,
@@ -117,7 +123,8 @@ def level_result(level: float, seed: int, folder: Path, workers: int) -> dict[st
         d = distance_matrix([read_mesh(stimset.path(e.mesh)) for e in members])
         np.fill_diagonal(d, np.inf)
         nearest[category] = float(d.min(axis=1).mean())
-    return {"level": level, "accuracy": accuracy[1], "accuracy_exact": accuracy[0],
+    return {"level": level, "seed": seed, "accuracy": accuracy[1],
+            "accuracy_exact": accuracy[0],
             "test_images": len(test),
             "mi_bits": float(sum(informative.mi)),
             "nearest_sibling_K": nearest["K"], "nearest_sibling_L": nearest["L"]}
@@ -127,7 +134,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--levels", default="0,1,2,3,4.5,6,9",
                         help="founder mutation strengths, comma-separated")
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--seeds", default="1",
+                        help="lineage and set seeds, comma-separated: each level is measured "
+                             "on a lineage of each, and the accuracies pooled")
+    parser.add_argument("--azimuth", default="0,360",
+                        help="the range the views' azimuths are drawn from, degrees (0,360)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("difficulty-sweep"))
     args = parser.parse_args(argv)
@@ -137,26 +148,35 @@ def main(argv: list[str] | None = None) -> int:
     from toolkit.io import write_text
 
     levels = [float(v) for v in args.levels.split(",")]
+    seeds = [int(v) for v in args.seeds.split(",")]
+    azimuth = ", ".join(f"{float(v):.1f}" for v in args.azimuth.split(","))
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
         for level in levels:
-            folder = Path(scratch) / f"level-{level:g}"
-            folder.mkdir()
-            row = level_result(level, args.seed, folder, args.workers)
-            rows.append(row)
-            print(f"founder mutation {level:g}: ideal-observer accuracy on novel exemplars "
-                  f"{row['accuracy']:.3f} (exact fractions: {row['accuracy_exact']:.3f}), "
-                  f"fragments' MI {row['mi_bits']:.2f} bits, nearest "
-                  f"sibling (Procrustes) K {row['nearest_sibling_K']:.4f}, L "
-                  f"{row['nearest_sibling_L']:.4f}", flush=True)
+            for seed in seeds:
+                folder = Path(scratch) / f"level-{level:g}-seed-{seed}"
+                folder.mkdir()
+                row = level_result(level, seed, folder, args.workers, azimuth)
+                rows.append(row)
+                print(f"founder mutation {level:g}, seed {seed}: ideal-observer accuracy on "
+                      f"novel exemplars {row['accuracy']:.3f} (exact fractions: "
+                      f"{row['accuracy_exact']:.3f}), fragments' MI {row['mi_bits']:.2f} bits, "
+                      f"nearest sibling (Procrustes) K {row['nearest_sibling_K']:.4f}, L "
+                      f"{row['nearest_sibling_L']:.4f}", flush=True)
     table = pd.DataFrame(rows)
     args.out.mkdir(parents=True, exist_ok=True)
     write_text(args.out / "sweep.csv", table.to_csv(index=False, lineterminator="\n"))
+    # Pooled over the seeds' test images (each seed's set has as many).
+    summary = table.groupby("level", sort=True).agg(accuracy=("accuracy", "mean"),
+                                                    test_images=("test_images", "sum"))
+    for level, row in summary.iterrows():
+        print(f"founder mutation {level:g}: accuracy {row['accuracy']:.3f} over "
+              f"{int(row['test_images'])} novel test images ({len(seeds)} lineages)")
     fig = new_figure((4.8, 3.4))
     ax = fig.add_subplot()
-    # One binomial standard error: the test set is small, so neighbouring levels overlap.
-    se = np.sqrt(table["accuracy"] * (1 - table["accuracy"]) / table["test_images"])
-    ax.errorbar(table["level"], table["accuracy"], yerr=se, fmt="o-", color="tab:blue",
+    # One binomial standard error over the pooled test images.
+    se = np.sqrt(summary["accuracy"] * (1 - summary["accuracy"]) / summary["test_images"])
+    ax.errorbar(summary.index, summary["accuracy"], yerr=se, fmt="o-", color="tab:blue",
                 capsize=3)
     ax.axhline(0.5, color="0.6", lw=0.8, ls=":")
     ax.set_xlabel("founder mutation strength (G1 mutation)")
