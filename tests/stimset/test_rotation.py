@@ -182,3 +182,16 @@ def test_embryo_assign_prints_role_balance_and_carryover(tmp_path):
     bad = run_embryo("assign", str(tmp_path / "set"), "--participants", "2",
                      "--block-sizes", "4,x")
     assert bad.returncode == 2 and "--block-sizes '4,x'" in bad.stderr
+
+
+def test_carryover_keeps_categories_equal_in_every_block_when_counts_are_odd():
+    stimset = paper_set([10, 10], views=1)  # 5 training images a category, 2 blocks
+    a = cb.assignment(stimset, cb.Design(blocks=2, carryover=True, max_run=3), 0)
+    for block in a.training:  # 3 + 3 and 2 + 2: the block sizes give way, not the balance
+        counts = Counter(i[0] for i in block)
+        assert counts["K"] == counts["L"]
+        pairs = sequences.transitions([i[0] for i in block], ["K", "L"])
+        assert max(pairs.values()) - min(pairs.values()) <= 1
+    assert sorted(len(b) for b in a.training) == [4, 6]
+    plain = cb.assignment(stimset, cb.Design(blocks=2), 0)  # without: sizes equal, 5 and 5
+    assert [len(b) for b in plain.training] == [5, 5]

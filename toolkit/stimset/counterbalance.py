@@ -288,7 +288,16 @@ def assignment(stimset: StimulusSet, design: Design, slot: int) -> Assignment:
                                   f"{f' in rotation {rotation}' if design.folds else ''}; "
                                   f"expected at least one per block ({design.blocks} blocks)")
     training_items = [(s.id, c) for c, shown in by_category.items() for s in shown]
-    dealt = deal(training_items, block_sizes(design, len(training_items)))
+    if design.carryover and not design.block_sizes:
+        # Carry-over balance needs every category equally often in a block: each category
+        # is dealt on its own from the first block, the blocks' sizes giving way instead.
+        dealt: list[list[str]] = [[] for _ in range(design.blocks)]
+        for c, shown in by_category.items():
+            own = deal([(s.id, c) for s in shown], block_sizes(design, len(shown)))
+            for block, ids in zip(dealt, own, strict=True):
+                block += ids
+    else:
+        dealt = deal(training_items, block_sizes(design, len(training_items)))
     test_ids = [s.id for s in stimset.stimuli if split[s.exemplar] == "test"]
     if not test_ids:
         raise AssignmentError(f"stimulus set {stimset.root} has no test images")
