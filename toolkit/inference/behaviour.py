@@ -433,6 +433,15 @@ def fit_link(evidence: Any, choices: Any, *, level: float = LEVEL, intervals: bo
                    link.n_cat, level)
 
 
+def posterior_entropy(trials: pd.DataFrame) -> np.ndarray:
+    """The entropy (bits) of the model's posterior on each trial of :attr:`Analysis.trials`
+    (its ``posterior_<c>`` columns)."""
+    cats = [c for c in trials.columns if str(c).startswith("posterior_")]
+    post = trials[cats].to_numpy(float)
+    with np.errstate(divide="ignore", invalid="ignore"):  # 0 log 0 is 0
+        return -np.where(post > 0, post * np.log2(post), 0.0).sum(axis=1)
+
+
 def rt_uncertainty(trials: pd.DataFrame, level: float = LEVEL) -> pd.DataFrame:
     """Response time against the model's uncertainty on each test trial, per subject and
     pooled: the least-squares slope of log RT on the entropy (bits) of the model's posterior,
@@ -456,10 +465,7 @@ def rt_uncertainty(trials: pd.DataFrame, level: float = LEVEL) -> pd.DataFrame:
     if "rt" not in trials.columns:
         raise InputError("trial table lacks column 'rt'; expected the trials table of "
                          "behaviour.analyze on data with response times")
-    cats = [c[len("posterior_"):] for c in trials.columns if str(c).startswith("posterior_")]
-    post = trials[[f"posterior_{c}" for c in cats]].to_numpy(float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        entropy = -np.where(post > 0, post * np.log2(post), 0.0).sum(axis=1)
+    entropy = posterior_entropy(trials)
     rt = pd.to_numeric(trials["rt"], errors="coerce").to_numpy(float)
     ok = trials["responded"].astype(bool).to_numpy() & (rt > 0) & np.isfinite(entropy)
     groups = [(str(p), ok & (trials["participant"].astype(str).to_numpy() == str(p)))

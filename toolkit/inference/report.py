@@ -288,11 +288,13 @@ def plot_response_times(trials: pd.DataFrame, fits: pd.DataFrame) -> Figure:
     fits : pandas.DataFrame
         From :func:`~toolkit.inference.behaviour.rt_uncertainty`.
     """
+    import pandas as pd
+
+    from toolkit.inference.behaviour import posterior_entropy
+
     cats = _categories(trials)
-    post = trials[[f"posterior_{c}" for c in cats]].to_numpy(float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        entropy = -np.where(post > 0, post * np.log2(post), 0.0).sum(axis=1)
-    rt = _numeric(trials["rt"])
+    entropy = posterior_entropy(trials)
+    rt = pd.to_numeric(trials["rt"], errors="coerce").to_numpy(float)
     ok = trials["responded"].astype(bool).to_numpy() & (rt > 0)
     fig = new_figure((9.0, 3.8))
     left, right = fig.subplots(1, 2)
@@ -329,13 +331,6 @@ def plot_response_times(trials: pd.DataFrame, fits: pd.DataFrame) -> Figure:
     right.set_ylabel("slope, log s per bit (95% CI)")
     right.set_xlabel("participant")
     return fig
-
-
-def _numeric(values: Any) -> np.ndarray:
-    """A column as floats, anything unreadable as NaN."""
-    import pandas as pd
-
-    return pd.to_numeric(values, errors="coerce").to_numpy(float)
 
 
 def plot_recovery(subjects: pd.DataFrame) -> Figure:
