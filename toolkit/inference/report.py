@@ -375,6 +375,50 @@ def plot_recovery(subjects: pd.DataFrame) -> Figure:
     return fig
 
 
+CLEAR_MARGIN = 2.0
+"""Held-out log-likelihood lead under which the model comparison names no clear best."""
+
+
+def plot_model_comparison(models: pd.DataFrame) -> Figure:
+    """Each participant's cross-validated log-likelihood per model, relative to the
+    fragment ideal observer (above 0: that model predicts the held-out choices better).
+
+    Parameters
+    ----------
+    models : pandas.DataFrame
+        The table of :func:`~toolkit.inference.models.compare_models`.
+    """
+    from toolkit.inference.models import MODELS
+
+    columns = [f"cv_loglik_{m}" for m in MODELS]
+    missing = [c for c in ("participant", "best", *columns) if c not in models.columns]
+    if missing:
+        raise InputError(f"model table lacks column {missing[0]!r}; expected the table of "
+                         "compare_models")
+    shown = [m for m in MODELS if models[f"cv_loglik_{m}"].notna().any()]
+    fig = new_figure((max(5.0, 0.5 * len(models) + 2.5), 3.6))
+    ax = fig.subplots()
+    x = np.arange(len(models))
+    width = 0.8 / len(shown)
+    base = models["cv_loglik_fragments"].to_numpy(float)
+    for i, model in enumerate(shown):
+        gap = models[f"cv_loglik_{model}"].to_numpy(float) - base
+        # A model that called a held-out choice impossible sits at the panel's floor.
+        ax.bar(x + (i - (len(shown) - 1) / 2) * width, np.nan_to_num(gap, neginf=-50.0),
+               width, label=model)
+    ax.axhline(0, color="black", lw=0.8)
+    # Under 2 log-likelihood units (odds of e^2 ~ 7:1) the best model is not told apart.
+    best = [b if m >= CLEAR_MARGIN else "no clear best"
+            for b, m in zip(models["best"], models["margin"].fillna(0.0), strict=True)]
+    ax.set_xticks(x, [f"{p}\n({b})" for p, b in zip(models["participant"], best,
+                                                    strict=True)], fontsize=7)
+    ax.set_ylabel("held-out log-likelihood\nminus the fragment observer's")
+    ax.set_xlabel("participant (best model, if it leads by 2 or more)")
+    ax.legend(fontsize=7, ncol=len(shown), loc="lower center", bbox_to_anchor=(0.5, 1.0),
+              frameon=False)
+    return fig
+
+
 def plot_learning_curves(learning: pd.DataFrame, block_size: int | None = None) -> Figure:
     """Accuracy by block of training trials: the ideal learner against the humans.
 

@@ -320,6 +320,32 @@ def image_features(stimset: StimulusSet, selection: Selection, shas: Sequence[st
     return {s: measured[by_sha[s][0]] for s in wanted}
 
 
+PIXEL_SIZE = 32
+"""Side, in pixels, of the downsampled luminance images the pixel-template model compares."""
+
+
+def image_pixels(stimset: StimulusSet, shas: Sequence[str], size: int = PIXEL_SIZE
+                 ) -> dict[str, np.ndarray]:
+    """Each shown image's luminance, area-averaged down to ``size`` x ``size``, by sha256.
+
+    What the participant saw (the camouflage included), for the pixel-template model of
+    :mod:`toolkit.inference.models`.
+    """
+    from skimage.transform import resize
+
+    from toolkit.inference.fragments import load_luminance
+
+    path = {stimset.files[s.image]: stimset.root / s.image for s in stimset.stimuli}
+    out = {}
+    for sha in sorted(set(shas)):
+        if sha not in path:
+            raise InputError(f"image sha256 {sha[:12]}... is not in the stimulus set "
+                             f"{stimset.root}")
+        image = load_luminance(path[sha])
+        out[sha] = resize(image, (size, size), order=1, anti_aliasing=True).reshape(-1)
+    return out
+
+
 def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
                   out: str | Path, priors: str = "exposure", alpha: float = 0.0,
                   extra: Mapping[str, Any] | None = None, cache: str | Path | None = None,
@@ -340,11 +366,13 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     import matplotlib.pyplot as plt
 
     from toolkit.inference.behaviour import analyze, confusion, item_effects, rt_uncertainty
+    from toolkit.inference.models import compare_models
     from toolkit.inference.report import (
         plot_agreement,
         plot_confusion,
         plot_item_effects,
         plot_learning_curves,
+        plot_model_comparison,
         plot_psychometric,
         plot_recovery,
         plot_response_times,
@@ -373,6 +401,9 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     simulated = subjects[subjects["observer"] == "simulated bayes"]
     confused = confusion(result.trials)
     timing = rt_uncertainty(result.trials)
+    models = compare_models(shown, features, image_pixels(stimset, shown["image_sha256"]),
+                            priors=priors, alpha=alpha, train_phase=TRAINING,
+                            test_phase=TEST)
     figures: dict[str, Any] = {
         **(extra or {}),
         "model against behaviour": plot_psychometric(result.trials, float(pooled["beta"]),
@@ -385,6 +416,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
             and result.learning["block"].nunique() >= 3 else 10),
         "item effects": plot_item_effects(items),
         "response time against uncertainty": plot_response_times(result.trials, timing),
+        "model comparison": plot_model_comparison(models),
         "informative fragments": _fragment_png(out, stimset, selection),
     }
     if len(simulated):
@@ -393,6 +425,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
                              for p, lik in result.likelihoods.items()], ignore_index=True)
     tables = {"subjects": subjects, "test trials": result.trials,
               "items": items, "confusion": confused, "response times": timing,
+              "models": models,
               "likelihoods": likelihoods,
               "learning": result.learning}
     notes = [f"Stimulus set '{stimset.name}' (manifest sha256 {stimset.sha256[:12]}), "
@@ -400,7 +433,8 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
              "p(F|C) is counted, for each subject, over exactly the training images that "
              "subject saw (with the category given as feedback); each test choice is predicted "
              "by Bayes' rule (naive Bayes over the fragments).",
-             _homogeneity_note(items, homogeneity), *_observer_notes(subjects, alpha),
+             _homogeneity_note(items, homogeneity), _models_note(models),
+             *_observer_notes(subjects, alpha),
              *(f"Left out: {line}." for line in left_out)]
     path = write_report(out, tables, figures, title="Category learning: model and behaviour",
                         notes=notes)
@@ -451,6 +485,20 @@ def _observer_notes(subjects: pd.DataFrame, alpha: float) -> list[str]:
                      f"{alpha:g}: it does not share their model, so their beta and lapse are "
                      f"not what it recovers (analyse with --alpha {priors[0]:g}).")
     return notes
+
+
+def _models_note(models: pd.DataFrame) -> str:
+    """One sentence on which observer model explains each subject's choices best."""
+    from toolkit.inference.report import CLEAR_MARGIN
+
+    clear = models[(models["best"] != "") & (models["margin"] >= CLEAR_MARGIN)]
+    wins = clear["best"].value_counts()
+    told = ", ".join(f"{name} for {n}" for name, n in wins.items()) or "none"
+    return (f"Model comparison (5-fold cross-validated log-likelihood of the test choices; "
+            f"fragments, prototype, exemplar and pixel-template observers): clearly best "
+            f"(a lead of {CLEAR_MARGIN:g} or more) {told}, of {len(models)} participants. "
+            "Models mimic each other on test items they predict alike; "
+            "toolkit.inference.models.diagnostic_items chooses items that tell them apart.")
 
 
 def _homogeneity_note(items: pd.DataFrame, test: Mapping[str, float]) -> str:
