@@ -28,16 +28,19 @@ CATEGORIES = ("A", "B")
 
 
 def simulate(participant: int, seed: int, fragments: int, train: int, test: int,
-             prior: float, rt_entropy: float = 0.0
+             prior: float, rt_entropy: float = 0.0, beta: float | None = None,
+             lapse: float | None = None
              ) -> tuple[pd.DataFrame, dict[str, np.ndarray], dict[str, float]]:
     """One participant's trials (with response times, ``rt_entropy`` log seconds slower per
     bit of the observer's posterior entropy), the features of every image, and the
-    observer's own beta and lapse."""
+    observer's own beta and lapse (drawn uniformly from 0.5-4 and 0-0.2 unless given)."""
     from toolkit.experiment.config import Simulate
     from toolkit.experiment.responders import BayesianObserver
 
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(participant,)))
-    beta, lapse = float(rng.uniform(0.5, 4.0)), float(rng.uniform(0.0, 0.2))
+    drawn = float(rng.uniform(0.5, 4.0)), float(rng.uniform(0.0, 0.2))
+    beta = drawn[0] if beta is None else beta
+    lapse = drawn[1] if lapse is None else lapse
     # Moderately informative features: p(F = 1 | C) drawn per category and fragment.
     theta = rng.uniform(0.15, 0.85, size=(len(CATEGORIES), fragments))
     rows, features = [], {}

@@ -9,7 +9,9 @@ lapse on their own posteriors, beta 1.5, lapse 0.05), with 1% missed responses. 
 MAP choices, agreement with its Clopper-Pearson interval, kappa, the softmax-with-lapse fit
 with profile-likelihood intervals, the prototype and chance baselines with AIC/BIC, the
 trial-by-trial ideal learner, and the pooled row. There is no peer library doing this; the
-goal is absolute: at most 5 s.
+goal is absolute: at most 5 s. Beside it, the hierarchical fit over all subjects
+(:func:`toolkit.inference.population.fit_trials`) and the cross-validated model comparison
+on 40 of the subjects (:func:`toolkit.inference.models.compare_models`) are timed.
 
 Run: ``.venv/bin/python benchmarks/bench_analyze.py [--subjects N] [--trials T] [--repeats R]``
 """
@@ -25,6 +27,8 @@ import pandas as pd
 
 from toolkit.inference.bayes import likelihoods, posteriors
 from toolkit.inference.behaviour import analyze, choice_probabilities
+from toolkit.inference.models import compare_models
+from toolkit.inference.population import fit_trials
 
 
 def study(subjects: int, trials: int, fragments: int = 10, images: int = 2000, seed: int = 0
@@ -88,6 +92,22 @@ def main() -> None:
     start = time.perf_counter()
     analyze(table, features, rng=0, intervals=False, learning=False)
     print(f"analyze without intervals or learning curves: {time.perf_counter() - start:.2f} s")
+    fit_trials(result.trials, result.categories)  # numba's first call loads its kernel
+    times = []
+    for _ in range(args.repeats):
+        start = time.perf_counter()
+        pooled_fit = fit_trials(result.trials, result.categories)
+        times.append(time.perf_counter() - start)
+    print(f"hierarchical fit (partial pooling of beta and lapse over {args.subjects} "
+          f"subjects): median {statistics.median(times):.2f} s; population beta "
+          f"{pooled_fit.value('beta'):.2f} (true 1.5), lapse {pooled_fit.value('lapse'):.3f} "
+          "(true 0.05)")
+    first = table["participant"].isin(table["participant"].unique()[:40])
+    start = time.perf_counter()
+    models = compare_models(table[first], features, folds=5)
+    print(f"model comparison (4 models, 5-fold cross-validation, 40 subjects x 400 test "
+          f"trials, no pixels): {time.perf_counter() - start:.2f} s; best: "
+          f"{models['best'].value_counts().to_dict()}")
 
 
 if __name__ == "__main__":

@@ -74,7 +74,8 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_the_demo_writes_every_part(demo):
     for part in ("stimuli/manifest.json", "fragments/selection.json", "fragments/fragments.png",
                  "data/P01_session1.csv", "data/P02_session1.csv", "report/index.html",
-                 "report/subjects.csv", "report/test-trials.csv", "report/models.csv"):
+                 "report/subjects.csv", "report/test-trials.csv", "report/models.csv",
+                 "report/population.csv"):
         assert (demo / part).is_file(), part
     subjects = pd.read_csv(demo / "report" / "subjects.csv")
     assert subjects["participant"].tolist() == ["P01", "P02", "P03", "pooled"]
@@ -90,6 +91,7 @@ def test_the_demo_writes_every_part(demo):
         sidecar = json.loads((demo / "data" / f"{p}_session1.json").read_text())
         assert sidecar["completed"] is True
         assert sidecar["slot"] == slot  # participants take slots in order, not by speed
+    assert subjects["beta_pooled"][:3].notna().all()  # partially pooled beside their own
     models = pd.read_csv(demo / "report" / "models.csv")
     assert models["participant"].tolist() == ["P01", "P02", "P03"]
     assert models["best"].isin(["fragments", "prototype", "exemplar", "template"]).all()
@@ -98,7 +100,8 @@ def test_the_demo_writes_every_part(demo):
                  "PCA-strip.png", "model-against-behaviour.png", "agreement-per-subject.png",
                  "learning-curves.png", "item-effects.png", "informative-fragments.png",
                  "recovery-of-the-simulated-observers.png", "confusion-matrices.png",
-                 "response-time-against-uncertainty.png", "model-comparison.png"):
+                 "response-time-against-uncertainty.png", "model-comparison.png",
+                 "partial-pooling.png"):
         assert f'src="{name}"' in page, name
 
 
@@ -110,7 +113,7 @@ def test_the_report_opens_in_chromium_with_every_figure(demo):
              str(demo / "report" / "index.html")]
     done = subprocess.run(check, capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr
-    assert "all 14 figures shown" in done.stdout
+    assert "all 15 figures shown" in done.stdout
     broken = demo / "broken-report"
     shutil.copytree(demo / "report", broken)
     (broken / "PCA-strip.png").unlink()

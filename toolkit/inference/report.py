@@ -419,6 +419,50 @@ def plot_model_comparison(models: pd.DataFrame) -> Figure:
     return fig
 
 
+def plot_pooling(subjects: pd.DataFrame) -> Figure:
+    """Each participant's beta and lapse fitted alone (maximum likelihood, profile interval)
+    beside the partially pooled estimate (posterior median under the fitted population,
+    credible interval); an unbounded end drawn to the panel's edge.
+
+    Parameters
+    ----------
+    subjects : pandas.DataFrame
+        Subject rows with ``beta``, ``beta_lo``, ``beta_hi``, ``lapse``, ``lapse_lo``,
+        ``lapse_hi`` and the same with ``_pooled`` (e.g. ``beta_pooled_lo``).
+    """
+    names = [f"{n}{s}" for n in ("beta", "lapse") for s in ("", "_lo", "_hi", "_pooled",
+                                                           "_pooled_lo", "_pooled_hi")]
+    missing = [c for c in ("participant", *names) if c not in subjects.columns]
+    if missing:
+        raise InputError(f"subject table lacks column {missing[0]!r}; expected fits alone "
+                         "and partially pooled")
+    fig = new_figure((8.4, max(2.8, 0.32 * len(subjects) + 1.4)))
+    y = np.arange(len(subjects))
+    for ax, name in zip(fig.subplots(1, 2, sharey=True), ("beta", "lapse"), strict=True):
+        cols = {k: subjects[f"{name}{k}"].to_numpy(float)
+                for k in ("", "_lo", "_hi", "_pooled", "_pooled_lo", "_pooled_hi")}
+        finite = np.concatenate([v[np.isfinite(v)] for v in cols.values()])
+        top = 1.3 * float(finite.max()) if finite.size else 1.0
+        if name == "beta":
+            positive = finite[finite > 0]
+            ax.set_xscale("log")
+            ax.set_xlim(float(positive.min()) / 1.5 if positive.size else 0.01, top)
+        else:
+            ax.set_xlim(0.0, min(top, 0.55))
+        for shift, key, colour, label in ((-0.15, "", "tab:gray", "alone"),
+                                          (0.15, "_pooled", "black", "partially pooled")):
+            mid = cols[key]
+            lo = np.minimum(cols[f"{key}_lo"], mid)
+            hi = np.where(np.isfinite(cols[f"{key}_hi"]), cols[f"{key}_hi"], top)
+            ax.errorbar(mid, y + shift, xerr=[mid - lo, np.maximum(hi - mid, 0)], fmt="o",
+                        ms=3, color=colour, capsize=2, label=label)
+        ax.set_xlabel(name)
+    fig.axes[0].invert_yaxis()  # the first participant at the top; the axes share y
+    fig.axes[0].set_yticks(y, subjects["participant"].astype(str), fontsize=7)
+    fig.axes[0].legend(fontsize=7, loc="lower left")
+    return fig
+
+
 def plot_learning_curves(learning: pd.DataFrame, block_size: int | None = None) -> Figure:
     """Accuracy by block of training trials: the ideal learner against the humans.
 

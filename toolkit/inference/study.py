@@ -373,6 +373,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
         plot_item_effects,
         plot_learning_curves,
         plot_model_comparison,
+        plot_pooling,
         plot_psychometric,
         plot_recovery,
         plot_response_times,
@@ -401,6 +402,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     simulated = subjects[subjects["observer"] == "simulated bayes"]
     confused = confusion(result.trials)
     timing = rt_uncertainty(result.trials)
+    population, subjects = _pooled(result, subjects)
     models = compare_models(shown, features, image_pixels(stimset, shown["image_sha256"]),
                             priors=priors, alpha=alpha, train_phase=TRAINING,
                             test_phase=TEST)
@@ -417,6 +419,8 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
         "item effects": plot_item_effects(items),
         "response time against uncertainty": plot_response_times(result.trials, timing),
         "model comparison": plot_model_comparison(models),
+        **({"partial pooling": plot_pooling(subjects[subjects["level"] == "subject"])}
+           if population is not None else {}),
         "informative fragments": _fragment_png(out, stimset, selection),
     }
     if len(simulated):
@@ -426,6 +430,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     tables = {"subjects": subjects, "test trials": result.trials,
               "items": items, "confusion": confused, "response times": timing,
               "models": models,
+              **({"population": population} if population is not None else {}),
               "likelihoods": likelihoods,
               "learning": result.learning}
     notes = [f"Stimulus set '{stimset.name}' (manifest sha256 {stimset.sha256[:12]}), "
@@ -434,6 +439,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
              "subject saw (with the category given as feedback); each test choice is predicted "
              "by Bayes' rule (naive Bayes over the fragments).",
              _homogeneity_note(items, homogeneity), _models_note(models),
+             *_population_note(population),
              *_observer_notes(subjects, alpha),
              *(f"Left out: {line}." for line in left_out)]
     path = write_report(out, tables, figures, title="Category learning: model and behaviour",
@@ -485,6 +491,37 @@ def _observer_notes(subjects: pd.DataFrame, alpha: float) -> list[str]:
                      f"{alpha:g}: it does not share their model, so their beta and lapse are "
                      f"not what it recovers (analyse with --alpha {priors[0]:g}).")
     return notes
+
+
+def _pooled(result: Any, subjects: pd.DataFrame) -> tuple[pd.DataFrame | None, pd.DataFrame]:
+    """The population fit's table, and the subjects with their partially pooled estimates
+    (``beta_pooled``, ...) beside their own; no fit for fewer than two subjects."""
+    from toolkit.inference.population import fit_trials
+
+    fitted = subjects[(subjects["level"] == "subject") & (subjects["n_choices"] > 0)]
+    if len(fitted) < 2:
+        return None, subjects
+    fit = fit_trials(result.trials, result.categories)
+    pooled = fit.subjects.rename(columns={c: c.replace("beta", "beta_pooled").replace(
+        "lapse", "lapse_pooled") for c in fit.subjects.columns if c != "participant"})
+    return fit.population, subjects.merge(pooled, on="participant", how="left")
+
+
+def _population_note(population: pd.DataFrame | None) -> list[str]:
+    """One sentence on the population the participants are partially pooled under."""
+    if population is None:
+        return []
+    row = population.set_index("parameter")
+
+    def told(name: str) -> str:
+        r = row.loc[name]
+        return f"{r['estimate']:.3g} [{r['lo']:.3g}, {r['hi']:.3g}]"
+
+    return [f"Partial pooling (log beta and logit lapse normal across participants, fitted "
+            f"by marginal likelihood): the population's median beta {told('beta')}, lapse "
+            f"{told('lapse')}, sd of log beta {told('sigma_beta')}; each participant's "
+            "pooled estimate (beta_pooled, lapse_pooled) is shrunk toward it by as much as "
+            "their own trials leave open."]
 
 
 def _models_note(models: pd.DataFrame) -> str:
