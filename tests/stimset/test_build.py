@@ -198,6 +198,43 @@ keys = ["a", "s", "d"]
     assert verify(stimset) == []
 
 
+def test_a_continuum_morphs_test_exemplars_into_each_other(tmp_path):
+    from toolkit.experiment.config import Config
+    from toolkit.experiment.design import schedule
+    from toolkit.stimset import counterbalance as cb
+
+    body = Path(write_tiny(tmp_path)).read_text().replace("views_train = 2", "views_train = 1")
+    recipe = write_tiny(tmp_path, "folds = 2\n[continuum]\nbetween = [\"K\", \"L\"]\n"
+                                  "levels = 4\npairs = 1\n", body=body)
+    with Local(1) as executor:
+        stimset = build(read_recipe(recipe), tmp_path / "set", executor)
+    morphs = [e for e in stimset.exemplars if e.morph_level is not None]
+    assert [e.id for e in morphs] == [f"KL-00-0{j}" for j in range(4)]
+    assert [e.morph_level for e in morphs] == [0.0, 1 / 3, 2 / 3, 1.0]
+    assert [e.category for e in morphs] == ["K", "K", "L", "L"]  # the nearer end's
+    k, l_ = (next(e for e in stimset.exemplars if e.id == i) for i in morphs[0].origin["morph"])
+    assert (k.category, k.role, l_.category, l_.role) == ("K", "test", "L", "test")
+    # The ends are the exemplars themselves; the levels between lie on the line joining them.
+    ends = [read_mesh(stimset.path(e.mesh)) for e in (k, l_)]
+    for e in morphs:
+        mesh = read_mesh(stimset.path(e.mesh))
+        expected = (1 - e.morph_level) * ends[0].vertices + e.morph_level * ends[1].vertices
+        assert np.allclose(mesh.vertices, expected, atol=1e-6)
+    assert verify(stimset) == []
+    # Folds rotate the other exemplars' roles; morphs are test items under every rotation.
+    design = read_recipe(recipe).recipe.counterbalance
+    for rotation in range(2):
+        roles = cb.roles(stimset, design, rotation)
+        assert all(roles[e.id] == "test" for e in morphs)
+        assert {roles[e.id] for e in stimset.exemplars if e.morph_level is None} == {
+            "train", "test"}
+    cb.prepare(stimset, design, 1)
+    trials = schedule(stimset, cb.claim(stimset, "P01"), Config(), 1)
+    levels = {t["stimulus"].rsplit("-v", 1)[0]: t["morph_level"] for t in trials}
+    assert all(levels[e.id] == e.morph_level for e in morphs)
+    assert {levels[e.id] for e in stimset.exemplars if e.morph_level is None} == {None}
+
+
 @pytest.mark.parametrize(("extra", "message"), [
     ("colour = 3\n", "unknown setting 'counterbalance.colour'"),
     ("folds = 2\n", "each needs as many images; expected views_train = views_test"),
@@ -206,6 +243,12 @@ keys = ["a", "s", "d"]
     ("[[categories]]\nname = \"Q\"\nsource = \"meshes\"\npaths = [\"nope.obj\"]\n"
      "exemplars = 1\ntrain = 1\n", "mesh file not found"),
     ("[[categories]]\nname = \"Q\"\nexemplars = 3\ntrain = 4\n", "train = 4 exceeds"),
+    ("[continuum]\nbetween = [\"K\", \"Q\"]\n", "'continuum.between' names category 'Q'"),
+    ("[continuum]\nbetween = [\"K\", \"K\"]\n", "expected two different categories"),
+    ("[continuum]\nbetween = [\"K\", \"L\"]\nlevels = 5\npairs = 1\n",
+     "'continuum.levels' = 5; expected an even number"),
+    ("[continuum]\nbetween = [\"K\", \"L\"]\npairs = 2\n",
+     "category 'K' has 1 test exemplars; expected at least one per continuum"),
 ])
 def test_bad_recipes_give_one_line_and_status_2(tmp_path, extra, message):
     recipe = write_tiny(tmp_path, extra)

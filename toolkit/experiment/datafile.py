@@ -41,6 +41,7 @@ COLUMNS: tuple[str, ...] = (
     "trial",           # 1-based trial number in the block
     "stimulus",        # stimulus id (fragments: "fragment:<name>")
     "category",        # true category ("" for a fragment of no known category)
+    "morph_level",     # along a morph continuum: 0 (first category) to 1 ("" off any)
     "image",           # image file, relative to the set's (or fragment) folder
     "image_sha256",    # sha256 of the image bytes that were shown
     "key",             # key pressed ("" when no response in time)

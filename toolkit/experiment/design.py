@@ -18,6 +18,8 @@ Each trial is a dict (PsychoPy-demo style) with
     the stimulus id, its true category (``""`` for a fragment of no known category), its
     image file (relative to the set's folder, or to the fragment folder) and that file's
     sha256;
+``morph_level``
+    the position of its exemplar along a morph continuum of the set (0 to 1), else None;
 ``feedback``
     whether the trial gives feedback; ``source``: ``"set"`` or ``"fragments"``.
 
@@ -163,13 +165,16 @@ def schedule(stimset: StimulusSet, assignment: Assignment, config: Config, seed:
     rng = np.random.default_rng(stream(seed, "schedule"))
     trials: list[Trial] = []
     block = 0
+    exemplar = {e.id: e for e in stimset.exemplars}
+    level = {s.id: exemplar[s.exemplar].morph_level for s in stimset.stimuli}
 
     def add(phase: str, items: Iterable[tuple[str, str, str, str, str]]) -> None:
         nonlocal block
         block += 1
         for n, (sid, category, image, digest, source) in enumerate(items, start=1):
             trials.append({"block": block, "phase": phase, "trial": n, "stimulus": sid,
-                           "category": category, "image": image, "image_sha256": digest,
+                           "category": category, "morph_level": level.get(sid),
+                           "image": image, "image_sha256": digest,
                            "feedback": phase == "training", "source": source})
 
     def record(stimulus_id: str) -> tuple[str, str, str, str, str]:

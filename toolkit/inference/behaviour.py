@@ -713,7 +713,8 @@ def analyze(trials: pd.DataFrame, features: Mapping[str, Any] | pd.DataFrame, *,
     ----------
     trials : pandas.DataFrame
         The experiment's rows (:data:`REQUIRED` columns at least; ``trial``, ``block``,
-        ``session``, ``stimulus_id`` are carried along when present), in the order shown.
+        ``session``, ``stimulus_id``, ``rt``, ``morph_level`` are carried along when
+        present), in the order shown.
     features : mapping of image_sha256 -> (k,) bool, or DataFrame indexed by image_sha256
         Binary fragment features of every image shown.
     priors : 'exposure' (default), 'flat' or mapping
@@ -775,8 +776,8 @@ def analyze(trials: pd.DataFrame, features: Mapping[str, Any] | pd.DataFrame, *,
     choice_code = np.array([code.get(c, -1) for c in choice.tolist()], dtype=np.int64)
     cat_names = np.array(cats, dtype=object)
     # Columns once as arrays: slicing pandas columns per participant costs more than the model.
-    extra = {c: data[c].to_numpy() for c in ("session", "block", "trial", "stimulus_id", "rt")
-             if c in data.columns}
+    extra = {c: data[c].to_numpy() for c in ("session", "block", "trial", "stimulus_id", "rt",
+                                             "morph_level") if c in data.columns}
     who_code, order = pd.factorize(pd.Series(participant), sort=False)
     by_who = np.split(np.argsort(who_code, kind="stable"),
                       np.cumsum(np.bincount(who_code, minlength=len(order)))[:-1])

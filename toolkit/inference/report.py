@@ -463,6 +463,52 @@ def plot_pooling(subjects: pd.DataFrame) -> Figure:
     return fig
 
 
+def plot_continuum(fits: pd.DataFrame, curves: pd.DataFrame, ends: Sequence[str]) -> Figure:
+    """Choices along the morph continuum: the pooled proportions with psignifit's fit and
+    the model's curve, and every participant's threshold beside the model's.
+
+    Parameters
+    ----------
+    fits, curves : pandas.DataFrame
+        The tables of :func:`~toolkit.inference.psychometric.continuum`.
+    ends : (str, str)
+        The continuum's first and second categories.
+    """
+    from toolkit.inference.psychometric import psychometric_curve
+
+    fig = new_figure((9.0, 3.8))
+    left, right = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.4, 1.0]})
+    pooled = curves[curves["participant"] == "pooled"]
+    fit = fits[fits["participant"] == "pooled"].iloc[0]
+    x = np.linspace(0, 1, 201)
+    left.scatter(pooled["morph_level"], pooled["chose_second"],
+                 s=8 + 60 * pooled["trials"] / pooled["trials"].max(), color="black",
+                 zorder=3, label="participants (pooled; area: trials)")
+    left.plot(x, psychometric_curve(fit, x), color="black",
+              label=f"psignifit: threshold {fit['threshold']:.2f} "
+                    f"[{fit['threshold_lo']:.2f}, {fit['threshold_hi']:.2f}]")
+    left.plot(pooled["morph_level"], pooled["model_second"], "--", color="tab:blue",
+              label=f"model (fitted link): threshold {fit['model_threshold']:.2f}")
+    left.set_ylim(-0.02, 1.02)
+    left.set_xlabel(f"morph level (0: {ends[0]}, 1: {ends[1]})")
+    left.set_ylabel(f"p(choose {ends[1]})")
+    left.legend(fontsize=7, loc="upper left")
+    subjects = fits[fits["level"] == "subject"]
+    y = np.arange(len(subjects))
+    mid = subjects["threshold"].to_numpy(float)
+    right.errorbar(mid, y, xerr=[mid - subjects["threshold_lo"].to_numpy(float),
+                                 subjects["threshold_hi"].to_numpy(float) - mid],
+                   fmt="o", ms=4, color="black", capsize=2, label="psignifit (95% CI)")
+    right.scatter(subjects["model_threshold"], y, marker="x", color="tab:blue",
+                  label="model", zorder=3)
+    right.set_yticks(y, subjects["participant"].astype(str), fontsize=7)
+    right.invert_yaxis()
+    right.set_xlim(-0.05, 1.05)
+    right.set_xlabel("threshold (morph level at p = 1/2)")
+    right.legend(fontsize=7, loc="lower right")
+    return fig
+
+
 def plot_learning_curves(learning: pd.DataFrame, block_size: int | None = None) -> Figure:
     """Accuracy by block of training trials: the ideal learner against the humans.
 

@@ -286,6 +286,8 @@ def _read_session(path: Path, participant: str, session: int) -> pd.DataFrame:
     for column in ("session", "part", "block", "trial"):
         table[column] = table[column].astype(int)
     table["rt"] = pd.to_numeric(table["rt"])
+    level = table["morph_level"]
+    table["morph_level"] = pd.to_numeric(level.where(level != ""))
     table["correct"] = table["correct"].map({"True": True, "False": False, "": None})
     return table
 
@@ -370,6 +372,7 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     from toolkit.inference.report import (
         plot_agreement,
         plot_confusion,
+        plot_continuum,
         plot_item_effects,
         plot_learning_curves,
         plot_model_comparison,
@@ -403,6 +406,12 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     confused = confusion(result.trials)
     timing = rt_uncertainty(result.trials)
     population, subjects = _pooled(result, subjects)
+    ends = continuum_ends(stimset)
+    morphs = None
+    if ends is not None and result.trials["morph_level"].notna().any():
+        from toolkit.inference.psychometric import continuum
+
+        morphs = continuum(result.trials, result.subjects, ends, result.categories)
     models = compare_models(shown, features, image_pixels(stimset, shown["image_sha256"]),
                             priors=priors, alpha=alpha, train_phase=TRAINING,
                             test_phase=TEST)
@@ -421,6 +430,8 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
         "model comparison": plot_model_comparison(models),
         **({"partial pooling": plot_pooling(subjects[subjects["level"] == "subject"])}
            if population is not None else {}),
+        **({"morph continuum": plot_continuum(*morphs, ends)}
+           if morphs is not None and ends is not None else {}),
         "informative fragments": _fragment_png(out, stimset, selection),
     }
     if len(simulated):
@@ -431,6 +442,8 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
               "items": items, "confusion": confused, "response times": timing,
               "models": models,
               **({"population": population} if population is not None else {}),
+              **({"psychometric": morphs[0], "continuum": morphs[1]}
+                 if morphs is not None else {}),
               "likelihoods": likelihoods,
               "learning": result.learning}
     notes = [f"Stimulus set '{stimset.name}' (manifest sha256 {stimset.sha256[:12]}), "
@@ -491,6 +504,16 @@ def _observer_notes(subjects: pd.DataFrame, alpha: float) -> list[str]:
                      f"{alpha:g}: it does not share their model, so their beta and lapse are "
                      f"not what it recovers (analyse with --alpha {priors[0]:g}).")
     return notes
+
+
+def continuum_ends(stimset: StimulusSet) -> tuple[str, str] | None:
+    """The first and second categories of the set's morph continuum (None without one)."""
+    by_id = {e.id: e for e in stimset.exemplars}
+    for e in stimset.exemplars:
+        if e.morph_level is not None:
+            a, b = e.origin["morph"]
+            return by_id[a].category, by_id[b].category
+    return None
 
 
 def _pooled(result: Any, subjects: pd.DataFrame) -> tuple[pd.DataFrame | None, pd.DataFrame]:

@@ -263,6 +263,9 @@ def _exemplars(source: RecipeFile, out: Path, identity: dict[str, Any], executor
                                       "train" if i in training else "test",
                                       f"meshes/{exemplar_id}.obj", origin))
             meshes[exemplar_id] = mesh
+    for exemplar, mesh in _continuum(recipe, exemplars, meshes):
+        exemplars.append(exemplar)
+        meshes[exemplar.id] = mesh
     _claim(out, identity)
     for e in exemplars:
         write_mesh(meshes[e.id], out / e.mesh)
@@ -348,6 +351,41 @@ def _category_meshes(source: RecipeFile, ci: int, category: Source, lineage: Any
     return [(lineage[m].mesh, {"specimen": m, "generation": lineage[m].generation,
                                "lineage": "lineage/lineage.json"})
             for m in members], lineage
+
+
+def _continuum(recipe: SetRecipe, exemplars: list[Exemplar], meshes: dict[str, Mesh]
+               ) -> list[tuple[Exemplar, Mesh]]:
+    """The morphs of the recipe's continuum (:class:`~toolkit.stimset.recipe.Continuum`),
+    each a test exemplar of the category whose end it is nearer, every mesh checked sound."""
+    from toolkit.meshcheck import check
+    from toolkit.shapespace.morph import interpolate
+
+    settings = recipe.continuum
+    if not settings.between:
+        return []
+    first, second = settings.between
+    ends = [[e for e in exemplars if e.category == c and e.role == "test"]
+            for c in settings.between]
+    levels = [j / (settings.levels - 1) for j in range(settings.levels)]  # 3/5 is 0.6
+    made = []
+    for p in range(settings.pairs):
+        a, b = ends[0][p], ends[1][p]
+        where = f"continuum {p} ({a.id} to {b.id})"
+        for j, t in enumerate(levels):
+            try:
+                mesh, _ = interpolate(meshes[a.id], meshes[b.id], t)
+            except InputError as exc:
+                raise RecipeError(f"{where}: {exc}") from None
+            problems = check(mesh).unsound()
+            if problems:
+                raise RecipeError(f"{where} at morph level {t:.3g}: {problems[0]}; expected "
+                                  "every morph to be a sound mesh (choose other exemplars, "
+                                  "or fewer levels)")
+            exemplar_id = f"{first}{second}-{p:02d}-{j:02d}"
+            made.append((Exemplar(exemplar_id, first if t < 0.5 else second, "test",
+                                  f"meshes/{exemplar_id}.obj",
+                                  {"morph": [a.id, b.id], "t": t, "continuum": p}), mesh))
+    return made
 
 
 def _specimen(lineage: Any, specimen_id: str, where: str) -> Any:
@@ -459,7 +497,8 @@ def _image_sizes(recipe: SetRecipe, exemplars: list[Exemplar]) -> dict[str, floa
         if not category.sized:
             continue
         for ri, role in enumerate(ROLES):
-            ids = [e.id for e in exemplars if e.category == category.name and e.role == role]
+            ids = [e.id for e in exemplars if e.category == category.name and e.role == role
+                   and e.morph_level is None]  # morphs keep the scene's own size
             if not ids:
                 continue
             values = quantile(category.image_size, (np.arange(len(ids)) + 0.5) / len(ids))

@@ -201,7 +201,8 @@ def williams(n: int) -> list[tuple[int, ...]]:
 
 
 def folds(stimset: StimulusSet, design: Design) -> dict[str, int]:
-    """The fold of every exemplar (all in fold 0 without folds).
+    """The fold of every exemplar (all in fold 0 without folds; with folds, morphs of a
+    continuum, always test items, have none).
 
     Each category's exemplars are dealt in manifest order, the deal running on from one
     category to the next, so every fold holds ``n // folds`` or one more of each category
@@ -211,7 +212,9 @@ def folds(stimset: StimulusSet, design: Design) -> dict[str, int]:
         return {e.id: 0 for e in stimset.exemplars}
     dealt: dict[str, int] = {}
     for category in stimset.categories:
-        members = [e for e in stimset.exemplars if e.category == category]
+        # Morphs of a continuum are always test items: they rotate with no fold.
+        members = [e for e in stimset.exemplars if e.category == category
+                   and e.morph_level is None]
         if len(members) < design.folds:
             raise AssignmentError(f"category '{category}' has {len(members)} exemplars; "
                                   f"expected at least one per fold ({design.folds} folds)")
@@ -230,8 +233,9 @@ def roles(stimset: StimulusSet, design: Design, rotation: int) -> dict[str, str]
     """The role of every exemplar under ``rotation`` (the manifest's without folds)."""
     if not design.folds:
         return {e.id: e.role for e in stimset.exemplars}
-    return {e: "test" if (fold - rotation) % design.folds < design.test_folds else "train"
-            for e, fold in folds(stimset, design).items()}
+    dealt = folds(stimset, design)
+    return {e.id: "test" if e.id not in dealt or (dealt[e.id] - rotation) % design.folds
+            < design.test_folds else "train" for e in stimset.exemplars}
 
 
 def deal(training: list[tuple[str, str]], sizes: list[int]) -> list[list[str]]:

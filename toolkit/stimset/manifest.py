@@ -74,6 +74,12 @@ class Exemplar:
     origin: dict[str, Any] = field(default_factory=dict)
     features: dict[str, float] = field(default_factory=dict)
 
+    @property
+    def morph_level(self) -> float | None:
+        """Its position along a morph continuum of the set (0: the first category's end,
+        1: the second's); None for an exemplar on no continuum."""
+        return float(self.origin["t"]) if "continuum" in self.origin else None
+
 
 @dataclass(frozen=True)
 class Stimulus:

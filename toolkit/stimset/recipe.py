@@ -187,6 +187,33 @@ class Rendering(_Settings):
 
 
 @dataclass(frozen=True)
+class Continuum(_Settings):
+    """Test items along morphs between two categories, for a psychometric function.
+
+    Continuum ``p`` morphs the ``p``-th test exemplar of the first category of ``between``
+    into the ``p``-th test exemplar of the second (their meshes must correspond vertex for
+    vertex, as a lineage's descendants of one ancestor do), at ``levels`` positions evenly
+    spaced from 0 (the first) to 1 (the second). Each morph is a test exemplar of the
+    category whose end it is nearer (``levels`` is even, so none lies halfway), with
+    ``rendering.views_test`` images, and keeps its morph level in the manifest and in every
+    data row (``morph_level``). Morphs are always test items, whatever the counterbalancing.
+    """
+
+    between: tuple[str, ...] = ()
+    levels: int = number(8, 2, 100, "morph levels from one category to the other")
+    pairs: int = number(4, 1, 10000, "continua, each between a test exemplar of each category")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.between and len(self.between) != 2:
+            raise RecipeError(f"setting 'between' = {list(self.between)!r}; "
+                              "expected two category names")
+        if self.levels % 2:
+            raise RecipeError(f"setting 'levels' = {self.levels}; expected an even "
+                              "number, so that no morph lies halfway between the categories")
+
+
+@dataclass(frozen=True)
 class SetRecipe(_Settings):
     """Everything that decides a stimulus set."""
 
@@ -198,6 +225,7 @@ class SetRecipe(_Settings):
     categories: tuple[Source, ...] = ()
     rendering: Rendering = field(default_factory=Rendering)
     counterbalance: Design = field(default_factory=Design)
+    continuum: Continuum = field(default_factory=Continuum)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -215,6 +243,30 @@ class SetRecipe(_Settings):
             if category.sized:
                 _check_image_size(category, self.rendering)
         _check_folds(self)
+        _check_continuum(self)
+
+
+def _check_continuum(recipe: SetRecipe) -> None:
+    """Refuse a continuum between categories the recipe lacks or with too few test
+    exemplars to pair."""
+    between = recipe.continuum.between
+    if not between:
+        return
+    by_name = {c.name: c for c in recipe.categories}
+    for name in between:
+        if name not in by_name:
+            raise RecipeError(f"setting 'continuum.between' names category '{name}'; "
+                              f"expected one of {', '.join(by_name)}")
+    if between[0] == between[1]:
+        raise RecipeError(f"setting 'continuum.between' = {list(between)!r}; expected two "
+                          "different categories")
+    pairs = recipe.continuum.pairs
+    for name in between:
+        tests = by_name[name].exemplars - by_name[name].train
+        if tests < pairs:
+            raise RecipeError(f"setting 'continuum.pairs' = {pairs}, but category '{name}' "
+                              f"has {tests} test exemplars; expected at least one per "
+                              "continuum")
 
 
 def _check_folds(recipe: SetRecipe) -> None:
