@@ -389,8 +389,9 @@ def blob(rng: np.random.Generator, subdivisions: int = 3) -> Mesh:
     directions = rng.normal(size=(5, 3))
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
     heights = rng.uniform(0.1, 0.35, size=5)
-    bulge = sum(hgt * np.exp(4.0 * (vertices @ d - 1.0)) for hgt, d in zip(heights, directions,
-                                                                           strict=True))
+    bulge = np.zeros(len(vertices))
+    for hgt, d in zip(heights, directions, strict=True):
+        bulge += hgt * np.exp(4.0 * (vertices @ d - 1.0))
     return Mesh(vertices * (1.0 + bulge)[:, None], faces)
 
 
