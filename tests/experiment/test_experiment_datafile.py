@@ -16,7 +16,7 @@ from toolkit.experiment.datafile import COLUMNS, DataError, DataFile, read_rows
 
 def row(trial: int, correct: bool | None = True, **changes):
     values = {"participant": "P01", "session": 1, "part": 1, "block": 1, "phase": "training",
-              "trial": trial, "stimulus": f"K-{trial:02d}-v0", "category": "K",
+              "trial": trial, "stimulus": f"K-{trial:02d}-v0", "category": "K", "morph_level": None,
               "image": f"images/K-{trial:02d}-v0.png", "image_sha256": "ab" * 32, "key": "f",
               "response": "K", "correct": correct, "rt": 0.4321234, "onset": 1.7e9 + trial,
               "duration": 0.5, "frames": 30, "dropped_frames": 0}
