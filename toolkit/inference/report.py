@@ -396,6 +396,9 @@ def plot_model_comparison(models: pd.DataFrame) -> Figure:
         raise InputError(f"model table lacks column {missing[0]!r}; expected the table of "
                          "compare_models")
     shown = [m for m in MODELS if models[f"cv_loglik_{m}"].notna().any()]
+    if not shown:
+        raise InputError("model table has no cross-validated log-likelihood; expected at "
+                         "least one participant with a test response per fold")
     fig = new_figure((max(5.0, 0.5 * len(models) + 2.5), 3.6))
     ax = fig.subplots()
     x = np.arange(len(models))
@@ -422,7 +425,8 @@ def plot_model_comparison(models: pd.DataFrame) -> Figure:
 def plot_pooling(subjects: pd.DataFrame) -> Figure:
     """Each participant's beta and lapse fitted alone (maximum likelihood, profile interval)
     beside the partially pooled estimate (posterior median under the fitted population,
-    credible interval); an unbounded end drawn to the panel's edge.
+    credible interval), and a simulated participant's own values where the table has them
+    (``true_beta``, ``true_lapse``); an unbounded end drawn to the panel's edge.
 
     Parameters
     ----------
@@ -441,7 +445,9 @@ def plot_pooling(subjects: pd.DataFrame) -> Figure:
     for ax, name in zip(fig.subplots(1, 2, sharey=True), ("beta", "lapse"), strict=True):
         cols = {k: subjects[f"{name}{k}"].to_numpy(float)
                 for k in ("", "_lo", "_hi", "_pooled", "_pooled_lo", "_pooled_hi")}
-        finite = np.concatenate([v[np.isfinite(v)] for v in cols.values()])
+        true = (subjects[f"true_{name}"].to_numpy(float) if f"true_{name}" in subjects
+                else np.full(len(subjects), np.nan))
+        finite = np.concatenate([v[np.isfinite(v)] for v in (*cols.values(), true)])
         top = 1.3 * float(finite.max()) if finite.size else 1.0
         if name == "beta":
             positive = finite[finite > 0]
@@ -456,10 +462,15 @@ def plot_pooling(subjects: pd.DataFrame) -> Figure:
             hi = np.where(np.isfinite(cols[f"{key}_hi"]), cols[f"{key}_hi"], top)
             ax.errorbar(mid, y + shift, xerr=[mid - lo, np.maximum(hi - mid, 0)], fmt="o",
                         ms=3, color=colour, capsize=2, label=label)
+        if np.isfinite(true).any():
+            ax.scatter(true, y, marker="x", s=18,
+                       color="tab:red", zorder=3, label="simulated participant's own")
         ax.set_xlabel(name)
     fig.axes[0].invert_yaxis()  # the first participant at the top; the axes share y
     fig.axes[0].set_yticks(y, subjects["participant"].astype(str), fontsize=7)
-    fig.axes[0].legend(fontsize=7, loc="lower left")
+    handles, labels = fig.axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="outside upper center", ncol=len(labels),
+               frameon=False)
     return fig
 
 

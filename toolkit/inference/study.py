@@ -427,7 +427,8 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
             and result.learning["block"].nunique() >= 3 else 10),
         "item effects": plot_item_effects(items),
         "response time against uncertainty": plot_response_times(result.trials, timing),
-        "model comparison": plot_model_comparison(models),
+        **({"model comparison": plot_model_comparison(models)}
+           if models["best"].ne("").any() else {}),
         **({"partial pooling": plot_pooling(subjects[subjects["level"] == "subject"])}
            if population is not None else {}),
         **({"morph continuum": plot_continuum(*morphs, ends)}
@@ -551,6 +552,9 @@ def _models_note(models: pd.DataFrame) -> str:
     """One sentence on which observer model explains each subject's choices best."""
     from toolkit.inference.report import CLEAR_MARGIN
 
+    if not models["best"].ne("").any():
+        return ("Model comparison left out: every participant has fewer test responses than "
+                "the 5 cross-validation folds.")
     clear = models[(models["best"] != "") & (models["margin"] >= CLEAR_MARGIN)]
     wins = clear["best"].value_counts()
     told = ", ".join(f"{name} for {n}" for name, n in wins.items()) or "none"
