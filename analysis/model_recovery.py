@@ -11,7 +11,7 @@ image; the binary fragment features are detectors read from the pixels (a projec
 the image over a threshold), so the pixel and fragment models see the same images, as they
 do in a rendered set.
 
-    .venv/bin/python analysis/model_recovery.py                  # 40 per model, ~5 min
+    .venv/bin/python analysis/model_recovery.py                  # 40 per model, ~1 min
     .venv/bin/python analysis/model_recovery.py --random-items --test 50 --out small/
 
 By default each observer is tested on 400 diagnostic items (the ones on which the models,

@@ -50,8 +50,8 @@ SKIPPED = {
         "runs `embryo demo` on a small camouflaged 3-category recipe",
     ".venv/bin/python analysis/recovery.py": "200 simulated participants analysed one by one, "
         "half a minute: tests/inference/test_recovery.py recovers 30 of them the same way",
-    ".venv/bin/python analysis/model_recovery.py": "160 simulated observers on 400 test "
-        "items, minutes: tests/inference/test_models.py recovers each kind of observer on "
+    ".venv/bin/python analysis/model_recovery.py": "160 simulated observers on 400 test items, a "
+        "minute: tests/inference/test_models.py recovers each kind of observer on "
         "a small set the same way",
     ".venv/bin/python analysis/population.py": "20 simulated populations, a minute: "
         "tests/inference/test_population.py recovers a population the same way",
