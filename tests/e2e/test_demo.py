@@ -177,7 +177,7 @@ def test_analysis_refuses_bad_data(demo, tmp_path):
     assert analyze().returncode == 0
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "r" / "subjects.csv"), before)
     rows = original.splitlines()
-    sha = rows[1].split(",")[9]
+    sha = rows[1].split(",")[rows[0].split(",").index("image_sha256")]
     csv.write_text(original.replace(sha, "0" * 64, 1))
     result = analyze()
     assert result.returncode == 2 and "was logged with sha256 000000000000" in result.stderr
