@@ -220,6 +220,11 @@ def test_a_continuum_morphs_test_exemplars_into_each_other(tmp_path):
         mesh = read_mesh(stimset.path(e.mesh))
         expected = (1 - e.morph_level) * ends[0].vertices + e.morph_level * ends[1].vertices
         assert np.allclose(mesh.vertices, expected, atol=1e-6)
+    # Every level is seen from the same views, so along the continuum only the shape changes.
+    scenes = [[s.scene for s in stimset.stimuli if s.exemplar == e.id] for e in morphs]
+    assert scenes[0] and all(views == scenes[0] for views in scenes)
+    assert len({str(s.seed) for s in stimset.stimuli if s.exemplar in {k.id, morphs[0].id}}
+               ) == 2 * len(scenes[0])
     assert verify(stimset) == []
     # Folds rotate the other exemplars' roles; morphs are test items under every rotation.
     design = read_recipe(recipe).recipe.counterbalance
@@ -247,6 +252,8 @@ def test_a_continuum_morphs_test_exemplars_into_each_other(tmp_path):
     ("[continuum]\nbetween = [\"K\", \"K\"]\n", "expected two different categories"),
     ("[continuum]\nbetween = [\"K\", \"L\"]\nlevels = 5\npairs = 1\n",
      "'continuum.levels' = 5; expected an even number"),
+    ("[continuum]\nbetween = [\"K\", \"L\"]\nviews = \"same\"\n",
+     "setting 'continuum.views' = 'same'; expected one of shared, own"),
     ("[continuum]\nbetween = [\"K\", \"L\"]\npairs = 2\n",
      "category 'K' has 1 test exemplars; expected at least one per continuum"),
 ])

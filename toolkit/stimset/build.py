@@ -7,7 +7,8 @@ A build has three stages, each resumable:
    role (training or test) from the set's seed, and its mesh is written to ``meshes/``.
 2. *Images*: one task per exemplar renders all of its images, each with the viewpoint, size
    and texture seed drawn from ``SeedSequence(seed, spawn_key=(3, category, exemplar,
-   view))`` (an ``image_size`` target's sizes from ``spawn_key=(5, category, role)``), and
+   view))`` (a continuum's levels, sharing their views, from ``spawn_key=(6, continuum,
+   view))``; an ``image_size`` target's sizes from ``spawn_key=(5, category, role)``), and
    measures them and the exemplar's mesh (:mod:`toolkit.stimset.measures`). Tasks run on
    the executor; their PNG bytes come back here and are written as they arrive, each task's
    hashes and measures recorded in ``.build/done/``.
@@ -55,7 +56,7 @@ STATE = ".build"
 """The folder of an unfinished build's state, inside the set's folder."""
 
 # Spawn keys under the set's seed: one stream per purpose, so no draw shifts another.
-_ROLES, _VIEWS, _PCA, _SIZES = 2, 3, 4, 5
+_ROLES, _VIEWS, _PCA, _SIZES, _CONTINUUM_VIEWS = 2, 3, 4, 5, 6
 
 
 class BuildError(InputError):
@@ -447,8 +448,11 @@ def _plan(source: RecipeFile, exemplars: list[Exemplar], meshes: dict[str, Mesh]
         ei = counters[exemplar.category] = counters.get(exemplar.category, -1) + 1
         views = rendering.views_train if exemplar.role == "train" else rendering.views_test
         jobs = []
+        continuum = exemplar.origin.get("continuum")  # only a morph of a continuum has one
         for vi in range(views):
             key = [recipe.seed, _VIEWS, ci, ei, vi]
+            if continuum is not None and recipe.continuum.views == "shared":
+                key = [recipe.seed, _CONTINUUM_VIEWS, int(continuum), vi]
             rng = np.random.default_rng(np.random.SeedSequence(key[0], spawn_key=key[1:]))
             view = replace(base.view, azimuth=rng.uniform(*vary.azimuth),
                            elevation=rng.uniform(*vary.elevation),

@@ -197,11 +197,15 @@ class Continuum(_Settings):
     category whose end it is nearer (``levels`` is even, so none lies halfway), with
     ``rendering.views_test`` images, and keeps its morph level in the manifest and in every
     data row (``morph_level``). Morphs are always test items, whatever the counterbalancing.
+    With ``views = "shared"`` (the default) every level of a continuum is rendered from the
+    same views (viewpoint, size and texture), so that along it only the shape changes; with
+    ``"own"`` each morph draws its own, as any other exemplar does.
     """
 
     between: tuple[str, ...] = ()
     levels: int = number(8, 2, 100, "morph levels from one category to the other")
     pairs: int = number(4, 1, 10000, "continua, each between a test exemplar of each category")
+    views: str = choice("shared", ("shared", "own"), "views of a continuum's levels")
 
     def __post_init__(self) -> None:
         super().__post_init__()
