@@ -18,6 +18,7 @@ from toolkit.inference.report import (
     plot_confusion,
     plot_fragments,
     plot_learning_curves,
+    plot_model_comparison,
     plot_psychometric,
     write_report,
 )
@@ -97,6 +98,29 @@ def test_report_errors(tmp_path):
     with pytest.raises(InputError, match="posterior_"):
         plot_psychometric(pd.DataFrame({"choice": ["K"]}), 1.0, 0.0)
     assert not (tmp_path / "index.html").exists()  # nothing half-written looks complete
+
+
+def test_a_model_that_calls_a_choice_impossible_is_drawn_hatched_at_the_edge():
+    inf = -np.inf
+    models = pd.DataFrame({"participant": ["P1", "P2", "P3"],
+                           "cv_loglik_fragments": [-20.0, inf, inf],
+                           "cv_loglik_prototype": [-25.0, -30.0, inf],
+                           "cv_loglik_exemplar": [inf, -28.0, inf],
+                           "cv_loglik_template": [-80.0, -90.0, -70.0],
+                           "best": ["fragments", "exemplar", "template"],
+                           "margin": [5.0, 2.0, np.inf]})
+    ax = plot_model_comparison(models).axes[0]  # no warning (the suite makes them errors)
+    edge = ax.get_ylim()[1] / 1.05
+    # P1's exemplar at the floor; P2's and P3's finite rivals of an impossible fragment
+    # observer at the ceiling; where both are impossible the bar has no height.
+    heights = sorted(b.get_height() for b in ax.patches if b.get_hatch())
+    assert heights[:1] == [-edge] and heights[1:] == [edge] * 4
+    finite = [b.get_height() for b in ax.patches if not b.get_hatch()]
+    assert sorted(finite) == [-60.0, -5.0, 0, 0, 0, 0, 0]  # nan (both impossible) drawn as 0
+    assert edge == pytest.approx(1.15 * 60)
+    with pytest.raises(InputError, match="no cross-validated log-likelihood"):
+        plot_model_comparison(models.assign(**{c: np.nan for c in models.columns
+                                               if c.startswith("cv_")}))
 
 
 def test_confusion_counts_each_categorys_answers():

@@ -381,13 +381,16 @@ CLEAR_MARGIN = 2.0
 
 def plot_model_comparison(models: pd.DataFrame) -> Figure:
     """Each participant's cross-validated log-likelihood per model, relative to the
-    fragment ideal observer (above 0: that model predicts the held-out choices better).
+    fragment ideal observer (above 0: that model predicts the held-out choices better); a
+    model that calls a held-out choice impossible (-inf) is drawn hatched to the edge.
 
     Parameters
     ----------
     models : pandas.DataFrame
         The table of :func:`~toolkit.inference.models.compare_models`.
     """
+    from matplotlib.patches import Patch
+
     from toolkit.inference.models import MODELS
 
     columns = [f"cv_loglik_{m}" for m in MODELS]
@@ -404,11 +407,21 @@ def plot_model_comparison(models: pd.DataFrame) -> Figure:
     x = np.arange(len(models))
     width = 0.8 / len(shown)
     base = models["cv_loglik_fragments"].to_numpy(float)
-    for i, model in enumerate(shown):
-        gap = models[f"cv_loglik_{model}"].to_numpy(float) - base
-        # A model that called a held-out choice impossible sits at the panel's floor.
-        ax.bar(x + (i - (len(shown) - 1) / 2) * width, np.nan_to_num(gap, neginf=-50.0),
-               width, label=model)
+    with np.errstate(invalid="ignore"):  # both -inf: neither model could, no bar
+        gaps = {m: models[f"cv_loglik_{m}"].to_numpy(float) - base for m in shown}
+    finite = np.concatenate([g[np.isfinite(g)] for g in gaps.values()])
+    edge = 1.15 * max(float(np.abs(finite).max()) if finite.size else 0.0, 5.0)
+    handles = []
+    for i, (model, gap) in enumerate(gaps.items()):
+        where = x + (i - (len(shown) - 1) / 2) * width
+        bars = ax.bar(where, np.clip(np.nan_to_num(gap), -edge, edge), width)
+        handles.append(Patch(facecolor=bars.patches[0].get_facecolor(), label=model))
+        # A model that called a held-out choice impossible (or whose rival did) is drawn
+        # hatched to the panel's edge: its gap is infinite.
+        for bar, g in zip(bars, gap, strict=True):
+            if np.isinf(g):
+                bar.set_hatch("//")
+    ax.set_ylim(-1.05 * edge, 1.05 * edge)
     ax.axhline(0, color="black", lw=0.8)
     # Under 2 log-likelihood units (odds of e^2 ~ 7:1) the best model is not told apart.
     best = [b if m >= CLEAR_MARGIN else "no clear best"
@@ -416,9 +429,12 @@ def plot_model_comparison(models: pd.DataFrame) -> Figure:
     ax.set_xticks(x, [f"{p}\n({b})" for p, b in zip(models["participant"], best,
                                                     strict=True)], fontsize=7)
     ax.set_ylabel("held-out log-likelihood\nminus the fragment observer's")
-    ax.set_xlabel("participant (best model, if it leads by 2 or more)")
-    ax.legend(fontsize=7, ncol=len(shown), loc="lower center", bbox_to_anchor=(0.5, 1.0),
-              frameon=False)
+    infinite = any(np.isinf(g).any() for g in gaps.values())
+    ax.set_xlabel("participant (best model, if it leads by 2 or more)"
+                  + ("\nhatched: one of the two calls a held-out choice impossible"
+                     if infinite else ""))
+    ax.legend(handles=handles, fontsize=7, ncol=len(shown), loc="lower center",
+              bbox_to_anchor=(0.5, 1.0), frameon=False)
     return fig
 
 
