@@ -14,9 +14,9 @@ since beyond it an embryo costs more time than CI has (it bounds the cost, not t
 soundness). Hypothesis's own draws of whole genotypes cluster: two thirds of its first
 hundred were one twenty-cell embryo that never divides. The embryos are grown two at a time.
 
-CI grows the first 60 draws at 60 cycles and the first 25 at 120 (the CI time budget); the
-first 100 and 40 were all sound on 2026-12-18, among them draws 61 onward that take a minute
-each (seed 900: 38,772 cells at 60 cycles). Run them with ``_grow_all(100, 60)``.
+CI grows the first 100 draws at 60 cycles and the first 25 at 120 (about two and a half
+minutes of CPU each on the development machine); the first 40 at 120 were all sound on
+2026-12-19 too. Run them with ``_grow_all(40, 120)``.
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ def _grow_all(count: int, cycles: int) -> list[dict[str, typing.Any]]:
 
 
 def test_every_genotype_grows_sound_at_60_cycles():
-    results = _grow_all(60, 60)
+    results = _grow_all(100, 60)
     # The draws reach the corners of the ranges: tiny embryos and ones at their cell budget.
     cells = np.array([r["cells"] for r in results])
     assert cells.min() < 500 and cells.max() > 10_000

@@ -14,7 +14,8 @@ from toolkit.morphogenesis.tissue import Tissue, norms
 
 
 def collapse_cells(tissue: Tissue, cells: np.ndarray) -> Tissue:
-    """Remove each of ``cells`` (in order) by collapsing its shortest edge into its midpoint.
+    """Remove each of ``cells`` (in order) by collapsing its shortest edge into its midpoint
+    (or, where that would turn a surrounding cell over, into one of its ends).
 
     The collapse also removes the neighbour across that edge. It is made only when it keeps
     the mesh a closed 2-manifold (the link condition: the two end vertices share exactly the
@@ -80,8 +81,9 @@ def _collapse_cells(tissue: Tissue, cells: np.ndarray) -> tuple[Tissue, np.ndarr
         lengths = [np.linalg.norm(v[tri[j]] - v[tri[(j + 1) % 3]]) for j in range(3)]
         j = int(np.argmin(lengths))
         a, b = int(tri[j]), int(tri[(j + 1) % 3])
-        if _can_collapse(a, b, v, faces, vertex_faces):
-            _collapse(a, b, v, mat, rest, faces, alive, vertex_faces)
+        to = _collapse_point(a, b, v, faces, vertex_faces)
+        if to is not None:
+            _collapse(a, b, to, v, mat, rest, faces, alive, vertex_faces)
     used = np.unique(faces[alive])
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
@@ -95,33 +97,39 @@ def _neighbours(x: int, faces: np.ndarray, vertex_faces: list[set[int]]) -> set[
     return {int(y) for fi in vertex_faces[x] for y in faces[fi]} - {x}
 
 
-def _can_collapse(a: int, b: int, v: np.ndarray, faces: np.ndarray,
-                  vertex_faces: list[set[int]]) -> bool:
+def _collapse_point(a: int, b: int, v: np.ndarray, faces: np.ndarray,
+                    vertex_faces: list[set[int]]) -> np.ndarray | None:
+    """Where edge (a, b) can collapse to: its midpoint, else either end (the one that turns
+    the surrounding cells least, as at the rim of a thin sheet); None if it cannot."""
     shared = vertex_faces[a] & vertex_faces[b]
     if len(shared) != 2:
-        return False
+        return None
     opposite = {int(y) for fi in shared for y in faces[fi]} - {a, b}
     na, nb = _neighbours(a, faces, vertex_faces), _neighbours(b, faces, vertex_faces)
     if na & nb != opposite:  # the link condition: otherwise the collapse pinches the surface
-        return False
+        return None
     if any(len(_neighbours(c, faces, vertex_faces)) <= 3 for c in opposite):
-        return False
-    mid = 0.5 * (v[a] + v[b])
-    for fi in (vertex_faces[a] | vertex_faces[b]) - shared:
-        tri = faces[fi]
-        before = np.cross(v[tri[1]] - v[tri[0]], v[tri[2]] - v[tri[0]])
-        moved = np.where((tri == a) | (tri == b), -1, tri)
-        p = [mid if x == -1 else v[x] for x in moved]
-        after = np.cross(p[1] - p[0], p[2] - p[0])
-        if np.dot(before, after) <= 0.5 * np.linalg.norm(before) * np.linalg.norm(after):
-            return False
-    return True
+        return None
+    around = list((vertex_faces[a] | vertex_faces[b]) - shared)
+    for point in (0.5 * (v[a] + v[b]), v[a], v[b]):
+        if all(_turns_little(faces[fi], a, b, point, v) for fi in around):
+            return point.copy()
+    return None
 
 
-def _collapse(a: int, b: int, v: np.ndarray, mat: np.ndarray, rest: np.ndarray,
-              faces: np.ndarray, alive: np.ndarray, vertex_faces: list[set[int]]) -> None:
+def _turns_little(tri: np.ndarray, a: int, b: int, point: np.ndarray, v: np.ndarray) -> bool:
+    """Whether cell ``tri`` turns by less than 60 degrees when a and b move to ``point``."""
+    before = np.cross(v[tri[1]] - v[tri[0]], v[tri[2]] - v[tri[0]])
+    p = [point if x in (a, b) else v[x] for x in tri]
+    after = np.cross(p[1] - p[0], p[2] - p[0])
+    return bool(np.dot(before, after) > 0.5 * np.linalg.norm(before) * np.linalg.norm(after))
+
+
+def _collapse(a: int, b: int, point: np.ndarray, v: np.ndarray, mat: np.ndarray,
+              rest: np.ndarray, faces: np.ndarray, alive: np.ndarray,
+              vertex_faces: list[set[int]]) -> None:
     shared = vertex_faces[a] & vertex_faces[b]
-    v[a] = 0.5 * (v[a] + v[b])
+    v[a] = point
     rest[a] = 0.5 * (rest[a] + rest[b])
     mat[a] = mat[a] + mat[b]
     for fi in shared:

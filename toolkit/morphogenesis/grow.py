@@ -212,6 +212,10 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
                                                    tissue.faces))
     if genotype.weathering.enabled:
         tissue = weathering.weather(tissue, topology, genotype.weathering, weathering_seed)
+    if genotype.plant.enabled and not genotype.division.enabled:
+        # Cells that can neither slide nor divide are squeezed into slivers by growth: the
+        # corners of a cell that is becoming one slide, and no others.
+        tissue, topology = division.tidy(tissue, topology, divides=False)
     growth = polarity.body(tissue)[1] / polarity.body(tissue.with_(vertices=start))[1]
     return mechanics.set_rest(tissue, topology, genotype.mechanics.plasticity, growth,
                               frame), topology
