@@ -7,8 +7,8 @@ Writes (each a contact sheet of renders, labelled with the shape measures):
 - ``embryos.png``: a Figure-1 gallery, 16 random genotypes (``embryo grow --count 16``'s
   seed 1), 40 cycles;
 - ``cycles.png``: one genotype grown for 10 to 120 cycles;
-- ``processes.png``: each process on its own on a small body (limb, two limbs, plate, pocket,
-  plant mode, programmed cell death, weathering of the rock ancestor);
+- ``processes.png``: each process on its own on a small body (limb, forked limb, two forked
+  limbs, plate, pocket, plant mode, programmed cell death, weathering of the rock ancestor);
 - ``complexity.png``: the complexity dial, growth cycles, over five levels, and on stdout the
   mean convex deficiency (1 - convexity) and lobes of 20 genotypes at each level.
 
@@ -32,6 +32,7 @@ from toolkit.mesh import Mesh
 from toolkit.morphogenesis import (
     Death,
     Division,
+    Elongation,
     Genotype,
     Plant,
     Source,
@@ -62,9 +63,11 @@ def _process_bodies() -> list[tuple[str, Genotype, Mesh | None]]:
                     movement=replace(still.movement, enabled=False))
     return [
         ("body only", _body(), None),
-        ("limb (elongation)", _body(Source(2, SIDE, 2.0, 0.3)), None),
-        ("two limbs", _body(Source(2, SIDE, 2.0, 0.3), Source(2, (-0.5, 0.3, -0.8), 1.8, 0.3)),
-         None),
+        ("limb (elongation), fork 0", _body(Source(2, SIDE, 2.0, 0.3),
+                                            elongation=Elongation(fork=0.0)), None),
+        ("forked limb (defaults)", _body(Source(2, SIDE, 2.0, 0.3)), None),
+        ("two forked limbs", _body(Source(2, SIDE, 2.0, 0.3),
+                                   Source(2, (-0.5, 0.3, -0.8), 1.8, 0.3)), None),
         ("plate (flattening)", _body(Source(3, SIDE, 2.0, 0.3)), None),
         ("pocket (invagination)", _body(Source(4, SIDE, 1.6, 0.2)), None),
         ("plant mode, limb", _body(Source(2, SIDE, 2.0, 0.3), plant=Plant(enabled=True)), None),
@@ -96,7 +99,7 @@ def _label(name: str, mesh: Mesh) -> str:
 
 
 def _sheet(meshes: list[Mesh], labels: list[str], title: str, path: Path,
-           columns: int = 4) -> None:
+           columns: int = 4, size: int = 256) -> None:
     from PIL import Image
 
     from toolkit.contactsheet import contact_sheet
@@ -104,7 +107,7 @@ def _sheet(meshes: list[Mesh], labels: list[str], title: str, path: Path,
     from toolkit.rendering.renderer import render
     from toolkit.rendering.scene import Background, Scene
 
-    scene = Scene(width=256, height=256, background=Background(color=(255, 255, 255)))
+    scene = Scene(width=size, height=size, background=Background(color=(255, 255, 255)))
     images = [Image.fromarray(render(m, scene).image[..., :3]) for m in meshes]
     sheet = contact_sheet(images, labels, columns=columns, title=title)
     with atomic_path(path) as tmp:
@@ -153,7 +156,7 @@ def _processes(args: argparse.Namespace) -> None:
     items = _process_bodies()
     panel = map_processes(_grow_process, items, args.jobs, label="processes")
     _sheet(panel, [_label(name, m) for (name, _, _), m in zip(items, panel, strict=True)],
-           "each process on its own", args.out / "processes.png", columns=5)
+           "each process on its own", args.out / "processes.png", columns=5, size=384)
 
 
 def _complexity(args: argparse.Namespace) -> None:

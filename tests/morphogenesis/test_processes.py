@@ -142,6 +142,28 @@ def test_elongation_switched_off_grows_no_limb():
                       measure(plain.mesh)["obb_elongation"], rtol=0.05)
 
 
+def _tip(mesh: Mesh) -> tuple[float, float]:
+    """A limb along +x: its far end's width in the fork plane (x, z) over its width across
+    it, and how far the midline (z near the tip's middle) stops short of the tip."""
+    v = mesh.vertices
+    x = v[:, 0]
+    tip = v[x > 0.8 * x.max()]
+    midline = np.abs(v[:, 2] - np.median(tip[:, 2])) < 0.1
+    return float(np.ptp(tip[:, 2]) / np.ptp(tip[:, 1])), float(x.max() - x[midline].max())
+
+
+def test_a_long_limb_forks_into_two_branches():
+    limb = Source(2, SIDE, 2.0, 0.3)
+    straight = grow(_body(limb, elongation=Elongation(fork=0.0)), cycles=40, rng=1)
+    forked = grow(_body(limb, elongation=Elongation(fork=0.55)), cycles=40, rng=1)
+    flat, cleft = _tip(forked.mesh)
+    assert flat > 2.0 and cleft > 0.15, (flat, cleft)  # two prongs with a cleft between
+    flat, cleft = _tip(straight.mesh)
+    assert flat < 1.3 and cleft < 0.05, (flat, cleft)  # one round tip
+    assert measure(forked.mesh)["convexity"] < measure(straight.mesh)["convexity"] - 0.1
+    assert check(forked.mesh).ok
+
+
 def test_flattening_grows_a_thin_plate():
     winged = grow(_body(Source(3, SIDE, 2.0, 0.3)), cycles=30, rng=0)
     mesh = winged.mesh

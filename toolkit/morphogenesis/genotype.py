@@ -135,17 +135,25 @@ class Elongation(_Genes):
     own normal. A dome's flanks would push sideways; these push along the axis, so the region
     extends into a protrusion that keeps its width: a limb. The tissue is stretched along the
     morphogen gradient, and longest-edge division then splits cells across it.
+
+    A limb that outgrows ``fork_at`` branches: beyond it the tissue on either side of the
+    limb's midplane extends along axes tilted ``fork`` apart while the midline lags, so the tip
+    splits into two prongs (antlers, coral, a forked tail).
     """
 
     enabled: bool = True
     morphogen: int = gene(2, 0, 7, "species that drives the extension")
-    rate: float = gene(0.2, 0.0, 0.5, "extension per cycle at full response, length")
+    rate: float = gene(0.26, 0.0, 0.5, "extension per cycle at full response, length")
     threshold: float = gene(0.8, 0.0, 5.0, "concentration a cell needs before it extends")
     saturation: float = gene(0.1, 0.01, 5.0, "concentration above the threshold that gives half "
                                              "the full response")
     reach: float = gene(0.6, 0.05, 3.0, "angular radius of a source's region on the ancestor, "
                                         "radians")
     span: float = gene(3.0, 0.1, 10.0, "how far a limb extends beyond the body, in body radii")
+    fork: float = gene(0.55, 0.0, 1.2, "angle between a limb's two branches and its axis, radians "
+                                      "(0: limbs never branch)")
+    fork_at: float = gene(0.9, 0.1, 10.0, "length beyond the body at which a limb branches, in "
+                                          "body radii")
 
 
 @dataclass(frozen=True)
@@ -163,7 +171,7 @@ class Flattening(_Genes):
     spread: float = gene(0.08, 0.0, 0.3, "widening within the plate per cycle at full response, "
                                          "length")
     squeeze: float = gene(0.15, 0.0, 0.5, "fraction of the excess thickness removed per cycle")
-    thickness: float = gene(0.12, 0.02, 1.0, "thickness the plate is squeezed to, length")
+    thickness: float = gene(0.14, 0.02, 1.0, "thickness the plate is squeezed to, length")
     threshold: float = gene(0.75, 0.0, 5.0, "concentration a cell needs before it joins the "
                                             "plate")
     saturation: float = gene(0.1, 0.01, 5.0, "concentration above the threshold that gives half "
@@ -203,7 +211,8 @@ class Plant(_Genes):
     """Plant-like development: growth only, as walled cells cannot move (the paper's §Discussion).
 
     When enabled, cells neither migrate nor slide past each other: movement and the tangential
-    part of relaxation are off, and form comes from growth and division alone.
+    part of relaxation are off, and form comes from growth and division alone. (Where cells
+    cannot divide either, the corners of a cell squeezed into a sliver still slide.)
     """
 
     enabled: bool = False

@@ -8,7 +8,8 @@ take the axis of its tip). This is the polarity field of the growing-polarised-t
 framework (Kennaway & Coen 2011), taken from the morphogen itself:
 
 - :func:`elongate` moves the region along its axis, faster where the morphogen is higher:
-  the tissue is stretched along the gradient and extends into a limb that keeps its width;
+  the tissue is stretched along the gradient and extends into a limb that keeps its width,
+  and a limb grown long enough forks into two branches;
 - :func:`flatten` also spreads the region within the plane of its axis and the body axis
   and draws its two faces toward that plane: a plate, fin or wing;
 - :func:`invaginate` sinks the region against its axis: a pocket with steep walls.
@@ -114,14 +115,49 @@ def _region(tissue: Tissue, topology: Topology, genes: Elongation | Flattening |
     return (w, *region_axes(tissue, topology, w, directions, genes.reach))
 
 
+FORK_PLANE = (0.0, 0.0, 1.0)
+"""A limb forks in the plane of its axis and this direction (projected off the axis)."""
+
+FORK_RAMP = 0.3
+"""Length over which a limb's tip turns from straight to forked, in body radii."""
+
+FORK_MIDLINE = 0.1
+"""Half-width of the cleft between two branches, in body radii: tissue this near the limb's
+midplane lags behind the branches on either side."""
+
+
 def elongate(tissue: Tissue, topology: Topology, genes: Elongation,
              sources: tuple[Source, ...]) -> np.ndarray:
-    """(n, 3) displacement extending each region along its axis."""
+    """(n, 3) displacement extending each region along its axis (forked beyond ``fork_at``)."""
     region = _region(tissue, topology, genes, sources)
     if region is None:
         return np.zeros_like(tissue.vertices)
-    w, axis, _ = region
-    return (genes.rate * w * _within_span(tissue, genes.span))[:, None] * axis
+    w, axis, centre = region
+    rate = genes.rate * w * _within_span(tissue, genes.span)
+    if genes.fork == 0:
+        return rate[:, None] * axis
+    # Beyond the fork each side of the midplane extends along its own tilted axis; the midline
+    # stays behind, so the cleft between the branches deepens as they grow.
+    body_centre, radius = body(tissue)
+    forked = ((norms(tissue.vertices - body_centre) / radius - 1.0 - genes.fork_at)
+              / FORK_RAMP).clip(0.0, 1.0)
+    across = _across(axis, np.asarray(FORK_PLANE))
+    side = np.tanh(np.einsum("ij,ij->i", tissue.vertices - centre, across)
+                   / (FORK_MIDLINE * radius))
+    turn = genes.fork * forked
+    direction = np.cos(turn)[:, None] * axis + (np.sin(turn) * side)[:, None] * across
+    return (rate * (1.0 - forked * (1.0 - np.abs(side))))[:, None] * direction
+
+
+def _across(a: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """(n, 3) unit vectors perpendicular to the unit axes ``a``, in the plane of each axis and
+    ``direction``; where an axis is ``direction`` itself, any perpendicular serves."""
+    b = direction[None, :] - (a @ direction)[:, None] * a
+    other = np.where(np.abs(a[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]),
+                     np.array([[0.0, 1.0, 0.0]]))
+    fallback = other - np.einsum("ij,ij->i", other, a)[:, None] * a
+    b = np.where(norms(b)[:, None] > 0.1, b, fallback)
+    return b / norms(b)[:, None]
 
 
 def invaginate(tissue: Tissue, topology: Topology, genes: Invagination,
@@ -148,14 +184,7 @@ def flatten(tissue: Tissue, topology: Topology, genes: Flattening,
     if region is None:
         return np.zeros_like(tissue.vertices)
     w, a, centre = region
-    body_axis = np.asarray(genes.axis)
-    b = body_axis[None, :] - (a @ body_axis)[:, None] * a
-    # Where the region's axis is the body axis itself, any perpendicular serves.
-    other = np.where(np.abs(a[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]),
-                     np.array([[0.0, 1.0, 0.0]]))
-    fallback = other - np.einsum("ij,ij->i", other, a)[:, None] * a
-    b = np.where(norms(b)[:, None] > 0.1, b, fallback)
-    b /= norms(b)[:, None]
+    b = _across(a, np.asarray(genes.axis))
     t = np.cross(a, b)
     offset = tissue.vertices - centre
     along_b = np.einsum("ij,ij->i", offset, b)
