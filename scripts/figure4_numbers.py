@@ -14,8 +14,10 @@ over the parent's ``extent`` (largest extent along its principal axes; the goal 
 5 %), and its ``curvature_std`` (:mod:`toolkit.phylogenesis.features`) over the parent's (the
 goal is at least 70 %). For each pair of siblings: their Hausdorff distance and the mean
 distance between corresponding vertices, both over the parent's extent (siblings should
-differ visibly). Prints one table per measurement and a last line saying how many children
-met both goals; exit status 0 either way (this reports, it does not judge).
+differ visibly), and how alike they look: the structural similarity (SSIM) of their renders
+and the overlap (IoU) of their silhouettes from three views, beside what turning the parent
+by 10 degrees does to its own. Prints one table per measurement and a last line saying how
+many children met both goals; exit status 0 either way (this reports, it does not judge).
 """
 
 from __future__ import annotations
@@ -127,12 +129,41 @@ def report(lineage: Lineage, names: dict[str, str], title: str) -> tuple[int, in
             total += 1
             print(f"{child.id:>8} {label:>14}  {100 * h:15.1f}%  {100 * kept:17.0f}%"
                   f"  {'meets both goals' if ok else 'misses'}")
+        turned = looks(renders(parent.mesh), renders(parent.mesh, turn=TURN))
+        print(f"{'':>8} {label} against itself turned {TURN:.0f} deg: SSIM "
+              f"{turned['ssim']:.3f}, silhouette IoU {turned['silhouette_iou']:.3f}")
         for x, y in combinations(lineage.children(parent.id), 2):
             h = hausdorff(x.mesh, y.mesh) / extent
             mean = float(np.linalg.norm(x.mesh.vertices - y.mesh.vertices, axis=1).mean())
+            alike = looks(renders(x.mesh), renders(y.mesh))
             print(f"{'':>8} siblings {x.id} and {y.id}: Hausdorff {100 * h:.1f}%, mean "
-                  f"vertex distance {100 * mean / extent:.1f}% of the parent's extent")
+                  f"vertex distance {100 * mean / extent:.1f}% of the parent's extent; SSIM "
+                  f"{alike['ssim']:.3f}, silhouette IoU {alike['silhouette_iou']:.3f}")
     return met, total
+
+
+VIEWS = (30.0, 150.0, 270.0)
+"""Azimuths (degrees, elevation 15) from which siblings are rendered and compared."""
+TURN = 10.0
+"""A yardstick for the image measures: how much a parent's renders change when it turns
+this far (degrees about the vertical)."""
+
+
+def renders(mesh: Mesh, turn: float = 0.0) -> list[np.ndarray]:
+    """RGBA renders of ``mesh`` at 256 px on a transparent backdrop, one per view."""
+    from toolkit.rendering.renderer import render
+    from toolkit.rendering.scene import Background, Scene, View
+
+    scene = Scene(width=256, height=256, background=Background(kind="transparent"))
+    return [render(mesh, replace(scene, view=View(azimuth=a + turn))).image for a in VIEWS]
+
+
+def looks(a: list[np.ndarray], b: list[np.ndarray]) -> dict[str, float]:
+    """Mean SSIM and silhouette IoU of two lists of renders, view for view."""
+    from toolkit.stimset.measures import image_similarity
+
+    pairs = [image_similarity(x, y) for x, y in zip(a, b, strict=True)]
+    return {k: float(np.mean([p[k] for p in pairs])) for k in ("ssim", "silhouette_iou")}
 
 
 def main(argv: list[str]) -> int:

@@ -20,7 +20,7 @@ from toolkit.rendering.renderer import render
 from toolkit.rendering.scene import Scene, SceneError, Size
 from toolkit.stimset.build import build
 from toolkit.stimset.executors import Local
-from toolkit.stimset.measures import image_measures, spread
+from toolkit.stimset.measures import image_measures, image_similarity, spread
 from toolkit.stimset.recipe import read_recipe
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -102,6 +102,23 @@ def test_image_measures_of_a_known_picture():
     assert got["extent_deg"] == pytest.approx(Scene().size.monitor.degrees_for_pixels(20))
     empty = image_measures(image, np.zeros_like(coverage), Scene().size.monitor)
     assert empty["area_px"] == 0 and empty["size_px"] is None
+
+
+def _square(left: int, size: int = 20, shade: int = 90) -> np.ndarray:
+    image = np.zeros((64, 64, 4), np.uint8)  # a transparent backdrop
+    image[20:20 + size, left:left + size] = (shade, shade, shade, 255)
+    return image
+
+
+def test_image_similarity_of_known_pictures():
+    a = _square(10)
+    assert image_similarity(a, a) == {"ssim": 1.0, "silhouette_iou": 1.0}
+    moved = image_similarity(a, _square(20))  # half the square slid past the other
+    assert moved["silhouette_iou"] == pytest.approx(200 / 600) and moved["ssim"] < 0.9
+    apart = image_similarity(a, _square(40))
+    assert apart["silhouette_iou"] == 0.0 and apart["ssim"] < moved["ssim"]
+    with pytest.raises(ValueError, match="same shape"):
+        image_similarity(a, a[:32])
 
 
 def test_at_a_world_scale_image_size_follows_object_size():

@@ -91,6 +91,33 @@ def image_measures(image: np.ndarray, coverage: np.ndarray, monitor: Monitor
     return out
 
 
+def image_similarity(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
+    """How alike two renders of the same size look: structural similarity and silhouettes.
+
+    Parameters
+    ----------
+    a, b : (h, w, 4) uint8
+        RGBA images (alpha above half marks the object, as a transparent backdrop leaves it).
+
+    Returns
+    -------
+    dict
+        ``ssim``: the structural similarity of their luminance
+        (:func:`skimage.metrics.structural_similarity`, Wang et al. 2004; 1 for equal images);
+        ``silhouette_iou``: intersection over union of the two objects' masks (1 for equal
+        outlines, 0 when they do not overlap).
+    """
+    from skimage.metrics import structural_similarity
+
+    if a.shape != b.shape:
+        raise ValueError(f"images of shapes {a.shape} and {b.shape}; expected the same shape")
+    ssim = structural_similarity(luminance(a), luminance(b), data_range=1.0)
+    ma, mb = a[..., 3] >= 128, b[..., 3] >= 128
+    union = np.logical_or(ma, mb).sum()
+    iou = np.logical_and(ma, mb).sum() / union if union else 1.0
+    return {"ssim": float(ssim), "silhouette_iou": float(iou)}
+
+
 def spread(values: Any) -> dict[str, float]:
     """How a category's values of a measure are distributed: the numbers a lab checks a
     size target by.
