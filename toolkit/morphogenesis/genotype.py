@@ -137,8 +137,8 @@ class Elongation(_Genes):
     morphogen gradient, and longest-edge division then splits cells across it.
 
     A limb that outgrows ``fork_at`` branches: beyond it the tissue on either side of the
-    limb's midplane extends along axes tilted ``fork`` apart while the midline lags, so the tip
-    splits into two prongs (antlers, coral, a forked tail).
+    limb's midplane extends along its own axis, tilted ``fork`` away from the limb's, while
+    the midline lags, so the tip splits into two prongs (antlers, coral, a forked tail).
     """
 
     enabled: bool = True
