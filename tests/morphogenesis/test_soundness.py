@@ -14,9 +14,9 @@ since beyond it an embryo costs more time than CI has (it bounds the cost, not t
 soundness). Hypothesis's own draws of whole genotypes cluster: two thirds of its first
 hundred were one twenty-cell embryo that never divides. The embryos are grown two at a time.
 
-CI grows the first 100 draws at 60 cycles and the first 25 at 120 (about two and a half
-minutes of CPU each on the development machine); the first 40 at 120 were all sound on
-2026-12-19 too. Run them with ``_grow_all(40, 120)``.
+CI grows the first 100 draws at 60 cycles and the first 25 at 120 (about 4 and 2 minutes of
+CPU, measured on a busy 2-core machine); the first 40 at 120 were all sound on 2026-12-19
+too. Run them with ``_grow_all(40, 120)``.
 """
 
 from __future__ import annotations

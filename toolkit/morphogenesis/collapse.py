@@ -99,8 +99,9 @@ def _neighbours(x: int, faces: np.ndarray, vertex_faces: list[set[int]]) -> set[
 
 def _collapse_point(a: int, b: int, v: np.ndarray, faces: np.ndarray,
                     vertex_faces: list[set[int]]) -> np.ndarray | None:
-    """Where edge (a, b) can collapse to: its midpoint, else either end (the one that turns
-    the surrounding cells least, as at the rim of a thin sheet); None if it cannot."""
+    """Where edge (a, b) can collapse to: its midpoint, else end a, else end b, the first
+    that turns no surrounding cell by 60 degrees or more (at the rim of a thin sheet only an
+    end may do); None if none does or the collapse would change the surface's topology."""
     shared = vertex_faces[a] & vertex_faces[b]
     if len(shared) != 2:
         return None
