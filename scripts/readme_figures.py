@@ -14,9 +14,10 @@ Writes (each a contact sheet of renders, labelled with the shape measures):
 
 - ``figure4.png``: the Figure-4 lineage, ``embryo evolve stimuli/recipes/figure4.toml``'s
   family tree: the six ancestors as G1, the rock's children (G2) and grandchildren (G3).
+- ``weathered-rock.png``: the mineral lineage of ``stimuli/recipes/weathered-rock.toml``.
 
 ``--only NAME`` draws one of them (``embryos``, ``cycles``, ``processes``, ``complexity``,
-``figure4``).
+``figure4``, ``weathered``).
 """
 
 from __future__ import annotations
@@ -185,8 +186,21 @@ def _grow_dial_mesh(cycles: int) -> Mesh:
     return seeded(2, member=0, cycles=cycles).mesh
 
 
+def _weathered(args: argparse.Namespace) -> None:
+    from toolkit.phylogenesis.familytree import family_tree
+    from toolkit.phylogenesis.lineage import Recipe, evolve
+
+    recipe = (Path(__file__).resolve().parent.parent / "stimuli" / "recipes"
+              / "weathered-rock.toml")
+    lineage = evolve(Recipe.from_toml(recipe), jobs=args.jobs)
+    path = family_tree(lineage, args.out / "weathered-rock.png", thumbnail=150,
+                       title="A mineral lineage: the rock weathers (erosion and sedimentation, "
+                             "its own hard and soft patches in each stone)")
+    print(f"wrote {path}")
+
+
 FIGURES = {"embryos": _embryos, "cycles": _cycles, "processes": _processes,
-           "complexity": _complexity, "figure4": _figure4}
+           "complexity": _complexity, "figure4": _figure4, "weathered": _weathered}
 """Each figure's name and the function that draws it."""
 
 
