@@ -116,6 +116,7 @@ def report(lineage: Lineage, names: dict[str, str], title: str) -> tuple[int, in
     print(f"\n{title}")
     print(f"{'child':>8} {'parent':>14}  {'Hausdorff/extent':>16}  {'curvature std kept':>18}")
     features = {s.id: measure(s.mesh) for s in lineage.specimens}
+    seen = {s.id: renders(s.mesh) for s in lineage.specimens}  # each rendered once
     met = total = 0
     parents = [s for s in lineage.specimens if lineage.children(s.id)]
     for parent in parents:
@@ -129,13 +130,13 @@ def report(lineage: Lineage, names: dict[str, str], title: str) -> tuple[int, in
             total += 1
             print(f"{child.id:>8} {label:>14}  {100 * h:15.1f}%  {100 * kept:17.0f}%"
                   f"  {'meets both goals' if ok else 'misses'}")
-        turned = looks(renders(parent.mesh), renders(parent.mesh, turn=TURN))
+        turned = looks(seen[parent.id], renders(parent.mesh, turn=TURN))
         print(f"{'':>8} {label} against itself turned {TURN:.0f} deg: SSIM "
               f"{turned['ssim']:.3f}, silhouette IoU {turned['silhouette_iou']:.3f}")
         for x, y in combinations(lineage.children(parent.id), 2):
             h = hausdorff(x.mesh, y.mesh) / extent
             mean = float(np.linalg.norm(x.mesh.vertices - y.mesh.vertices, axis=1).mean())
-            alike = looks(renders(x.mesh), renders(y.mesh))
+            alike = looks(seen[x.id], seen[y.id])
             print(f"{'':>8} siblings {x.id} and {y.id}: Hausdorff {100 * h:.1f}%, mean "
                   f"vertex distance {100 * mean / extent:.1f}% of the parent's extent; SSIM "
                   f"{alike['ssim']:.3f}, silhouette IoU {alike['silhouette_iou']:.3f}")

@@ -127,16 +127,20 @@ def main() -> None:
         FIGURES[name](args)
 
 
-def _figure4(args: argparse.Namespace) -> None:
+def _family(recipe_name: str, out: Path, title: str, jobs: int | None) -> None:
+    """Evolve a committed recipe and draw its family tree into ``out``."""
     from toolkit.phylogenesis.familytree import family_tree
     from toolkit.phylogenesis.lineage import Recipe, evolve
 
-    recipe = Path(__file__).resolve().parent.parent / "stimuli" / "recipes" / "figure4.toml"
-    lineage = evolve(Recipe.from_toml(recipe), jobs=args.jobs)
-    path = family_tree(lineage, args.out / "figure4.png", thumbnail=150,
-                       title="Figure 4: six ancestors (G1); the rock's children (G2) and "
-                             "grandchildren (G3), no cell division")
-    print(f"wrote {path}")
+    recipe = Path(__file__).resolve().parent.parent / "stimuli" / "recipes" / recipe_name
+    lineage = evolve(Recipe.from_toml(recipe), jobs=jobs)
+    print(f"wrote {family_tree(lineage, out, thumbnail=150, title=title)}")
+
+
+def _figure4(args: argparse.Namespace) -> None:
+    _family("figure4.toml", args.out / "figure4.png",
+            "Figure 4: six ancestors (G1); the rock's children (G2) and grandchildren (G3), "
+            "no cell division", args.jobs)
 
 
 def _embryos(args: argparse.Namespace) -> None:
@@ -187,16 +191,9 @@ def _grow_dial_mesh(cycles: int) -> Mesh:
 
 
 def _weathered(args: argparse.Namespace) -> None:
-    from toolkit.phylogenesis.familytree import family_tree
-    from toolkit.phylogenesis.lineage import Recipe, evolve
-
-    recipe = (Path(__file__).resolve().parent.parent / "stimuli" / "recipes"
-              / "weathered-rock.toml")
-    lineage = evolve(Recipe.from_toml(recipe), jobs=args.jobs)
-    path = family_tree(lineage, args.out / "weathered-rock.png", thumbnail=150,
-                       title="A mineral lineage: the rock weathers (erosion and sedimentation, "
-                             "its own hard and soft patches in each stone)")
-    print(f"wrote {path}")
+    _family("weathered-rock.toml", args.out / "weathered-rock.png",
+            "A mineral lineage: the rock weathers (erosion and sedimentation, its own hard "
+            "and soft patches in each stone)", args.jobs)
 
 
 FIGURES = {"embryos": _embryos, "cycles": _cycles, "processes": _processes,
