@@ -7,9 +7,14 @@ cd "$(dirname "$0")/.."
 
 # Debian packages: headless OpenGL (EGL/llvmpipe), a virtual X screen with real key events for
 # PsychoPy, the audio libraries without which psychtoolbox's keyboard silently returns no keys,
-# and Chromium, in which the tests open the analysis report (scripts/check_report.py).
+# Chromium, in which the tests open the analysis report (scripts/check_report.py), R, with
+# which they read the data files back as R users do, and the X libraries of Qt's xcb plugin
+# (PsychoPy's start-up dialog; without them Qt cannot open a window at all).
 DEBS=(xvfb xauth xdotool libgl1 libgl1-mesa-dri libglu1-mesa libegl1 libegl-mesa0
-      libjack-jackd2-0 libportaudio2 chromium)
+      libjack-jackd2-0 libportaudio2 chromium r-base-core
+      libxcb-cursor0 libxcb-icccm4 libxcb-image0 libxcb-keysyms1 libxcb-randr0
+      libxcb-render-util0 libxcb-shape0 libxcb-xkb1 libxkbcommon-x11-0 libfontconfig1
+      libdbus-1-3)
 
 missing=()
 for p in "${DEBS[@]}"; do

@@ -184,7 +184,7 @@ def _sessions(where: Demo, configs: list[tuple[str, Path, int]], parallel: int) 
     """
     import time
 
-    from toolkit.experiment.datafile import paths, read_sidecar
+    from toolkit.experiment.datafile import find, read_sidecar
 
     logs = where.data / "logs"
     logs.mkdir(parents=True, exist_ok=True)
@@ -199,11 +199,11 @@ def _sessions(where: Demo, configs: list[tuple[str, Path, int]], parallel: int) 
         say(f"{participant}: {lines[-1] if lines else 'done'}")
 
     for participant, config, seed in configs:
-        _, sidecar, _ = paths(where.data, participant, 1)
+        sidecar = find(where.data, participant, 1)
         command = [sys.executable, "-m", "toolkit.cli.main", "run", "--participant",
                    participant, "--stimuli", str(where.stimuli), "--data", str(where.data),
                    "--simulate", "bayes"]
-        if sidecar.is_file():
+        if sidecar is not None:
             if read_sidecar(sidecar).get("completed"):
                 say(f"{participant}: complete (kept)")
                 continue
@@ -219,7 +219,7 @@ def _sessions(where: Demo, configs: list[tuple[str, Path, int]], parallel: int) 
         with open(log, "wb") as sink:
             process = subprocess.Popen(command, env=env, stdout=sink, stderr=subprocess.STDOUT)
         running.append((participant, process, log))
-        while not sidecar.is_file() and process.poll() is None:
+        while find(where.data, participant, 1) is None and process.poll() is None:
             time.sleep(0.05)
     for item in running:
         finish(*item)

@@ -9,10 +9,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from conftest import run_embryo
+from toolkit.experiment.datafile import find
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -55,6 +57,13 @@ folds = 4
 """
 
 
+def session_file(data: Path, participant: str, suffix: str = ".csv") -> Path:
+    """A participant's session-1 data file (or its sidecar), found by its record."""
+    sidecar = find(data, participant, 1)
+    assert sidecar is not None, f"no session of {participant} in {data}"
+    return sidecar.with_suffix(suffix)
+
+
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """``embryo demo`` with 3 participants on the small recipe (run once for the module):
@@ -73,10 +82,12 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.mark.slow
 def test_the_demo_writes_every_part(demo):
     for part in ("stimuli/manifest.json", "fragments/selection.json", "fragments/fragments.png",
-                 "data/P01_session1.csv", "data/P02_session1.csv", "report/index.html",
+                 "report/index.html",
                  "report/subjects.csv", "report/test-trials.csv", "report/models.csv",
                  "report/population.csv"):
         assert (demo / part).is_file(), part
+    for p in ("P01", "P02", "P03"):  # named as PsychoPy names them, found by their records
+        assert session_file(demo / "data", p).name.startswith(f"{p}_category-learning_20")
     subjects = pd.read_csv(demo / "report" / "subjects.csv")
     assert subjects["participant"].tolist() == ["P01", "P02", "P03", "pooled"]
     # every training image once: 6 exemplars x 2 views x 2 categories = 24 exposures
@@ -88,7 +99,7 @@ def test_the_demo_writes_every_part(demo):
     assert [f"beta = {b}" in c for b, c in zip(subjects["true_beta"][:2], configs,
                                                  strict=True)] == [True, True]
     for slot, p in enumerate(("P01", "P02", "P03")):
-        sidecar = json.loads((demo / "data" / f"{p}_session1.json").read_text())
+        sidecar = json.loads(session_file(demo / "data", p, ".json").read_text())
         assert sidecar["completed"] is True
         assert sidecar["slot"] == slot  # participants take slots in order, not by speed
     assert subjects["beta_pooled"][:3].notna().all()  # partially pooled beside their own
@@ -128,12 +139,12 @@ def test_participants_on_other_folds_learn_from_their_own_exposures(demo):
     in the report is counted over exactly the images that participant was shown."""
     sets = {}
     for p in ("P01", "P03"):
-        trials = pd.read_csv(demo / "data" / f"{p}_session1.csv")
+        trials = pd.read_csv(session_file(demo / "data", p))
         exemplar = trials["stimulus"].str.rsplit("-", n=1).str[0]
         sets[p] = (set(exemplar[trials["phase"] == "training"]),
                    set(exemplar[trials["phase"] == "test"]))
         assert not sets[p][0] & sets[p][1]  # never tested on an exemplar it trained on
-        sidecar = json.loads((demo / "data" / f"{p}_session1.json").read_text())
+        sidecar = json.loads(session_file(demo / "data", p, ".json").read_text())
         roles = sidecar["assignment"]["roles"]
         assert {e for e, r in roles.items() if r == "test"} == sets[p][1]
     assert sets["P01"][1] != sets["P03"][1] and sets["P01"][1] & sets["P03"][0]
@@ -150,13 +161,13 @@ def test_participants_on_other_folds_learn_from_their_own_exposures(demo):
 @pytest.mark.slow
 def test_a_rerun_reuses_everything(demo):
     before = {p: p.stat().st_mtime_ns for p in (demo / "stimuli").rglob("*.png")}
-    data = (demo / "data" / "P01_session1.csv").read_bytes()
+    data = session_file(demo / "data", "P01").read_bytes()
     result = run_embryo("demo", "--out", str(demo), "--recipe",
                         str(demo.parent / "small.toml"), "--participants", "3")
     assert result.returncode == 0, result.stderr
     assert "P01: complete (kept)" in result.stderr
     assert {p: p.stat().st_mtime_ns for p in (demo / "stimuli").rglob("*.png")} == before
-    assert (demo / "data" / "P01_session1.csv").read_bytes() == data
+    assert session_file(demo / "data", "P01").read_bytes() == data
 
 
 @pytest.mark.slow
@@ -169,7 +180,7 @@ def test_analysis_refuses_bad_data(demo, tmp_path):
         return run_embryo("analyze", "--data", str(data), *args, "--out", str(tmp_path / "r"))
 
     assert analyze().returncode == 0
-    csv = data / "P01_session1.csv"
+    csv = session_file(data, "P01")
     original = csv.read_text()
     before = pd.read_csv(tmp_path / "r" / "subjects.csv")
     # a last line cut short by a kill is not a trial
@@ -185,7 +196,7 @@ def test_analysis_refuses_bad_data(demo, tmp_path):
     result = analyze()
     assert result.returncode == 2 and "columns ['image_sha256'] are missing" in result.stderr
     csv.write_text(original)
-    sidecar = data / "P02_session1.json"
+    sidecar = session_file(data, "P02", ".json")
     record = json.loads(sidecar.read_text())
     record["stimulus_set"]["sha256"] = "f" * 64
     sidecar.write_text(json.dumps(record))
@@ -202,7 +213,7 @@ def test_analysis_refuses_bad_data(demo, tmp_path):
 def test_a_session_that_did_not_finish_is_left_out_and_named(demo, tmp_path):
     data = tmp_path / "data"
     shutil.copytree(demo / "data", data, ignore=shutil.ignore_patterns("configs", "logs"))
-    sidecar = data / "P02_session1.json"
+    sidecar = session_file(data, "P02", ".json")
     record = json.loads(sidecar.read_text())
     sidecar.write_text(json.dumps({**record, "completed": False}))
     args = ["--stimuli", str(demo / "stimuli"), "--fragments", str(demo / "fragments")]
@@ -214,10 +225,10 @@ def test_a_session_that_did_not_finish_is_left_out_and_named(demo, tmp_path):
     assert subjects["participant"].tolist() == ["P01", "P03", "pooled"]
     assert "Left out: P02 session 1" in (tmp_path / "r" / "index.html").read_text()
     # asked to, the analysis takes what it has; a participant with no test trial is named
-    csv = data / "P03_session1.csv"
+    csv = session_file(data, "P03")
     rows = csv.read_text().splitlines()
     csv.write_text("\n".join(r for r in rows if ",test," not in r) + "\n")
-    sidecar = data / "P03_session1.json"
+    sidecar = session_file(data, "P03", ".json")
     sidecar.write_text(json.dumps({**json.loads(sidecar.read_text()), "completed": False}))
     result = run_embryo("analyze", "--data", str(data), *args, "--out", str(tmp_path / "r2"),
                         "--incomplete")
@@ -225,3 +236,46 @@ def test_a_session_that_did_not_finish_is_left_out_and_named(demo, tmp_path):
     assert "P03 has no test trial; left out" in result.stderr
     subjects = pd.read_csv(tmp_path / "r2" / "subjects.csv")
     assert subjects["participant"].tolist() == ["P01", "P02", "pooled"]
+
+
+@pytest.mark.slow
+def test_the_sessions_export_as_a_bids_dataset_that_validates(demo, tmp_path):
+    import hashlib
+
+    from bids import BIDSLayout, BIDSValidator
+
+    out = tmp_path / "bids"
+    result = run_embryo("export", "bids", str(demo / "data"), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    files = sorted(p for p in out.rglob("*") if p.is_file())
+    validator = BIDSValidator()
+    assert all(validator.is_bids(f"/{p.relative_to(out).as_posix()}") for p in files)
+    layout = BIDSLayout(out, validate=True)
+    assert layout.get_subjects() == ["P01", "P02", "P03"]
+    assert layout.get_tasks() == ["categorylearning"]
+    events = layout.get(suffix="events", extension=".tsv")
+    assert len(events) == 3
+    participants = pd.read_csv(out / "participants.tsv", sep="\t")
+    assert participants["participant_id"].tolist() == ["sub-P01", "sub-P02", "sub-P03"]
+    assert (participants["observer"] == "simulated bayes").all()
+    for p in ("P01", "P02", "P03"):
+        (file,) = layout.get(subject=p, suffix="events", extension=".tsv")
+        got = pd.read_csv(file.path, sep="\t", na_values="n/a", keep_default_na=False)
+        rows = pd.read_csv(session_file(demo / "data", p))
+        assert len(got) == len(rows) and got["onset"].iloc[0] == 0.0
+        assert np.allclose(got["onset"], rows["onset"] - rows["onset"].min(), atol=2e-6)
+        assert got["trial_type"].tolist() == rows["phase"].tolist()
+        assert np.allclose(got["response_time"], rows["rt"], equal_nan=True)
+        assert got["correct"].tolist() == rows["correct"].tolist()
+        for image, sha in zip(got["stim_file"], got["image_sha256"], strict=True):
+            assert hashlib.sha256((out / image).read_bytes()).hexdigest() == sha
+        meta = file.get_metadata()
+        assert meta["TaskName"] == "categorylearning" and meta["onset"]["Units"] == "s"
+        assert meta["SessionCompleted"] is True
+    assert json.loads((out / "stimuli" / "manifest.json").read_text())["format"]
+    # refused, in one line, before anything is written
+    again = run_embryo("export", "bids", str(demo / "data"), "--out", str(out))
+    assert again.returncode == 2 and "is not empty" in again.stderr
+    missing = run_embryo("export", "bids", str(tmp_path / "none"), "--out", str(tmp_path / "b"))
+    assert missing.returncode == 2 and "data folder not found" in missing.stderr
+    assert not (tmp_path / "b").exists()

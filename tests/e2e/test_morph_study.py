@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from conftest import run_embryo
+from toolkit.experiment.datafile import find
 
 LINEAGE = """\
 seed = 5
@@ -70,7 +71,9 @@ def test_every_data_row_says_where_on_the_continuum_it_lies(study):
     manifest = json.loads((out / "stimuli" / "manifest.json").read_text())
     level = {e["id"]: e["origin"].get("t") for e in manifest["exemplars"]}
     of = {s["id"]: s["exemplar"] for s in manifest["stimuli"]}
-    rows = pd.read_csv(out / "data" / "P01_session1.csv", keep_default_na=False)
+    sidecar = find(out / "data", "P01", 1)
+    assert sidecar is not None
+    rows = pd.read_csv(sidecar.with_suffix(".csv"), keep_default_na=False)
     on = rows[rows["stimulus"].map(lambda s: level[of[s]] is not None)]
     assert len(on) == 2 * 6  # every morph image once, in the test phase
     assert set(on["phase"]) == {"test"}

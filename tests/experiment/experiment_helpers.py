@@ -30,13 +30,15 @@ TRAIN, TEST = 4, 2
 BACKGROUND = (40, 60, 90)
 
 FAST: dict[str, dict[str, Any]] = {
+    "experiment": {"data_file": "{participant}_session{session}"},
     "window": {"size": [800, 600]},
     "stimulus": {"size": 0.0, "duration_s": 1.0, "response_s": 1.0, "fixation_s": 0.05},
     "feedback": {"duration_s": 0.1},
     "text": {"end_s": 0.2},
     "simulate": {"rt_s": 0.05, "rt_sd": 0.2},
 }
-"""Settings that keep a 12-trial session to a few seconds."""
+"""Settings that keep a 12-trial session to a few seconds (and its files named as the tests
+expect them before the session starts)."""
 
 _template: dict[str, Path] = {}
 

@@ -33,6 +33,21 @@ def test_the_studys_config_is_the_documented_defaults():
     ({"keys": {"quit": []}}, "'keys.quit' = []"),
     ({"session": {"resume_at": "start"}}, "'session.resume_at' = 'start'"),
     ({"test": {"enabled": "yes"}}, "'test.enabled' = 'yes'; expected true or false"),
+    ({"experiment": {"data_file": "{expName}_{date}"}},
+     "'experiment.data_file' = '{expName}_{date}'; expected a file name stem with "
+     "{participant}"),
+    ({"experiment": {"data_file": "data/{participant}"}}, "and no folder"),
+    ({"experiment": {"data_file": "{participant}_{time}"}},
+     "'experiment.data_file' uses the placeholder {time}; expected only {participant}, "
+     "{expName}, {session}, {date}"),
+    ({"experiment": {"name": "my study"}}, "'experiment.name' = 'my study'"),
+    ({"experiment": {"fields": ["age", "session"]}}, "'experiment.fields' = ['age', "
+     "'session']; expected distinct names"),
+    ({"monitor": {"gamma": 0.05}}, "'monitor.gamma' = 0.05"),
+    ({"monitor": {"name": "../lab"}}, "'monitor.name' = '../lab'"),
+    ({"feedback": {"incorrect_color": [255, 0]}}, "'feedback.incorrect_color'"),
+    ({"text": {"prompt": "{category}"}}, "'text.prompt' uses the placeholder {category}"),
+    ({"photodiode": {"corner": "middle"}}, "'photodiode.corner' = 'middle'"),
 ])
 def test_bad_settings_are_named(data, message):
     with pytest.raises(ConfigError) as err:

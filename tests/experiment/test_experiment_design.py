@@ -111,7 +111,7 @@ def test_assignment_must_belong_to_the_set(stimset):
 
 def _rows(trials, correct=lambda t: True, part=1):
     return [{"block": str(t["block"]), "phase": t["phase"], "trial": str(t["trial"]),
-             "stimulus": t["stimulus"], "correct": str(correct(t)), "part": str(part)}
+             "stimulus": t["stimulus"], "correct": str(int(correct(t))), "part": str(part)}
             for t in trials]
 
 
@@ -161,5 +161,5 @@ def test_resume_replays_the_criterion(stimset):
 
 def test_accuracy_reads_outcomes_and_rows():
     assert design.accuracy([{"correct": True}, {"correct": False}]) == 0.5
-    assert design.accuracy([{"correct": "True"}, {"correct": ""}]) == 1.0
+    assert design.accuracy([{"correct": "1"}, {"correct": ""}, {"correct": "0"}]) == 0.5
     assert design.accuracy([{"correct": None}]) is None

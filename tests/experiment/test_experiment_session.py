@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import signal
+import subprocess
 import sys
+import time
 from importlib import metadata
 
 import numpy as np
@@ -40,6 +43,7 @@ from PIL import Image
 
 from toolkit.experiment.config import Config, Simulate
 from toolkit.experiment.responders import BayesianObserver, RandomObserver, observer_features
+from toolkit.rendering.textures import srgb_to_linear
 from toolkit.stimset import counterbalance as cb
 from toolkit.stimset.manifest import load_set
 
@@ -85,6 +89,8 @@ def test_a_session_by_real_key_presses(stimset, tmp_path):
             other = next(c for c in stimset.categories if c != category)
             n = len(pressed) + 1
             key = None if n == 5 else keys[other] if n == 3 else keys[category]
+            if n == 2:
+                xdotool_key("x")  # a stray key: no response, but in the key file
             if key is not None:
                 xdotool_key(key)
             pressed.append((stimulus, key))
@@ -107,7 +113,7 @@ def test_a_session_by_real_key_presses(stimset, tmp_path):
         assert r["image_sha256"] == stimset.files[s.image]
         assert r["key"] == (key or "")
         assert r["response"] == (category_of[key] if key else "")
-        assert r["correct"] == str(key is not None and category_of[key] == s.category)
+        assert r["correct"] == str(int(key is not None and category_of[key] == s.category))
         if key is None:
             assert r["rt"] == ""
             assert int(r["frames"]) == 60  # the whole 1 s response window at 60 Hz
@@ -115,15 +121,37 @@ def test_a_session_by_real_key_presses(stimset, tmp_path):
         else:
             assert 0.0 < float(r["rt"]) < 1.0
             assert 1 <= int(r["frames"]) < 60
-    assert [r["correct"] for r in got][2] == "False" and [r["key"] for r in got][4] == ""
+    assert [r["correct"] for r in got][2] == "0" and [r["key"] for r in got][4] == ""
     onsets = [float(r["onset"]) for r in got]
     assert onsets == sorted(onsets) and onsets[0] > 1.6e9
 
     frame = pd.read_csv(csv_path)
-    assert frame["correct"].dtype == bool and len(frame) == 12
+    assert frame["correct"].dtype.kind == "i" and len(frame) == 12
     assert frame["rt"].isna().sum() == 1
-
+    assert frame["session_trial"].tolist() == list(range(1, 13))
     record = sidecar(csv_path)
+    # PsychoPy's per-row session facts
+    assert set(frame["date"]) == {record["date"]} and set(frame["expName"]) == {
+        "category-learning"}
+    assert set(frame["psychopyVersion"]) == {metadata.version("psychopy")}
+    assert set(frame["frameRate"]) == {60.0}
+
+    # every key press, with what was on screen: the responses, the advances, the stray "x"
+    presses = pd.read_csv(data / record["keys_file"])
+    assert record["keys_file"] == "P01_session1_keys.csv"
+    responses = presses[presses["during"].isin(["image", "blank"]) & (presses["used"] == 1)]
+    answered = frame[frame["key"].notna()]
+    assert responses["key"].tolist() == answered["key"].tolist()
+    assert responses["session_trial"].tolist() == answered["session_trial"].tolist()
+    assert np.allclose(responses["since_onset"], answered["rt"], atol=2e-6)
+    assert np.allclose(responses["t"], answered["onset"] + answered["rt"], atol=1e-5)
+    stray = presses[presses["used"] == 0]
+    assert stray[["key", "during", "session_trial"]].values.tolist() == [["x", "image", 2]]
+    assert 0 < stray["since_onset"].iloc[0] < answered["rt"].iloc[1]
+    advances = presses[presses["during"].str.startswith("screen:") & (presses["used"] == 1)]
+    assert advances["during"].tolist()[:3] == ["screen:instructions", "screen:block_break",
+                                               "screen:test"]
+
     assert record["completed"] is True and record["trials_on_disk"] == 12
     assert record["assignment"] == cb.assigned(stimset, "P01").to_dict()
     assert record["stimulus_set"]["sha256"] == stimset.sha256
@@ -144,8 +172,16 @@ def test_a_session_by_real_key_presses(stimset, tmp_path):
     assert timing["work_ms"]["median"] is not None
 
     # the back buffer of each onset: the image, twice its pixels, exactly, at the centre
-    assert sorted(p.name for p in shots.iterdir())[:2] == ["onset-b01-t001.png",
-                                                           "onset-b01-t002.png"]
+    assert sorted(p.name for p in shots.glob("onset-*"))[:2] == ["onset-b01-t001.png",
+                                                                 "onset-b01-t002.png"]
+    # and the first of each screen and each kind of feedback
+    assert sorted(p.name for p in shots.glob("[fs]*")) == [
+        "feedback-correct.png", "feedback-incorrect.png", "feedback-timeout.png",
+        "screen-block_break.png", "screen-end.png", "screen-instructions.png",
+        "screen-test.png"]
+    with Image.open(shots / "feedback-incorrect.png") as img:
+        wrong = np.asarray(img.convert("RGB")).astype(int)
+    assert (wrong == Config().feedback.incorrect_color).all(axis=2).sum() > 100
     for r in got[:3]:
         shot_name = f"onset-b{int(r['block']):02d}-t{int(r['trial']):03d}.png"
         with Image.open(shots / shot_name) as img:
@@ -153,7 +189,10 @@ def test_a_session_by_real_key_presses(stimset, tmp_path):
         with Image.open(stimset.path(r["image"])) as img:
             png = np.asarray(img.convert("RGB")).astype(int)
         assert shot.shape == (600, 800, 3)
-        ys, xs = np.nonzero(np.any(shot != 128, axis=2))
+        # the key reminder under the image, in the text colour, while a response is taken
+        ys, xs = np.nonzero(np.all(shot[430:] == 255, axis=2))
+        assert 530 < 430 + ys.mean() < 590 and abs(xs.mean() - 400) < 40
+        ys, xs = np.nonzero(np.any(shot[:430] != 128, axis=2))
         assert (ys.min(), ys.max() + 1, xs.min(), xs.max() + 1) == (172, 428, 272, 528)
         crop = shot[172:428, 272:528]
         assert np.abs(crop - np.kron(png, np.ones((2, 2, 1), int))).max() <= 1
@@ -189,13 +228,13 @@ def test_a_simulated_bayesian_session_follows_the_observer(stimset, tmp_path, cl
     # the learning criterion ended training at the first block that reached it
     training = [r for r in got if r["phase"] == "training"]
     blocks = sorted({int(r["block"]) for r in training})
-    accuracy = {b: np.mean([r["correct"] == "True" for r in training if int(r["block"]) == b])
+    accuracy = {b: np.mean([r["correct"] == "1" for r in training if int(r["block"]) == b])
                 for b in blocks}
     assert accuracy[blocks[-1]] >= 0.75 and all(accuracy[b] < 0.75 for b in blocks[:-1])
     assert len(blocks) < 6 and record["training"]["reached_at_block"] == blocks[-1]
     test = [r for r in got if r["phase"] == "test"]
     assert {int(r["block"]) for r in test} == {blocks[-1] + 1} and len(test) == 4
-    assert np.mean([r["correct"] == "True" for r in test]) >= 0.75
+    assert np.mean([r["correct"] == "1" for r in test]) >= 0.75
     fragments = {r["stimulus"]: r for r in got if r["phase"] == "fragment"}
     assert set(fragments) == {"fragment:K/f1", "fragment:L/f1", "fragment:corner"}
     assert {int(r["block"]) for r in fragments.values()} == {blocks[-1] + 2}
@@ -283,7 +322,7 @@ def test_escape_ends_the_session_and_resume_redoes_the_block(stimset, tmp_path, 
     assert status == 1
     assert "2 trials saved; the session ended early (escape); continue it with --resume" in err
     before = rows(csv_path)
-    assert len(before) == 2 and all(r["correct"] == "True" for r in before)
+    assert len(before) == 2 and all(r["correct"] == "1" for r in before)
     record = sidecar(csv_path)
     assert record["completed"] is False and record["parts"][0]["ended_by"] == "escape"
     assert record["trials_on_disk"] == 2
@@ -389,9 +428,13 @@ def test_without_a_display(stimset, tmp_path):
     expected = 2 * 57.0 * math.tan(math.radians(2.5)) * 1280 / 53.0
     with Image.open(shots / "onset-b01-t001.png") as img:
         shot = np.asarray(img.convert("RGB")).astype(int)
-    ys, xs = np.nonzero(np.any(shot != 128, axis=2))
+    ys, xs = np.nonzero(np.any(shot[:430] != 128, axis=2))  # above the key reminder
     assert abs(xs.max() - xs.min() + 1 - expected) <= 1.5
     assert abs(ys.max() - ys.min() + 1 - expected) <= 1.5
+    # a non-integer scale, filtered as asked: said on stderr and in the record
+    warning = record["parts"][0]["display"]["warning"]
+    assert "at 0.939 x 0.939 screen pixels per image pixel, filtered" in warning
+    assert f"warning: {warning}" in err
 
 
 def test_a_run_refused_before_its_first_trial_makes_no_data_folder(stimset, tmp_path, cli):
@@ -424,3 +467,161 @@ def test_a_slot_stranded_by_a_session_killed_before_its_record_is_resumed(stimse
                                     "--simulate", "random", "--resume"), tmp_path / "log")
     assert status == 0, err
     assert sidecar(data / "P01_session1.json")["assignment"]["slot"] == 0
+
+
+def test_a_calibrated_monitor_linearises_what_is_shown(stimset, tmp_path, cli):
+    # A monitor calibrated in PsychoPy's Monitor Center (saved where Monitor Center saves it,
+    # under this HOME): gamma 2.5 on every gun.
+    save = ("from psychopy import monitors; m = monitors.Monitor('lab-crt', width=40.0, "
+            "distance=70.0); m.setSizePix([1280, 1024]); "
+            "m.setGammaGrid([[0.5, 100.0, 2.5, 0, 0, 0]] * 4); m.setLineariseMethod(1); "
+            "m.save()")
+    subprocess.run([sys.executable, "-W", "ignore", "-c", save], check=True,
+                   capture_output=True)
+    config = write_config(tmp_path / "config.toml", stimulus={"size": 2.0 * SIZE},
+                          monitor={"name": "lab-crt", "linearize": True},
+                          experiment={"data_file": "{participant}_{expName}_{date}"})
+    data, shots = tmp_path / "data", tmp_path / "shots"
+    common = ["--stimuli", str(stimset.root), "--data", str(data)]
+    status, _, err = run(embryo_run("--participant", "P01", *common, "--config", str(config),
+                                    "--simulate", "random", "--screenshots", str(shots)),
+                         tmp_path / "sim")
+    assert status == 0, err
+
+    # files named as PsychoPy Builder names them: participant, expName, getDateStr()
+    names = sorted(p.name for p in data.iterdir())
+    stem = names[0].removesuffix(".csv")
+    assert re.fullmatch(r"P01_category-learning_\d{4}-\d\d-\d\d_\d\dh\d\d\.\d\d\.\d{3}", stem)
+    assert names == [f"{stem}{end}" for end in (".csv", ".json", ".log", "_keys.csv")]
+    record = sidecar(data / names[0])
+    assert stem.endswith(record["date"]) and record["data_file"] == names[0]
+
+    display = record["parts"][0]["display"]
+    assert display["monitor"]["name"] == "lab-crt" and display["monitor"]["linearized"]
+    assert display["monitor"]["gamma"] == [2.5, 2.5, 2.5]
+    assert display["monitor"]["calibration_date"].startswith(time.strftime("%Y-%m-%d"))
+    assert display["scales"] == [[2.0, 2.0]] and not display["pixel_for_pixel"]
+
+    # the back buffer: each sRGB value v shows as the value whose luminance on this monitor
+    # is the intended one, (v decoded) ** (1 / 2.5)
+    decoded = srgb_to_linear(np.arange(256) / 255.0)
+    lut = np.rint(255.0 * decoded ** (1 / 2.5)).astype(int)
+    assert lut[128] == 138
+    with Image.open(shots / "onset-b01-t001.png") as img:
+        shot = np.asarray(img.convert("RGB")).astype(int)
+    first = rows(data / names[0])[0]
+    with Image.open(stimset.path(first["image"])) as img:
+        png = np.asarray(img.convert("RGB")).astype(int)
+    assert (shot[0, 0] == lut[128]).all()  # the window's grey
+    ys, xs = np.nonzero(np.any(shot[:430] != lut[128], axis=2))  # above the key reminder
+    crop = shot[ys.min(): ys.max() + 1, xs.min(): xs.max() + 1]
+    assert crop.shape == (2 * SIZE, 2 * SIZE, 3)
+    assert np.abs(crop - np.kron(lut[png], np.ones((2, 2, 1), int))).max() <= 1
+    assert (crop[0, 0] == lut[list(BACKGROUND)]).all()
+
+    # the same participant and session again, on another date, is the same session
+    status, _, err = cli("run", "--participant", "P01", *common, "--config", str(config))
+    assert status == 2 and f"already exist ({data / names[1]})" in one_line(err)
+
+    # refused before anything is written, each in one line
+    bad = [({"monitor": {"name": "no-such"}}, "Monitor Center has no such monitor"),
+           ({"monitor": {"linearize": True}}, "needs the display's gamma"),
+           ({"stimulus": {"size": 1.5 * SIZE}},
+            "at 1.500 x 1.500 screen pixels per image pixel; nearest-neighbour sampling")]
+    for n, (settings, message) in enumerate(bad):
+        status, _, err = run(embryo_run("--participant", f"Q{n}", *common, "--config",
+                                        str(write_config(tmp_path / f"bad{n}.toml",
+                                                         **settings))), tmp_path / f"b{n}")
+        assert status == 2 and message in one_line(err), err
+    assert sorted(p.name for p in data.iterdir()) == names
+    assert list(cb.registry(stimset)) == ["P01"]
+
+
+
+HOOKED = """
+import json, sys
+from toolkit.experiment import run_session
+from toolkit.experiment.hooks import Hooks
+events = []
+hooks = Hooks(
+    onset=lambda trial, t: events.append(["onset", trial["session_trial"], t]),
+    offset=lambda trial, t: events.append(["offset", trial["session_trial"], t]),
+    response=lambda trial, key, t: events.append(["response", trial["session_trial"], t, key]))
+run_session("P01", sys.argv[1], config=sys.argv[2], data=sys.argv[3], simulate="random",
+            seed=3, screenshots=sys.argv[4], hooks=hooks)
+with open(sys.argv[5], "w") as fh:
+    json.dump(events, fh)
+"""
+
+
+def test_hooks_and_the_photodiode_patch_mark_each_onset(stimset, tmp_path):
+    config = write_config(tmp_path / "config.toml",
+                          photodiode={"enabled": True, "size_px": 40, "corner": "bottom-left"})
+    data, shots, events = tmp_path / "data", tmp_path / "shots", tmp_path / "events.json"
+    status, _, err = run([sys.executable, "-c", HOOKED, str(stimset.root), str(config),
+                          str(data), str(shots), str(events)], tmp_path / "proc")
+    assert status == 0, err
+    got = pd.read_csv(data / "P01_session1.csv")
+    hooked = json.loads(events.read_text())
+    onset = {n: t for kind, n, t, *_ in hooked if kind == "onset"}
+    offset = {n: t for kind, n, t, *_ in hooked if kind == "offset"}
+    response = {n: (t, key) for kind, n, t, *rest in hooked if kind == "response"
+                for key in rest}
+    assert sorted(onset) == sorted(offset) == got["session_trial"].tolist()
+    for r in got.itertuples():
+        # the hooks ran at the very flips (and key-downs) the data file records
+        assert onset[r.session_trial] == pytest.approx(r.onset, abs=1e-6)
+        assert offset[r.session_trial] - onset[r.session_trial] == pytest.approx(
+            r.duration, abs=2e-6)
+        if isinstance(r.key, str):
+            t, key = response[r.session_trial]
+            assert key == r.key and t - onset[r.session_trial] == pytest.approx(r.rt, abs=2e-6)
+    assert len(response) == got["key"].notna().sum()
+    # the onset frame's back buffer: the patch white in its corner, the window grey beside it
+    with Image.open(shots / "onset-b01-t001.png") as img:
+        shot = np.asarray(img.convert("RGB")).astype(int)
+    assert (shot[-40:, :40] == 255).all()
+    assert (shot[-41, :40] == 128).all() and (shot[-40:, 40] == 128).all()
+
+
+def _dialog_window(process, timeout=30.0):
+    """The start-up dialog's X window, once it is mapped."""
+    def found():
+        out = subprocess.run(["xdotool", "search", "--onlyvisible", "--name",
+                              "^category-learning$"], capture_output=True, text=True)
+        return out.stdout.split()[:1]
+    (window,) = wait_for(found, timeout, "the start-up dialog", process)
+    subprocess.run(["xdotool", "windowactivate", "--sync", window], check=False, timeout=10)
+    time.sleep(0.3)  # Qt gives the first field the focus once the window is active
+
+
+def test_the_start_up_dialog_asks_for_participant_session_and_fields(stimset, tmp_path):
+    config = write_config(tmp_path / "config.toml", experiment={
+        "data_file": "{participant}_session{session}", "fields": ["age", "handedness"]})
+    data = tmp_path / "data"
+    common = ["--stimuli", str(stimset.root), "--config", str(config), "--data", str(data),
+              "--simulate", "random", "--dialog"]
+    process = start(embryo_run(*common), tmp_path / "ok")
+    _dialog_window(process)
+    for text in ("D01", "\t", "2", "\t", "31", "\t", "left"):
+        if text == "\t":
+            xdotool_key("Tab")
+        else:
+            if text == "2":
+                xdotool_key("ctrl+a")  # the session field comes filled in with 1
+            subprocess.run(["xdotool", "type", "--delay", "20", text], check=True, timeout=10)
+    xdotool_key("Return")
+    status, _, err = finish(process, tmp_path / "ok")
+    assert status == 0, err
+    record = sidecar(data / "D01_session2.csv")
+    assert (record["participant"], record["session"]) == ("D01", 2)
+    assert record["info"] == {"age": "31", "handedness": "left"}
+
+    # cancelled: nothing written, no slot taken, exit 1
+    process = start(embryo_run(*common), tmp_path / "cancel")
+    _dialog_window(process)
+    xdotool_key("Escape")
+    status, _, err = finish(process, tmp_path / "cancel")
+    assert status == 1 and "start-up dialog was cancelled; nothing was written" in err
+    assert sorted(p.name for p in data.glob("*.json")) == ["D01_session2.json"]
+    assert list(cb.registry(stimset)) == ["D01"]

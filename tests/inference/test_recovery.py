@@ -44,7 +44,8 @@ def test_the_sidecars_say_who_answered(tmp_path):
                 "S02_session2": [{"responder": {**bayes, "settings": {"beta": 4.0}}}]}
     for name, parts in sessions.items():
         (tmp_path / f"{name}.json").write_text(json.dumps(
-            {"participant": name.split("_")[0], "parts": parts}))
+            {"format": "embryo-session/1", "participant": name.split("_")[0],
+             "parts": parts}))
     who = observers(tmp_path).set_index("participant")
     assert who.loc["P01", "observer"] == "person" and math.isnan(who.loc["P01", "true_beta"])
     assert who.loc["S01", "observer"] == "simulated bayes" and who.loc["S01", "true_beta"] == 2.5

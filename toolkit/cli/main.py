@@ -30,6 +30,7 @@ from toolkit.cli import (
     check,
     demo,
     evolve,
+    export,
     fragments,
     grow,
     morph,
@@ -47,7 +48,7 @@ from toolkit.errors import ShortfallError, ToolkitError, UnsoundOutputError
 from toolkit.progress import ENV, QUIET, VERBOSE, detail, set_verbosity
 
 COMMANDS = (demo, grow, evolve, select, similarity, morph, pca, print_, render, check, build,
-            verify, report, assign, run, fragments, analyze)
+            verify, report, assign, run, fragments, analyze, export)
 
 
 def parser() -> argparse.ArgumentParser:

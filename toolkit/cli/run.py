@@ -13,13 +13,15 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from toolkit.cli.usage import Parser, examples
+from toolkit.experiment.hooks import Hooks
 from toolkit.progress import say
 
 DESCRIPTION = (
     "Run one session of the category-learning experiment on the stimulus set STIMULI: "
     "instructions, training blocks with feedback, test blocks without, and an end screen. "
-    "Each finished trial is written to DATA/<participant>_session<N>.csv at once, with a JSON "
-    "sidecar. Escape ends the session (finished trials are kept); --resume continues it.")
+    "Each finished trial is written at once to DATA/<participant>_<expName>_<date>.csv (as "
+    "PsychoPy names data files), every key press to ..._keys.csv, with a JSON sidecar. Escape "
+    "ends the session (finished trials are kept); --resume continues it.")
 
 
 def add_arguments(p: argparse.ArgumentParser, config: Path | None = None,
@@ -28,7 +30,9 @@ def add_arguments(p: argparse.ArgumentParser, config: Path | None = None,
     from toolkit.experiment.responders import OBSERVERS
     from toolkit.experiment.session import DEFAULT_DATA
 
-    p.add_argument("--participant", required=True, help="participant id (letters, digits, -, _)")
+    p.add_argument("--participant",
+                   help="participant id (letters, digits, -, _); asked by --dialog if not "
+                        "given")
     p.add_argument("--stimuli", type=Path, required=True, metavar="DIR",
                    help="stimulus set folder (with manifest.json)")
     p.add_argument("--config", type=Path, default=config, metavar="PATH",
@@ -43,6 +47,9 @@ def add_arguments(p: argparse.ArgumentParser, config: Path | None = None,
     p.add_argument("--resume", action="store_true",
                    help="continue this participant's incomplete session")
     p.add_argument("--seed", type=int, help="session seed (default: fresh, recorded)")
+    p.add_argument("--dialog", action="store_true",
+                   help="ask for the participant, session and the config's "
+                        "experiment.fields in a start-up dialog (also experiment.dialog)")
     p.add_argument("--screenshots", type=Path, metavar="DIR",
                    help="save the back buffer at each image onset as PNG (for checking the "
                         "display; delays those onsets)")
@@ -61,14 +68,34 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def _argv(args: argparse.Namespace) -> list[str]:
     """The options of ``args`` again, to re-run the same session."""
-    out = ["--participant", args.participant, "--stimuli", str(args.stimuli),
-           "--session", str(args.session), "--data", str(args.data)]
-    for name in ("config", "simulate", "seed", "screenshots"):
+    out = ["--stimuli", str(args.stimuli), "--session", str(args.session), "--data",
+           str(args.data)]
+    for name in ("participant", "config", "simulate", "seed", "screenshots"):
         if getattr(args, name) is not None:
             out += [f"--{name}", str(getattr(args, name))]
-    if args.resume:
-        out.append("--resume")
+    for flag in ("resume", "dialog"):
+        if getattr(args, flag):
+            out.append(f"--{flag}")
     return out
+
+
+def _who(args: argparse.Namespace) -> tuple[str, int, dict[str, str]] | None:
+    """The participant, session and dialog fields: from the start-up dialog when asked for
+    (``None`` if it is cancelled), else from the command line."""
+    from toolkit.errors import InputError
+    from toolkit.experiment.config import Config, load_config
+
+    cfg = load_config(args.config) if args.config is not None else Config()
+    if not (args.dialog or cfg.experiment.dialog):
+        if args.participant is None:
+            raise InputError("--participant is required (or --dialog to ask for it)")
+        return args.participant, args.session, {}
+    from toolkit.experiment.dialog import ask
+
+    answers = ask(cfg.experiment.name, args.participant, args.session, cfg.experiment.fields)
+    if answers is None:
+        return None
+    return answers.participant, answers.session, answers.info
 
 
 def run(args: argparse.Namespace) -> int:
@@ -78,9 +105,15 @@ def run(args: argparse.Namespace) -> int:
 
     prefix = args.rerun or [sys.executable, "-m", "toolkit.cli.main", "run"]
     ensure_display(args.simulate is not None, [*prefix, *_argv(args)])
-    path = run_session(args.participant, args.stimuli, config=args.config,
-                       session=args.session, data=args.data, simulate=args.simulate,
-                       resume=args.resume, seed=args.seed, screenshots=args.screenshots)
+    who = _who(args)
+    if who is None:
+        print("the start-up dialog was cancelled; nothing was written", file=sys.stderr)
+        return 1
+    participant, session, info = who
+    path = run_session(participant, args.stimuli, config=args.config, session=session,
+                       data=args.data, simulate=args.simulate, resume=args.resume,
+                       seed=args.seed, screenshots=args.screenshots,
+                       hooks=getattr(args, "hooks", None), info=info)
     record = read_sidecar(path.with_suffix(".json"))
     trials, part = record["trials_on_disk"], record["parts"][-1]
     timing = part.get("timing") or {}
@@ -99,10 +132,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str, config: Path | None = None,
-         data: Path | None = None, rerun: Sequence[str] | None = None) -> int:
+         data: Path | None = None, rerun: Sequence[str] | None = None,
+         hooks: Hooks | None = None) -> int:
     """A study's own ``run.py``: the options of ``embryo run`` with that study's defaults.
 
-    ``rerun`` is the command that starts the script again (to re-run it under xvfb-run).
+    ``rerun`` is the command that starts the script again (to re-run it under xvfb-run);
+    ``hooks`` are called at each image onset, offset and response
+    (:mod:`toolkit.experiment.hooks`).
     """
     p = Parser(prog=prog, description=DESCRIPTION, epilog=examples(
         f"{prog} --participant P01 --stimuli stimuli/sets/pilot",
@@ -111,6 +147,7 @@ def main(argv: Sequence[str] | None = None, *, prog: str, config: Path | None = 
     add_arguments(p, config=config, data=data)
     args = p.parse_args(argv)
     args.rerun = list(rerun) if rerun else None
+    args.hooks = hooks
     from toolkit.cli.main import guarded
 
     return guarded(prog, lambda: run(args))

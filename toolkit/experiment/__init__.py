@@ -6,9 +6,15 @@ design
     Trial schedules from a participant's assignment (lists of trial dicts; no PsychoPy),
     fragment folders, and where an interrupted session resumes.
 datafile
-    The CSV (one row per finished trial, fsync-ed), its JSON sidecar and the session log.
+    The CSV (one row per finished trial, fsync-ed), the key presses, the JSON sidecar and
+    the session log, named as PsychoPy names data files.
 task
-    The PsychoPy part: window, preloaded images, frame loop, feedback, Escape.
+    The PsychoPy part: monitor and linearisation, window, preloaded images, frame loop,
+    feedback, every key press, Escape.
+hooks
+    A lab's callables at each image onset, offset and response (triggers, eye trackers).
+bids
+    The sessions as a BIDS behavioural dataset (``embryo export bids``).
 responders
     The participant's keyboard, or simulated observers (random, Bayesian) that press real
     keys; the Bayesian observer's image features.

@@ -6,8 +6,8 @@ allowed. Durations are given in seconds and converted to frames of the measured 
 when the window opens (:func:`frames`). The response keys are not here: they come from the
 participant's counterbalanced assignment (:mod:`toolkit.stimset.counterbalance`).
 
-Texts may use placeholders: ``{keys}`` (the key of each category, e.g. "F for K, J for L")
-in ``instructions``, ``test`` and ``fragments``; ``{block}``, ``{blocks}`` and
+Texts may use placeholders: ``{keys}`` (the key of each category, e.g. "F for K or J for L")
+in ``instructions``, ``test``, ``fragments`` and ``prompt``; ``{block}``, ``{blocks}`` and
 ``{accuracy}`` (percent correct) in ``block_break``; ``{category}`` (the right category) in
 the feedback texts. Any other placeholder is refused when the file is read.
 """
@@ -58,6 +58,50 @@ def _check_placeholders(name: str, text: str, allowed: tuple[str, ...]) -> None:
                               f"{hint}")
 
 
+DATE_FORMAT = "%Y-%m-%d_%Hh%M.%S.%f"
+"""PsychoPy's ``data.getDateStr()`` format (to the millisecond): the ``{date}`` of a file name."""
+
+
+@dataclass(frozen=True)
+class Experiment(_Section):
+    """The experiment's name and how its data files are named.
+
+    ``data_file`` is the stem of each session's files (``.csv``, ``.json``, ``.log``,
+    ``_keys.csv``); it may use ``{participant}``, ``{expName}``, ``{session}`` and
+    ``{date}`` (the session's start, PsychoPy's ``data.getDateStr()``). The default is the
+    name PsychoPy Builder gives a data file.
+    """
+
+    name: str = "category-learning"
+    """``expName``: in the file names and in every row."""
+    data_file: str = "{participant}_{expName}_{date}"
+    dialog: bool = False
+    """Ask for the participant, the session and ``fields`` in a start-up dialog (PsychoPy's
+    ``gui.DlgFromDict``, like Builder's expInfo) before anything starts."""
+    fields: tuple[str, ...] = ()
+    """More entries of the start-up dialog (e.g. ``["age", "handedness"]``), kept in the
+    sidecar's ``info``."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.name or not self.name.replace("-", "").replace("_", "").isalnum():
+            raise ConfigError(f"setting 'name' = {self.name!r}; expected letters, digits, "
+                              "'-' or '_'")
+        _check_placeholders("data_file", self.data_file,
+                            ("participant", "expName", "session", "date"))
+        reserved = {"participant", "session"}
+        for name in self.fields:
+            if (not isinstance(name, str) or not name.replace("_", "").isalnum()
+                    or name in reserved or self.fields.count(name) > 1):
+                raise ConfigError(f"setting 'fields' = {list(self.fields)!r}; expected "
+                                  "distinct names of letters, digits and '_', other than "
+                                  "participant and session")
+        if "{participant}" not in self.data_file or any(
+                c in self.data_file for c in "/\\:"):
+            raise ConfigError(f"setting 'data_file' = {self.data_file!r}; expected a file "
+                              "name stem with {participant} and no folder")
+
+
 @dataclass(frozen=True)
 class Window(_Section):
     """The PsychoPy window."""
@@ -83,23 +127,49 @@ class Window(_Section):
 
 @dataclass(frozen=True)
 class Monitor(_Section):
-    """The display's physical size and the viewing distance (for sizes in degrees or cm)."""
+    """The display: its size and viewing distance (for sizes in degrees or cm), and how its
+    luminance is linearised.
 
+    ``name`` names a monitor calibrated in PsychoPy's Monitor Center; its width, distance,
+    resolution and calibration (gamma, or measured luminances) are then used, and the
+    settings below only where it has none. ``linearize = true`` maps every image's, the
+    background's and the text's sRGB values through the calibration (PsychoPy's
+    ``Monitor.linearizeLums``), so that each value shows at its intended luminance
+    (Lmin + (Lmax - Lmin) * sRGB-decoded value) rather than at whatever the display's own
+    response gives it. The display's own gamma table is left as the operating system has it.
+    """
+
+    name: str = ""
+    """A Monitor Center monitor; empty: one made from the settings here."""
     width_px: int = number(0, 0, 100000,
                            "horizontal resolution of the screen; 0: the system's value")
     width_cm: float = number(53.0, 1.0, 1000.0, "width of the screen's visible image, cm")
     distance_cm: float = number(57.0, 1.0, 10000.0, "eye-to-screen distance, cm")
+    gamma: float = number(0.0, 0.0, 10.0,
+                          "display gamma to linearise with; 0: the Monitor Center "
+                          "calibration's (none without one)")
+    linearize: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.name and (self.name.strip() != self.name or "/" in self.name):
+            raise ConfigError(f"setting 'name' = {self.name!r}; expected the name of a "
+                              "Monitor Center monitor")
+        if 0.0 < self.gamma < 0.1:
+            raise ConfigError(f"setting 'gamma' = {self.gamma!r}; expected 0 (the "
+                              "calibration's) or a display gamma such as 2.2")
 
 
 @dataclass(frozen=True)
 class Stimulus(_Section):
     """How and how long each trial image is shown."""
 
-    size: float = number(512.0, 0.0, 100000.0,
+    size: float = number(0.0, 0.0, 100000.0,
                          "largest side of the image in `units`; 0 shows it at its own pixels")
     units: str = choice("pix", UNITS, "units of `size`")
     interpolate: bool = False
-    """Smooth a scaled image (linear); false shows nearest pixels, exact at whole scales."""
+    """Smooth a scaled image (linear); false shows nearest pixels, and a session refuses a
+    size that would show the images at a non-integer scale."""
     duration_s: float = number(1.0, 0.001, 600.0,
                                "longest time the image stays on (it goes at the response)")
     response_s: float = number(3.0, 0.001, 600.0,
@@ -123,11 +193,15 @@ class Feedback(_Section):
     correct: str = "Correct: {category}"
     incorrect: str = "Wrong: it was {category}"
     timeout: str = "Too slow: it was {category}"
+    correct_color: tuple[int, int, int] = (90, 220, 110)
+    incorrect_color: tuple[int, int, int] = (255, 110, 90)
+    timeout_color: tuple[int, int, int] = (255, 205, 80)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         for name in ("correct", "incorrect", "timeout"):
             _check_placeholders(name, getattr(self, name), ("category",))
+            _check_rgb(f"{name}_color", getattr(self, f"{name}_color"))
 
 
 @dataclass(frozen=True)
@@ -152,12 +226,15 @@ class Text(_Section):
     end: str = "This session is over. Thank you!"
     end_s: float = number(3.0, 0.0, 600.0,
                           "the end screen stays this long, or until the advance key")
+    prompt: str = "{keys}"
+    """The key reminder at the bottom of the window while a response is taken (empty:
+    none)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         _check_rgb("color", self.color)
         for name, allowed in (("instructions", ("keys",)), ("test", ("keys",)),
-                              ("fragments", ("keys",)),
+                              ("fragments", ("keys",)), ("prompt", ("keys",)),
                               ("block_break", ("block", "blocks", "accuracy")), ("end", ())):
             _check_placeholders(name, getattr(self, name), allowed)
 
@@ -199,6 +276,17 @@ class Fragments(_Section):
     size: float = number(0.0, 0.0, 100000.0,
                          "largest side in stimulus units; 0 scales each fragment as its "
                          "source image is scaled")
+
+
+@dataclass(frozen=True)
+class Photodiode(_Section):
+    """A square in a corner of the window, white on exactly the frames that show the image
+    and black on every other frame, for a photodiode taped over it to time the onsets by."""
+
+    enabled: bool = False
+    size_px: int = number(40, 4, 2000, "side of the square, pixels")
+    corner: str = choice("bottom-left", ("bottom-left", "bottom-right", "top-left",
+                                         "top-right"), "corner of the window it sits in")
 
 
 @dataclass(frozen=True)
@@ -251,6 +339,7 @@ class Config(_Section):
 
     FILE: ClassVar[str] = "config"
 
+    experiment: Experiment = field(default_factory=Experiment)
     window: Window = field(default_factory=Window)
     monitor: Monitor = field(default_factory=Monitor)
     stimulus: Stimulus = field(default_factory=Stimulus)
@@ -259,6 +348,7 @@ class Config(_Section):
     training: Training = field(default_factory=Training)
     test: NovelTest = field(default_factory=NovelTest)
     fragments: Fragments = field(default_factory=Fragments)
+    photodiode: Photodiode = field(default_factory=Photodiode)
     keys: Keys = field(default_factory=Keys)
     session: Session = field(default_factory=Session)
     simulate: Simulate = field(default_factory=Simulate)

@@ -1,19 +1,28 @@
 """Participant data that survive a crash: one CSV row per finished trial, and a JSON sidecar.
 
-``<data>/<participant>_session<N>.csv`` gets its header when the session starts and one row
-each time a trial ends; every row is flushed and ``fsync``-ed before the next trial begins, so
-a crash, a kill or a power cut loses at most the trial that was on screen. The file is plain
-UTF-8 without a byte-order mark, ``\\n`` line ends and no trailing commas: ``pandas.read_csv``
-reads it as it is (``correct`` as booleans, empty cells as missing).
+A session's files share one stem, named as PsychoPy Builder names a data file
+(``<participant>_<expName>_<date>``; ``experiment.data_file`` in the config sets another):
 
-``<data>/<participant>_session<N>.json`` (the sidecar) is written atomically when the session
-starts, with ``completed: false``, after each block, and at the end. ``<participant>_
-session<N>.log`` is a line-by-line account of the session (screens, onsets, responses) for
-the experimenter, flushed as it goes.
+- ``<stem>.csv`` gets its header when the session starts and one row each time a trial ends;
+  every row is flushed and ``fsync``-ed before the next trial begins, so a crash, a kill or a
+  power cut loses at most the trial that was on screen. The file is plain UTF-8 without a
+  byte-order mark, ``\\n`` line ends and no trailing commas; booleans are 1 and 0 and a
+  missing value is an empty cell, so ``pandas.read_csv`` and R's ``read.csv`` read it as it
+  is, with ``correct`` numeric. Like PsychoPy's, every row also carries ``date``,
+  ``expName``, ``psychopyVersion`` and ``frameRate``.
+- ``<stem>_keys.csv`` holds every key press of the session with its time: the responses,
+  and the stray ones (during fixation or feedback, a key that is no response, a second
+  press), each with what was on screen and whether it was used; written as the presses are
+  taken, trial by trial, and as durable as the rows.
+- ``<stem>.json`` (the sidecar) is written atomically when the session starts, with
+  ``completed: false``, after each block, and at the end; it names the other files.
+- ``<stem>.log`` is a line-by-line account of the session (screens, onsets, responses) for
+  the experimenter, flushed as it goes.
 
-An existing data file for the same participant and session is never overwritten: a new
-session refuses it, and :func:`read_rows` (for ``--resume``) reads it back, dropping a last
-line that a kill cut short.
+A session is found by its sidecar (:func:`find`), whatever its files are called. An existing
+data file for the same participant and session is never overwritten: a new session refuses
+it, and :func:`read_rows` (for ``--resume``) reads it back, dropping a last line that a kill
+cut short.
 """
 
 from __future__ import annotations
@@ -39,6 +48,7 @@ COLUMNS: tuple[str, ...] = (
     "block",           # 1-based block number in the session
     "phase",           # training, test or fragment
     "trial",           # 1-based trial number in the block
+    "session_trial",   # 1-based trial number in the session's schedule
     "stimulus",        # stimulus id (fragments: "fragment:<name>")
     "category",        # true category ("" for a fragment of no known category)
     "morph_level",     # along a morph continuum: 0 (first category) to 1 ("" off any)
@@ -46,42 +56,94 @@ COLUMNS: tuple[str, ...] = (
     "image_sha256",    # sha256 of the image bytes that were shown
     "key",             # key pressed ("" when no response in time)
     "response",        # category of that key ("" when no response)
-    "correct",         # True / False ("" when the true category is unknown)
+    "correct",         # 1 / 0 ("" when the true category is unknown)
     "rt",              # response time from image onset, seconds ("" when no response)
     "onset",           # image onset (flip time), seconds since the Unix epoch
     "duration",        # time the image was on screen, onset to offset flip, seconds
     "frames",          # frames the image was drawn on
     "dropped_frames",  # of those, frame intervals longer than 1.5 refresh periods
+    "date",            # the session's start (PsychoPy's data.getDateStr())
+    "expName",         # the experiment's name (experiment.name)
+    "psychopyVersion",  # PsychoPy's version
+    "frameRate",       # refresh rate the frames were timed by, Hz
 )
+"""The data file's columns: the trial, its outcome, then PsychoPy's per-row session facts."""
+
+KEY_COLUMNS: tuple[str, ...] = (
+    "participant",     # participant id
+    "session",         # session number
+    "part",            # session part
+    "session_trial",   # the trial the press fell in ("" at a screen between trials)
+    "during",          # what was on screen: fixation, image, blank, feedback, or
+                       # screen:<name> (instructions, block_break, test, fragments, end)
+    "key",             # PsychoPy's key name
+    "t",               # key-down time, seconds since the Unix epoch
+    "since_onset",     # key-down minus the trial's image onset, seconds ("" at a screen)
+    "used",            # 1: taken as the response, the advance or the quit; 0: stray
+)
+"""The key file's columns: one row per key press."""
 
 
 class DataError(InputError):
     """A data file that would be overwritten, or cannot be read back to resume."""
 
 
-def stem(participant: str, session: int) -> str:
-    """File name stem of a participant's session."""
-    return f"{participant}_session{session}"
+def stem(template: str, participant: str, session: int, exp_name: str, date: str) -> str:
+    """File name stem of a session: ``template`` (``experiment.data_file``) filled in."""
+    return template.format(participant=participant, session=session, expName=exp_name,
+                           date=date)
 
 
-def paths(folder: str | Path, participant: str, session: int) -> tuple[Path, Path, Path]:
-    """The CSV, sidecar and log paths of a participant's session."""
-    base = Path(folder) / stem(participant, session)
-    return base.with_suffix(".csv"), base.with_suffix(".json"), base.with_suffix(".log")
+def paths(folder: str | Path, stem: str) -> tuple[Path, Path, Path]:
+    """The CSV, sidecar and log paths of the session whose files are named ``stem``."""
+    base = Path(folder) / stem
+    return (base.parent / f"{stem}.csv", base.parent / f"{stem}.json",
+            base.parent / f"{stem}.log")
 
 
-def format_row(values: Mapping[str, Any]) -> dict[str, str]:
-    """The row as the file holds it: every column as text (floats to the microsecond)."""
-    missing = [c for c in COLUMNS if c not in values]
+def keys_path(csv_path: str | Path) -> Path:
+    """The key file beside a data file."""
+    path = Path(csv_path)
+    return path.with_name(f"{path.stem}_keys.csv")
+
+
+def sidecars(folder: str | Path) -> list[tuple[Path, dict[str, Any]]]:
+    """Every session record in ``folder`` (sorted by file name), read.
+
+    Any ``.json`` file there must be one: a data folder holds sessions only, and a record
+    that cannot be read would hide a session from :func:`find` (which could then start it
+    again). Raises :class:`DataError` naming such a file.
+    """
+    out = []
+    for path in sorted(Path(folder).glob("*.json")):
+        out.append((path, read_json(path, "session record", FORMAT, DataError)))
+    return out
+
+
+def find(folder: str | Path, participant: str, session: int) -> Path | None:
+    """The sidecar of a participant's session in ``folder``, or ``None`` if it has none."""
+    if not Path(folder).is_dir():
+        return None
+    for path, record in sidecars(folder):
+        if record.get("participant") == participant and record.get("session") == session:
+            return path
+    return None
+
+
+def format_row(values: Mapping[str, Any], columns: Sequence[str] = COLUMNS
+               ) -> dict[str, str]:
+    """The row as the file holds it: every column as text (booleans 1 / 0, floats to the
+    microsecond, ``None`` empty)."""
+    missing = [c for c in columns if c not in values]
     if missing:
         raise ValueError(f"row lacks columns {missing}")
     out = {}
-    for column in COLUMNS:
+    for column in columns:
         value = values[column]
         if value is None:
             out[column] = ""
         elif isinstance(value, bool):
-            out[column] = "True" if value else "False"
+            out[column] = "1" if value else "0"
         elif isinstance(value, float):
             out[column] = f"{value:.6f}"
         else:
@@ -89,10 +151,10 @@ def format_row(values: Mapping[str, Any]) -> dict[str, str]:
     return out
 
 
-def _line(row: Mapping[str, str] | Sequence[str]) -> str:
+def _line(row: Mapping[str, str] | Sequence[str], columns: Sequence[str] = COLUMNS) -> str:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow([row[c] for c in COLUMNS] if isinstance(row, Mapping) else row)
+    writer.writerow([row[c] for c in columns] if isinstance(row, Mapping) else row)
     return buffer.getvalue()
 
 
@@ -112,34 +174,36 @@ def _lock(handle: io.TextIOWrapper, path: Path) -> None:
 
 
 class DataFile:
-    """The CSV of one session, open for appending rows, locked while open.
+    """A CSV of one session (its rows, or with ``columns`` = :data:`KEY_COLUMNS` its key
+    presses), open for appending, locked while open.
 
     ``DataFile.create(path)`` refuses an existing file; ``DataFile.append_to(path)``
     continues one (then :func:`read_rows` with ``repair``).
     """
 
-    def __init__(self, path: Path, handle: io.TextIOWrapper) -> None:
-        self.path, self._fh = path, handle
+    def __init__(self, path: Path, handle: io.TextIOWrapper,
+                 columns: Sequence[str] = COLUMNS) -> None:
+        self.path, self._fh, self.columns = path, handle, tuple(columns)
         _lock(handle, path)
 
     @classmethod
-    def create(cls, path: str | Path) -> DataFile:
+    def create(cls, path: str | Path, columns: Sequence[str] = COLUMNS) -> DataFile:
         path = Path(path)
         try:
             handle = open(path, "x", encoding="utf-8", newline="")  # noqa: SIM115
         except FileExistsError:
             raise DataError(f"data file {path} already exists; expected a new participant "
                             "id or session (or --resume to continue it)") from None
-        file = cls(path, handle)
-        file._write(_line(COLUMNS))
+        file = cls(path, handle, columns)
+        file._write(_line(file.columns, file.columns))
         return file
 
     @classmethod
-    def append_to(cls, path: str | Path) -> DataFile:
+    def append_to(cls, path: str | Path, columns: Sequence[str] = COLUMNS) -> DataFile:
         path = Path(path)
         if not path.is_file():
             raise DataError(f"data file not found: {path}; nothing to resume")
-        return cls(path, open(path, "a", encoding="utf-8", newline=""))
+        return cls(path, open(path, "a", encoding="utf-8", newline=""), columns)
 
     def _write(self, text: str) -> None:
         self._fh.write(text)
@@ -148,7 +212,12 @@ class DataFile:
 
     def append(self, row: Mapping[str, str]) -> None:
         """Write one finished trial and make it durable before returning."""
-        self._write(_line(row))
+        self._write(_line(row, self.columns))
+
+    def extend(self, rows: Sequence[Mapping[str, str]]) -> None:
+        """Write several rows at once (one flush), durable before returning."""
+        if rows:
+            self._write("".join(_line(r, self.columns) for r in rows))
 
     def close(self) -> None:
         self._fh.close()
@@ -158,6 +227,25 @@ class DataFile:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def open_keys(csv_path: str | Path) -> DataFile:
+    """The session's key file, for appending: made with its header if it is not there yet
+    (a new session, or one from before a kill that came before its first key), its last
+    line cut if a kill interrupted it."""
+    path = keys_path(csv_path)
+    if not path.exists():
+        return DataFile.create(path, KEY_COLUMNS)
+    data = path.read_bytes()
+    complete = len(data[: data.rfind(b"\n") + 1])
+    if complete != len(data):
+        with open(path, "r+b") as fh:
+            fh.truncate(complete)
+            os.fsync(fh.fileno())
+    if complete == 0:
+        path.unlink()
+        return DataFile.create(path, KEY_COLUMNS)
+    return DataFile.append_to(path, KEY_COLUMNS)
 
 
 def read_rows(path: str | Path, participant: str, session: int,
@@ -189,7 +277,7 @@ def read_rows(path: str | Path, participant: str, session: int,
     if header is None:  # killed before the header was durable
         if repair:
             with open(path, "w", encoding="utf-8", newline="") as fh:
-                fh.write(_line(COLUMNS))
+                fh.write(_line(COLUMNS, COLUMNS))
                 fh.flush()
                 os.fsync(fh.fileno())
         return []

@@ -236,13 +236,13 @@ def truncate_training(trials: Sequence[Trial], last_block: int) -> list[Trial]:
 def accuracy(rows: Iterable[Mapping[str, Any]]) -> float | None:
     """Fraction of rows answered correctly (``None`` when no row has a known answer).
 
-    Accepts trial outcomes (``correct`` a bool or ``None``) and data-file rows (``"True"``,
-    ``"False"`` or ``""``).
+    Accepts trial outcomes (``correct`` a bool or ``None``) and data-file rows (``"1"``,
+    ``"0"`` or ``""``).
     """
     known = [r["correct"] for r in rows if r["correct"] not in (None, "")]
     if not known:
         return None
-    return float(np.mean([c is True or c == "True" for c in known]))
+    return float(np.mean([c is True or c == "1" for c in known]))
 
 
 def latest(rows: Iterable[Mapping[str, Any]]) -> dict[tuple[int, int], Mapping[str, Any]]:

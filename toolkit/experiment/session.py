@@ -28,8 +28,10 @@ from toolkit.errors import InputError
 from toolkit.experiment import datafile, design
 from toolkit.experiment.config import Config, load_config
 from toolkit.experiment.display import has_display
+from toolkit.experiment.hooks import Hooks
 from toolkit.experiment.responders import OBSERVERS, KeyboardResponder, Responder, make_observer
-from toolkit.experiment.task import probe, software
+from toolkit.experiment.task import keys_text, probe, software
+from toolkit.progress import say
 from toolkit.stimset import counterbalance
 from toolkit.stimset.counterbalance import Assignment
 from toolkit.stimset.manifest import StimulusSet, load_set, require_intact
@@ -55,14 +57,6 @@ def _first_difference(a: Any, b: Any, where: str = "") -> str:
                 return _first_difference(a.get(key), b.get(key),
                                          f"{where}.{key}" if where else key)
     return where or "(top level)"
-
-
-def keys_text(keys: Mapping[str, str]) -> str:
-    """'F for K or J for L': the ``{keys}`` placeholder of the instructions."""
-    def name(key: str) -> str:
-        return key.upper() if len(key) == 1 else key
-
-    return " or ".join(f"{name(k)} for {c}" for c, k in keys.items())
 
 
 def load_images(trials: Sequence[design.Trial], stimset: StimulusSet,
@@ -119,6 +113,39 @@ def _fragments(cfg: Config, stimset: StimulusSet) -> tuple[Path | None,
     return root, design.load_fragments(root, stimset.categories)
 
 
+def check_display(cfg: Config, stimset: StimulusSet,
+                  fragments: Sequence[design.Fragment]) -> dict[str, Any]:
+    """Before anything is written: the monitor (a Monitor Center name that exists), its
+    linearisation, and the scale every image would be shown at (see
+    :func:`~toolkit.experiment.task.check_scaling`). Returns what the sidecar records; a
+    filtered non-integer scale is warned about on stderr."""
+    import sys
+
+    from PIL import Image
+
+    from toolkit.experiment import task
+
+    screen_px = task.screen_pixels(cfg)
+    window_px = screen_px if cfg.window.fullscr else (cfg.window.size[0], cfg.window.size[1])
+    # PsychoPy (its monitors) only where needed: it is imported once a display is known good
+    needs_monitor = (cfg.monitor.name or cfg.monitor.linearize
+                     or cfg.stimulus.units in ("deg", "cm"))
+    monitor = task.monitor_for(cfg, screen_px) if needs_monitor else None
+    task.linearization(cfg, monitor)
+    sizes: dict[tuple[str, str], tuple[int, int]] = {}
+    for s in stimset.stimuli:
+        with Image.open(stimset.path(s.image)) as img:
+            sizes[("set", s.image)] = img.size
+    for f in fragments:
+        with Image.open(f.path) as img:
+            sizes[("fragments", f.image)] = img.size
+    reference = max(next(iter(sizes.values()), (1, 1)))
+    scaling = task.check_scaling(cfg, sizes, reference, monitor, window_px)
+    if scaling["warning"]:
+        print(f"warning: {scaling['warning']}", file=sys.stderr)
+    return {**scaling, "monitor": task.calibration(cfg, monitor)}
+
+
 def _slot(stimset: StimulusSet, participant: str, session: int, cfg: Config,
           stranded: bool = False) -> Assignment:
     """Check the participant's (would-be) assignment and the display, then claim the slot if
@@ -144,18 +171,27 @@ def _slot(stimset: StimulusSet, participant: str, session: int, cfg: Config,
     return chosen
 
 
-def _row(participant: str, session: int, part: int, trial: design.Trial,
-         outcome: Any, epoch_offset: float) -> dict[str, str]:
+def _row(participant: str, session: int, part: int, trial: design.Trial, session_trial: int,
+         outcome: Any, task: Any, facts: Mapping[str, Any]) -> dict[str, str]:
     correct = None if not trial["category"] else outcome.response == trial["category"]
     return datafile.format_row({
         "participant": participant, "session": session, "part": part,
         "block": trial["block"], "phase": trial["phase"], "trial": trial["trial"],
-        "stimulus": trial["stimulus"], "category": trial["category"],
-        "morph_level": trial.get("morph_level"), "image": trial["image"],
-        "image_sha256": trial["image_sha256"], "key": outcome.key,
+        "session_trial": session_trial, "stimulus": trial["stimulus"],
+        "category": trial["category"], "morph_level": trial.get("morph_level"),
+        "image": trial["image"], "image_sha256": trial["image_sha256"], "key": outcome.key,
         "response": outcome.response, "correct": correct, "rt": outcome.rt,
-        "onset": outcome.onset + epoch_offset, "duration": outcome.duration,
-        "frames": outcome.frames, "dropped_frames": outcome.dropped})
+        "onset": outcome.onset + task.epoch_offset, "duration": outcome.duration,
+        "frames": outcome.frames, "dropped_frames": outcome.dropped, **facts,
+        "frameRate": round(task.refresh_hz, 3)})
+
+
+def _save_presses(task: Any, keys_out: datafile.DataFile, participant: str, session: int,
+                  part: int) -> None:
+    """Write the key presses the task has recorded since the last call."""
+    keys_out.extend([datafile.format_row({"participant": participant, "session": session,
+                                          "part": part, **p}, datafile.KEY_COLUMNS)
+                     for p in task.take_presses()])
 
 
 def run_session(participant: str, stimuli: str | os.PathLike[str], *,
@@ -163,7 +199,8 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
                 data: str | os.PathLike[str] | None = None, simulate: str | None = None,
                 resume: bool = False, seed: int | None = None,
                 screenshots: str | os.PathLike[str] | None = None,
-                responder: Responder | None = None) -> Path:
+                responder: Responder | None = None, hooks: Hooks | None = None,
+                info: Mapping[str, str] | None = None) -> Path:
     """Run (or resume) one session of one participant; returns the data file's path.
 
     Parameters
@@ -191,6 +228,12 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
         Save the back buffer of each image onset there (for checking the display).
     responder : Responder, optional
         A responder object instead of ``simulate`` (library use).
+    hooks : Hooks, optional
+        Called at each image onset, offset and response (triggers, an eye tracker; see
+        :mod:`toolkit.experiment.hooks`).
+    info : dict, optional
+        More facts about the participant (the start-up dialog's ``experiment.fields``), kept
+        in the sidecar's ``info`` (a resumed session keeps those it started with).
 
     Returns
     -------
@@ -214,7 +257,7 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
     folder = Path(data) if data is not None else DEFAULT_DATA
     if folder.exists() and not folder.is_dir():
         raise InputError(f"data folder {folder} is a file; expected a folder")
-    csv_path, json_path, log_path = datafile.paths(folder, participant, session)
+    existing = datafile.find(folder, participant, session)
     if not has_display():
         raise InputError("no display (DISPLAY is not set): a PsychoPy window needs a screen "
                          "(simulated sessions can run under xvfb-run)")
@@ -222,15 +265,21 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
     rows: list[dict[str, str]] = []
     # A session killed after taking its slot but before writing its record left nothing to
     # resume: --resume starts it afresh on that slot.
-    stranded = (resume and not json_path.exists() and not csv_path.exists()
+    stranded = (resume and existing is None
                 and participant in counterbalance.registry(stimset))
     if resume and not stranded:
+        if existing is None:
+            raise datafile.DataError(f"no record of session {session} of participant "
+                                     f"'{participant}' in {folder}; nothing to resume")
+        json_path = existing
         record = datafile.read_sidecar(json_path)
         missing = [k for k in ("config", "seeds", "stimulus_set", "assignment", "schedule",
-                               "parts") if k not in record]
+                               "parts", "data_file", "log_file", "date") if k not in record]
         if missing:
             raise datafile.DataError(f"{json_path}: entries {missing} are missing; expected "
                                      "a session record written by this toolkit")
+        csv_path = json_path.with_name(record["data_file"])
+        log_path = json_path.with_name(record["log_file"])
         if record.get("completed"):
             raise datafile.DataError(f"session {session} of participant '{participant}' is "
                                      f"already complete ({json_path}); nothing to resume")
@@ -257,6 +306,7 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
                              f"('{_first_difference(chosen.to_dict(), record['assignment'])}')")
         design.check_assignment(stimset, chosen, cfg)
         fragment_root, fragments = _fragments(cfg, stimset)
+        display = check_display(cfg, stimset, fragments)
         recorded = (record.get("fragments") or {}).get("files", {})
         if {f.image: f.sha256 for f in fragments} != recorded:
             raise InputError(f"the fragment images in {fragment_root} differ from those "
@@ -276,21 +326,26 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
             raise
         part = len(record["parts"]) + 1
     else:
-        for path in (csv_path, json_path):
-            if path.exists():
+        date = _date()
+        csv_path, json_path, log_path = datafile.paths(folder, datafile.stem(
+            cfg.experiment.data_file, participant, session, cfg.experiment.name, date))
+        for path in (existing, csv_path, json_path, datafile.keys_path(csv_path)):
+            if path is not None and path.exists():
                 raise datafile.DataError(
                     f"data for participant '{participant}' session {session} already exist "
                     f"({path}); expected a new participant id, or --resume to continue")
         seed = _fresh_seed() if seed is None else seed
         fragment_root, fragments = _fragments(cfg, stimset)
+        display = check_display(cfg, stimset, fragments)
         responder = responder or _responder(simulate, stimset, seed, cfg)
         chosen = _slot(stimset, participant, session, cfg, stranded)
         folder.mkdir(parents=True, exist_ok=True)
         trials = design.schedule(stimset, chosen, cfg, seed, fragments)
         point = design.Resume(trials, 0)
         part = 1
-        record = _new_record(participant, session, stimset, chosen, cfg, config, seed, trials,
-                             fragment_root, fragments, csv_path, log_path)
+        record = _new_record(participant, session, date, stimset, chosen, cfg, config, seed,
+                             trials, fragment_root, fragments, csv_path, log_path)
+        record["info"] = dict(info or {})
         datafile.write_sidecar(json_path, record)  # first: with it, --resume always works
         out = datafile.DataFile.create(csv_path)
 
@@ -302,7 +357,7 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
             "part": part, "started": _iso(), "ended": None, "ended_by": None,
             "first_trial": point.position + 1, "trials": 0,
             "responder": responder.describe(), "software": software(), "screen": None,
-            "timing": None}
+            "display": display, "timing": None}
         record["parts"].append(part_record)
         datafile.write_sidecar(json_path, record)
     except BaseException:
@@ -310,7 +365,7 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
         raise
     return _present(participant, session, part, stimset, chosen, cfg, point, rows,
                     fragment_root, responder, record, part_record, out, csv_path,
-                    json_path, log_path, screenshots)
+                    json_path, log_path, screenshots, hooks)
 
 
 def _reference_size(trials: Sequence[design.Trial], images: Mapping[tuple[str, str], Any],
@@ -342,18 +397,32 @@ def _responder(simulate: str | None, stimset: StimulusSet, seed: int, cfg: Confi
     return make_observer(simulate, stimset, seed, cfg.simulate)
 
 
-def _new_record(participant: str, session: int, stimset: StimulusSet, chosen: Assignment,
-                cfg: Config, config: Any, seed: int, trials: list[design.Trial],
-                fragment_root: Path | None, fragments: Sequence[design.Fragment],
-                csv_path: Path, log_path: Path) -> dict[str, Any]:
+def _date() -> str:
+    """The session's start as PsychoPy's ``data.getDateStr()`` writes it (to the ms), made
+    here so that nothing imports PsychoPy before the checks are done."""
+    import datetime
+
+    from toolkit.experiment.config import DATE_FORMAT
+
+    now = datetime.datetime.now().astimezone()
+    return now.strftime(DATE_FORMAT.replace("%f", f"{now.microsecond // 1000:03d}"))
+
+
+def _new_record(participant: str, session: int, date: str, stimset: StimulusSet,
+                chosen: Assignment, cfg: Config, config: Any, seed: int,
+                trials: list[design.Trial], fragment_root: Path | None,
+                fragments: Sequence[design.Fragment], csv_path: Path, log_path: Path
+                ) -> dict[str, Any]:
     from toolkit import __version__
 
     n_training = len({t["block"] for t in trials if t["phase"] == "training"})
     return {
         "format": datafile.FORMAT, "toolkit": "embryo-toolkit", "version": __version__,
-        "participant": participant, "session": session, "slot": chosen.slot,
-        "completed": False, "data_file": csv_path.name, "log_file": log_path.name,
-        "columns": list(datafile.COLUMNS),
+        "participant": participant, "session": session, "date": date,
+        "expName": cfg.experiment.name, "slot": chosen.slot, "completed": False,
+        "data_file": csv_path.name, "keys_file": datafile.keys_path(csv_path).name,
+        "log_file": log_path.name, "columns": list(datafile.COLUMNS),
+        "key_columns": list(datafile.KEY_COLUMNS),
         "stimulus_set": {"root": str(stimset.root.resolve()), "name": stimset.name,
                          "sha256": stimset.sha256, "seed": stimset.seed},
         "assignment": chosen.to_dict(),
@@ -379,16 +448,22 @@ def _present(participant: str, session: int, part: int, stimset: StimulusSet,
              rows: list[dict[str, str]], fragment_root: Path | None, responder: Responder,
              record: dict[str, Any], part_record: dict[str, Any], out: datafile.DataFile,
              csv_path: Path, json_path: Path, log_path: Path,
-             screenshots: str | os.PathLike[str] | None) -> Path:
+             screenshots: str | os.PathLike[str] | None, hooks: Hooks | None) -> Path:
     """Open the window and run the trials from ``point``; always leaves a true sidecar."""
     from toolkit.experiment.task import Escaped, Task
 
     log = datafile.Log(log_path)
     log.write("start", participant=participant, session=session, part=part,
               first_trial=point.position + 1, responder=responder.kind)
-    task = Task(cfg, chosen.keys, responder, log, capture=screenshots)
+    task = Task(cfg, chosen.keys, responder, log, capture=screenshots, hooks=hooks)
+    keys_out = datafile.open_keys(csv_path)
     ended_by = "error"
     trials = point.trials
+    facts = {"date": record["date"], "expName": record["expName"],
+             "psychopyVersion": part_record["software"]["psychopy"]}
+
+    def save_presses() -> None:
+        _save_presses(task, keys_out, participant, session, part)
 
     def save() -> None:
         if task.win is not None:
@@ -408,8 +483,10 @@ def _present(participant: str, session: int, part: int, stimset: StimulusSet,
         task.preload(images, reference)
         save()
         trials = _loop(task, trials, point.position, rows, out, responder, record,
-                       part_record, participant, session, part, cfg, chosen, save)
+                       part_record, participant, session, part, cfg, chosen, save, facts,
+                       save_presses)
         task.wait("end", cfg.text.end, max_s=cfg.text.end_s)
+        save_presses()
         ended_by = "completed"
     except Escaped:
         ended_by = "escape"
@@ -425,12 +502,14 @@ def _present(participant: str, session: int, part: int, stimset: StimulusSet,
         part_record.update(ended=_iso(), ended_by=ended_by)
         record["completed"] = ended_by == "completed"
         try:
+            save_presses()  # those of the screen or trial that was cut short
             save()
         finally:
             log.write("end", ended_by=ended_by, trials_on_disk=len(rows))
             responder.close()
             task.close()
             out.close()
+            keys_out.close()
             log.close()
     return csv_path
 
@@ -438,7 +517,8 @@ def _present(participant: str, session: int, part: int, stimset: StimulusSet,
 def _loop(task: Any, trials: list[design.Trial], position: int, rows: list[dict[str, str]],
           out: datafile.DataFile, responder: Responder, record: dict[str, Any],
           part_record: dict[str, Any], participant: str, session: int, part: int,
-          cfg: Config, chosen: Assignment, save: Any) -> list[design.Trial]:
+          cfg: Config, chosen: Assignment, save: Any, facts: Mapping[str, Any],
+          save_presses: Any) -> list[design.Trial]:
     """Present ``trials[position:]``, writing each row as it ends; returns the schedule as
     it finally ran (training may have been cut short by the criterion)."""
     text, keys = cfg.text, keys_text(chosen.keys)
@@ -452,10 +532,12 @@ def _loop(task: Any, trials: list[design.Trial], position: int, rows: list[dict[
         trial = trials[i]
         if trial["phase"] != shown_phase:
             task.wait(*screens[trial["phase"]])
+            save_presses()
             shown_phase = trial["phase"]
-        outcome = task.trial(trial)
-        row = _row(participant, session, part, trial, outcome, task.epoch_offset)
+        outcome = task.trial(trial, i + 1)
+        row = _row(participant, session, part, trial, i + 1, outcome, task, facts)
         out.append(row)
+        save_presses()
         task.log.write("saved", block=trial["block"], trial=trial["trial"])
         rows.append(row)
         part_record["trials"] += 1
@@ -474,10 +556,14 @@ def _loop(task: Any, trials: list[design.Trial], position: int, rows: list[dict[
                 record["training"]["reached_at_block"] = trial["block"]
                 n_training = trial["block"]
             save()
+            say(f"{participant}: block {trial['block']} ({trial['phase']}) done, "
+                f"{'-' if acc is None else f'{100.0 * acc:.0f} %'} correct; "
+                f"{len(rows)} trials on disk, {len(trials) - i - 1} to go")
             if i + 1 < len(trials) and trials[i + 1]["phase"] == trial["phase"]:
                 percent = "-" if acc is None else f"{100.0 * acc:.0f}"
                 task.wait("block_break", text.block_break.format(
                     block=trial["block"], blocks=n_training, accuracy=percent))
+                save_presses()
         i += 1
     return trials
 

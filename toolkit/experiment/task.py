@@ -7,12 +7,14 @@ software clock instead (``"clock"``, at ``refresh_hz`` or 60 Hz): each flip retu
 next boundary of that clock, as a synchronised flip would, so durations, frame counts and
 dropped frames keep their meaning. ``"auto"`` picks by the GL context.
 
-Every image is decoded and made into an ``ImageStim`` (its texture uploaded, and drawn once
-off screen) before the first trial, and every feedback text is made in advance, so nothing
+Every image is decoded, linearised if the monitor says so (:func:`linearization`), and made
+into an ``ImageStim`` (its texture uploaded, and drawn once off screen) before the first
+trial, and every feedback text is made in advance, so nothing
 is decoded or laid out at an onset. Responses come from PsychoPy's
 ``Keyboard`` with the ptb backend; response times are key-down times (ptb's hardware
-time stamps) minus the onset flip time, on the same clock. A quit key (Escape) in any
-frame loop raises :class:`Escaped`.
+time stamps) minus the onset flip time, on the same clock. Every key press is taken, used
+or not, and recorded with what was on screen at its key-down (:class:`Press`). A quit key
+(Escape) in any frame loop raises :class:`Escaped`.
 
 A trial: fixation for its frames; the image from the onset flip for at most its frames, or
 until a response key; blank frames until the response window ends if there was no response;
@@ -43,6 +45,7 @@ from toolkit.errors import InputError
 from toolkit.experiment.config import Config, frames
 from toolkit.experiment.datafile import Log
 from toolkit.experiment.design import Trial
+from toolkit.experiment.hooks import Hooks
 from toolkit.experiment.responders import Responder
 
 DROP_FACTOR = 1.5
@@ -67,6 +70,20 @@ class Outcome:
 
 
 @dataclass
+class Press:
+    """One key press, whatever the key and whenever it came (times on PsychoPy's clock)."""
+
+    key: str
+    t: float
+    during: str
+    """What was on screen at the key-down: fixation, image, blank, feedback, screen:<name>."""
+    session_trial: int | None
+    """The trial it fell in (``None`` at a screen)."""
+    used: bool = False
+    """Taken as the response, the advance or the quit (else a stray press)."""
+
+
+@dataclass
 class Frames:
     """The durations of a trial's parts, in frames."""
 
@@ -81,6 +98,14 @@ class Frames:
         return cls(frames(s.fixation_s, refresh_hz), frames(s.duration_s, refresh_hz),
                    frames(s.response_s, refresh_hz),
                    frames(config.feedback.duration_s, refresh_hz))
+
+
+def keys_text(keys: Mapping[str, str]) -> str:
+    """'F for K or J for L': the ``{keys}`` placeholder of the texts."""
+    def name(key: str) -> str:
+        return key.upper() if len(key) == 1 else key
+
+    return " or ".join(f"{name(k)} for {c}" for c, k in keys.items())
 
 
 def software() -> dict[str, str]:
@@ -143,6 +168,174 @@ def _screen_size(index: int) -> tuple[int, int]:
     return int(screens[index].width), int(screens[index].height)
 
 
+def monitor_for(config: Config, screen_px: tuple[int, int]) -> Any:
+    """The session's PsychoPy ``Monitor``: the Monitor Center monitor ``monitor.name``, with
+    the config's width, distance and resolution only where its calibration has none; or,
+    without a name, a throwaway one made from the config."""
+    from psychopy import monitors
+
+    m = config.monitor
+    if not m.name:
+        monitor = monitors.Monitor("embryo-session", width=m.width_cm, distance=m.distance_cm,
+                                   autoLog=False)
+        monitor.setSizePix(list(screen_px))
+        return monitor
+    known = sorted(monitors.getAllMonitors())
+    if m.name not in known:
+        raise InputError(f"setting 'monitor.name' = {m.name!r}: PsychoPy's Monitor Center has "
+                         f"no such monitor (it has {known or 'none'}); expected the name of "
+                         "one saved there")
+    monitor = monitors.Monitor(m.name, autoLog=False)
+    if not monitor.getWidth():
+        monitor.setWidth(m.width_cm)
+    if not monitor.getDistance():
+        monitor.setDistance(m.distance_cm)
+    if not monitor.getSizePix():
+        monitor.setSizePix(list(screen_px))
+    return monitor
+
+
+def calibration(config: Config, monitor: Any) -> dict[str, Any]:
+    """What the sidecar records of the monitor: its name, calibration, gamma, linearisation
+    (``monitor`` ``None``: only the config's settings were needed)."""
+    m = config.monitor
+    if monitor is None:
+        return {"name": None, "calibration": None, "calibration_date": None,
+                "width_cm": m.width_cm, "distance_cm": m.distance_cm, "size_px": None,
+                "gamma": m.gamma or None, "linearize_method": None, "linearized": False}
+    gamma = monitor.getGamma()
+    date = monitor.getCalibDate() if m.name else None
+    return {"name": m.name or None,
+            "calibration": monitor.currentCalibName if m.name else None,
+            "calibration_date": _calibration_date(date),
+            "width_cm": monitor.getWidth(), "distance_cm": monitor.getDistance(),
+            "size_px": [int(v) for v in monitor.getSizePix()],
+            "gamma": m.gamma or (None if gamma is None else np.asarray(gamma).tolist()),
+            "linearize_method": monitor.getLinearizeMethod() if m.name else None,
+            "linearized": m.linearize}
+
+
+def _calibration_date(date: Any) -> str | None:
+    """Monitor Center's calibration date (a time stamp once saved, a struct_time before)."""
+    if isinstance(date, (int, float)):
+        date = time.localtime(date)
+    if isinstance(date, time.struct_time):
+        return time.strftime("%Y-%m-%dT%H:%M:%S", date)
+    return None if date is None else str(date)
+
+
+def linearization(config: Config, monitor: Any) -> np.ndarray | None:
+    """The 256 x 3 lookup table (uint8) that takes each sRGB value to the value this monitor
+    shows at the value's intended luminance (``None`` when ``monitor.linearize`` is off).
+
+    The intended luminance of value v is Lmin + (Lmax - Lmin) * sRGB-decoded v; the value
+    that gives it comes from ``monitor.gamma`` (y = x ** gamma), or else from the Monitor
+    Center calibration through PsychoPy's ``Monitor.linearizeLums`` (its fitted gamma
+    functions, or its measured luminances).
+    """
+    m = config.monitor
+    if not m.linearize:
+        return None
+    from psychopy import monitors
+
+    from toolkit.rendering.textures import srgb_to_linear
+
+    wanted = np.repeat(srgb_to_linear(np.arange(256) / 255.0)[:, None], 3, axis=1)
+    if m.gamma > 0:
+        values = monitors.gammaInvFun(wanted.ravel(), 0.0, 1.0, m.gamma, eq=1).reshape(256, 3)
+    elif m.name and monitor.getLinearizeMethod() in (1, 2, 3, 4) and (
+            monitor.getGamma() is not None or monitor.getLinearizeMethod() == 3):
+        values = monitor.linearizeLums(wanted)
+    else:
+        raise InputError("setting 'monitor.linearize' = true needs the display's gamma: set "
+                         "'monitor.gamma', or name a calibrated Monitor Center monitor in "
+                         "'monitor.name'")
+    values = np.asarray(values, dtype=float)
+    if values.shape != (256, 3) or not np.all(np.isfinite(values)):
+        raise InputError(f"monitor {m.name!r}: its calibration gives no usable luminance "
+                         "function; expected a gamma fit or measured luminances from "
+                         "Monitor Center")
+    return np.clip(np.rint(values * 255.0), 0, 255).astype(np.uint8)
+
+
+def display_size(config: Config, key: tuple[str, str], size: tuple[int, int],
+                 reference_px: int) -> tuple[str, tuple[float, float]]:
+    """The units and size an image of ``size`` pixels is shown at (``key`` is its source and
+    file; fragments are scaled as :class:`Fragments` says, ``reference_px`` being the
+    largest side of the set's trial images)."""
+    s, f = config.stimulus, config.fragments
+    w, h = size
+    if key[0] == "fragments" and f.size > 0:
+        return s.units, (w * f.size / max(w, h), h * f.size / max(w, h))
+    if key[0] == "fragments" and s.size > 0:
+        return s.units, (w * s.size / reference_px, h * s.size / reference_px)
+    if s.size > 0:
+        return s.units, (w * s.size / max(w, h), h * s.size / max(w, h))
+    return "pix", (float(w), float(h))
+
+
+def screen_scale(config: Config, units: str, size: tuple[float, float],
+                 pixels: tuple[int, int], monitor: Any, window_px: tuple[int, int]
+                 ) -> tuple[float, float]:
+    """Screen pixels per image pixel, across and down, of an image of ``pixels`` shown at
+    ``size`` in ``units``."""
+    from psychopy.tools import monitorunittools as mut
+
+    if units == "pix":
+        shown = size
+    elif units == "deg":
+        shown = (float(mut.deg2pix(size[0], monitor)), float(mut.deg2pix(size[1], monitor)))
+    elif units == "cm":
+        shown = (float(mut.cm2pix(size[0], monitor)), float(mut.cm2pix(size[1], monitor)))
+    elif units == "height":
+        shown = (size[0] * window_px[1], size[1] * window_px[1])
+    else:  # norm
+        shown = (size[0] * window_px[0] / 2.0, size[1] * window_px[1] / 2.0)
+    return shown[0] / pixels[0], shown[1] / pixels[1]
+
+
+def check_scaling(config: Config, sizes: Mapping[tuple[str, str], tuple[int, int]],
+                  reference_px: int, monitor: Any, window_px: tuple[int, int]
+                  ) -> dict[str, Any]:
+    """Refuse images that nearest-neighbour sampling would show at a non-integer scale (some
+    rows and columns doubled, others not); with ``stimulus.interpolate`` such a scale is
+    allowed and returned as a warning. Returns the scales found (for the sidecar)."""
+    scales = {}
+    for key, pixels in sizes.items():
+        units, size = display_size(config, key, pixels, reference_px)
+        sx, sy = screen_scale(config, units, size, pixels, monitor, window_px)
+        scales[key] = (round(sx, 6), round(sy, 6))
+    odd = {k: v for k, v in scales.items()
+           if any(abs(c - round(c)) > 1e-3 or round(c) < 1 for c in v)}
+    s = config.stimulus
+    found = sorted(set(scales.values()))
+    record = {"scales": [list(v) for v in found], "pixel_for_pixel": found == [(1.0, 1.0)],
+              "warning": None}
+    if odd:
+        key, (sx, sy) = sorted(odd.items())[0]
+        w, h = sizes[key]
+        what = (f"stimulus.size = {s.size:g} {s.units} shows the {w} x {h}-pixel image {key[1]} "
+                f"at {sx:.3f} x {sy:.3f} screen pixels per image pixel")
+        if not s.interpolate:
+            raise InputError(f"{what}; nearest-neighbour sampling doubles some of its rows "
+                             "and columns and not others. Expected a whole-number scale: "
+                             "build the images at the size shown, set stimulus.size = 0 "
+                             "(pixel for pixel) or a whole multiple of their size, or set "
+                             "stimulus.interpolate = true to filter them")
+        record["warning"] = f"{what}, filtered (linear interpolation)"
+    return record
+
+
+def screen_pixels(config: Config) -> tuple[int, int]:
+    """The resolution of the session's screen (``monitor.width_px`` overrides the width
+    the system reports, keeping its aspect ratio)."""
+    screen_px = _screen_size(config.window.screen)
+    if config.monitor.width_px:
+        w = config.monitor.width_px
+        screen_px = (w, round(w * screen_px[1] / screen_px[0]))
+    return screen_px
+
+
 def probe(config: Config) -> None:
     """Refuse, before anything is written, a display or keyboard that cannot work here: a
     display pyglet cannot open, a screen index it does not have, or a psychtoolbox that does
@@ -186,11 +379,17 @@ class Task:
     capture : path, optional
         Save the back buffer of each onset frame as ``onset-bBB-tTTT.png`` here (for
         checking what is shown; it delays those onsets).
+    hooks : Hooks, optional
+        Called at each image onset, offset and response (:mod:`toolkit.experiment.hooks`).
     """
 
     def __init__(self, config: Config, keys: Mapping[str, str], responder: Responder,
-                 log: Log, capture: str | os.PathLike[str] | None = None) -> None:
+                 log: Log, capture: str | os.PathLike[str] | None = None,
+                 hooks: Hooks | None = None) -> None:
         self.config, self.keys, self.responder, self.log = config, dict(keys), responder, log
+        self.hooks = hooks or Hooks()
+        self.diode: Any = None
+        self.prompt: Any = None
         self.category_of = {k: c for c, k in self.keys.items()}
         self.capture = Path(capture) if capture is not None else None
         self.clocks = _Clocks()
@@ -203,6 +402,12 @@ class Task:
         self.screen_px = (0, 0)
         self.frames = Frames(0, 0, 0, 0)
         self.epoch_offset = 0.0
+        self.monitor: Any = None
+        self.lut: np.ndarray | None = None
+        self.presses: list[Press] = []
+        self._seen: set[tuple[str, float]] = set()
+        self.onsets: dict[int, float] = {}
+        self._marks: list[tuple[float, str, int | None]] = []
 
     # -- opening -------------------------------------------------------------------------
 
@@ -213,24 +418,27 @@ class Task:
             from psychopy import logging as plog
 
             plog.console.setLevel(plog.ERROR)
-            from psychopy import core, monitors, visual
+            from psychopy import core, visual
             from psychopy.hardware import keyboard
         except Exception as exc:  # pyglet raises its own types when there is no display
             raise InputError(f"cannot start PsychoPy: {type(exc).__name__}: {exc}") from None
         self._core, self._visual = core, visual
-        self.screen_px = _screen_size(cfg.window.screen)
-        if cfg.monitor.width_px:
-            w = cfg.monitor.width_px
-            self.screen_px = (w, round(w * self.screen_px[1] / self.screen_px[0]))
-        monitor = monitors.Monitor("embryo-session", width=cfg.monitor.width_cm,
-                                   distance=cfg.monitor.distance_cm)
-        monitor.setSizePix(list(self.screen_px))
+        self.screen_px = screen_pixels(cfg)
+        self.monitor = monitor_for(cfg, self.screen_px)
+        self.lut = linearization(cfg, self.monitor)
+        # The window gets the monitor's geometry only: given a gamma, PsychoPy would load it
+        # into the display's gamma table, on top of (or instead of) the linearisation here.
+        from psychopy import monitors
+
+        geometry = monitors.Monitor("embryo-session", width=self.monitor.getWidth(),
+                                    distance=self.monitor.getDistance(), autoLog=False)
+        geometry.setSizePix(list(self.monitor.getSizePix()))
         try:
             self.win = visual.Window(
                 size=list(cfg.window.size), fullscr=cfg.window.fullscr,
-                screen=cfg.window.screen, units="pix", color=list(cfg.window.color),
-                colorSpace="rgb255", winType="pyglet", monitor=monitor, allowGUI=False,
-                checkTiming=False, gammaErrorPolicy="warn", waitBlanking=True)
+                screen=cfg.window.screen, units="pix", color=self._rgb(cfg.window.color),
+                colorSpace="rgb255", winType="pyglet", monitor=geometry,
+                allowGUI=False, checkTiming=False, gammaErrorPolicy="warn", waitBlanking=True)
         except Exception as exc:
             raise InputError(f"cannot open the PsychoPy window: {type(exc).__name__}: "
                              f"{exc}") from None
@@ -249,12 +457,23 @@ class Task:
         self.frames = Frames.of(cfg, self.refresh_hz)
         self.fixation = visual.TextStim(self.win, text=cfg.stimulus.fixation,
                                         height=cfg.text.height, units="pix",
-                                        color=list(cfg.text.color), colorSpace="rgb255")
+                                        color=self._rgb(cfg.text.color), colorSpace="rgb255")
+        if cfg.photodiode.enabled:
+            d, (w, h) = cfg.photodiode, self.win.size
+            x = (-1 if d.corner.endswith("left") else 1) * (w - d.size_px) / 2
+            y = (-1 if d.corner.startswith("bottom") else 1) * (h - d.size_px) / 2
+            self.diode = visual.Rect(self.win, width=d.size_px, height=d.size_px, pos=(x, y),
+                                     units="pix", fillColor=[0, 0, 0], lineWidth=0,
+                                     colorSpace="rgb255")
         self.feedback = {}
         for category in self.keys:
             for kind in ("correct", "incorrect", "timeout"):
                 text = getattr(cfg.feedback, kind).format(category=category)
-                self.feedback[(kind, category)] = self._text(text)
+                self.feedback[(kind, category)] = self._text(
+                    text, getattr(cfg.feedback, f"{kind}_color"))
+        if cfg.text.prompt:
+            self.prompt = self._text(cfg.text.prompt.format(keys=keys_text(self.keys)))
+            self.prompt.pos = (0, -self.win.size[1] / 2 + 1.5 * cfg.text.height)
         self.responder.attach(self.kb, self.keys, cfg.keys.advance)
 
     def _measure_refresh(self, warmup: int = 10, count: int = 60) -> float:
@@ -268,11 +487,26 @@ class Task:
                              "window.refresh_hz in the config")
         return 1.0 / median
 
-    def _text(self, text: str) -> Any:
+    def _text(self, text: str, color: tuple[int, int, int] | None = None) -> Any:
         t = self.config.text
         return self._visual.TextStim(self.win, text=text, height=t.height, units="pix",
-                                     color=list(t.color), colorSpace="rgb255",
+                                     color=self._rgb(color or t.color), colorSpace="rgb255",
                                      wrapWidth=t.wrap)
+
+    def _rgb(self, color: tuple[int, ...]) -> list[int]:
+        """A 0..255 colour as the window is given it: through the linearisation, if any."""
+        if self.lut is None:
+            return list(color)
+        return [int(self.lut[c, i]) for i, c in enumerate(color)]
+
+    def _linearized(self, image: Any) -> Any:
+        """A PIL image with the linearisation applied to its colour channels."""
+        if self.lut is None:
+            return image
+        table = [int(v) for v in self.lut.T.ravel()]
+        if image.mode == "RGBA":
+            table += list(range(256))
+        return image.point(table)
 
     def preload(self, images: Mapping[tuple[str, str], Any], reference_px: int) -> None:
         """Make an ``ImageStim`` of each decoded image (PIL), and draw each once unseen.
@@ -280,22 +514,17 @@ class Task:
         ``reference_px`` is the largest side of the set's trial images: a fragment shown
         with ``fragments.size = 0`` is scaled as they are.
         """
-        s, f = self.config.stimulus, self.config.fragments
         for key, image in images.items():
-            w, h = image.size
-            if key[0] == "fragments" and f.size > 0:
-                units, size = s.units, (w * f.size / max(w, h), h * f.size / max(w, h))
-            elif key[0] == "fragments" and s.size > 0:
-                units, size = s.units, (w * s.size / reference_px, h * s.size / reference_px)
-            elif s.size > 0:
-                units, size = s.units, (w * s.size / max(w, h), h * s.size / max(w, h))
-            else:
-                units, size = "pix", (float(w), float(h))
-            stim = self._visual.ImageStim(self.win, image=image, units=units, size=size,
-                                          interpolate=s.interpolate)
+            units, size = display_size(self.config, key, image.size, reference_px)
+            stim = self._visual.ImageStim(self.win, image=self._linearized(image), units=units,
+                                          size=size,
+                                          interpolate=self.config.stimulus.interpolate)
             stim.draw()
             self.images[key] = stim
-        for text in (self.fixation, *self.feedback.values()):  # glyphs and shaders, too
+        texts = [self.fixation, *self.feedback.values()]
+        if self.prompt is not None:
+            texts.append(self.prompt)
+        for text in texts:  # glyphs and shaders, too
             text.draw()
         self.win.clearBuffer()
         self.win.flip()  # the first draws of each texture are done before any frame counts
@@ -303,9 +532,17 @@ class Task:
 
     # -- frames and keys -----------------------------------------------------------------
 
-    def _flip(self) -> float:
-        """Flip; returns the frame's time (its swap, or its clock boundary when paced)."""
+    def _photodiode(self, image: bool) -> None:
+        """Draw the photodiode patch (if any): white on an image frame, black otherwise."""
+        if self.diode is not None:
+            self.diode.fillColor = [255, 255, 255] if image else [0, 0, 0]
+            self.diode.draw()
+
+    def _flip(self, image: bool = False) -> float:
+        """Flip (``image``: the frame shows the trial image); returns the frame's time (its
+        swap, or its clock boundary when paced)."""
         c = self.clocks
+        self._photodiode(image)
         t = float(self.win.flip())
         if c.returned is not None:
             c.work.append(t - c.returned)
@@ -335,22 +572,58 @@ class Task:
     def now(self) -> float:
         return float(self._core.getTime())
 
-    def _presses(self, names: list[str]) -> list[Any]:
-        """Key presses among ``names`` since the last call, held or released, by time."""
-        got = (self.kb.getKeys(keyList=names, waitRelease=False)
-               + self.kb.getKeys(keyList=names, waitRelease=True))
-        unique = list({id(k): k for k in got}.values())
-        return sorted(unique, key=lambda k: float(k.tDown))
+    def _mark(self, t: float, during: str, session_trial: int | None = None) -> None:
+        """From time ``t`` on, ``during`` is on screen (for labelling key presses)."""
+        self._marks = [*self._marks[-15:], (t, during, session_trial)]
+
+    def _context(self, t: float) -> tuple[str, int | None]:
+        earlier = [m for m in self._marks if m[0] <= t] or self._marks[:1]
+        return (earlier[-1][1], earlier[-1][2]) if earlier else ("start", None)
+
+    def _presses(self, names: list[str]) -> list[Press]:
+        """Take every key press since the last call (held or released), record each in
+        :attr:`presses`, and return those among ``names``, by time."""
+        got = (self.kb.getKeys(waitRelease=False) + self.kb.getKeys(waitRelease=True))
+        # A key still held when polled comes back once more when it is released.
+        fresh = {(str(k.name), float(k.tDown)): k for k in got}.keys() - self._seen
+        taken = []
+        for name, t in sorted(fresh, key=lambda p: p[1]):
+            self._seen = {p for p in self._seen if p[1] > t - 600.0} | {(name, t)}
+            press = Press(name, t, *self._context(t))
+            self.presses.append(press)
+            if press.key in names:
+                taken.append(press)
+        return taken
+
+    def take_presses(self) -> list[dict[str, Any]]:
+        """The presses recorded since the last call, as the key file's values (times since
+        the Unix epoch; ``since_onset`` from the image onset of the press's trial)."""
+        out = []
+        for p in self.presses:
+            onset = self.onsets.get(p.session_trial) if p.session_trial is not None else None
+            out.append({"session_trial": p.session_trial, "during": p.during, "key": p.key,
+                        "t": p.t + self.epoch_offset,
+                        "since_onset": p.t - onset if onset is not None else None,
+                        "used": p.used})
+        self.presses = []
+        return out
 
     def _check_quit(self) -> None:
-        if self._presses(list(self.config.keys.quit)):
+        quit_presses = self._presses(list(self.config.keys.quit))
+        if quit_presses:
+            quit_presses[0].used = True
             raise Escaped
 
-    def _frames_of(self, stim: Any, n: int) -> None:
-        for _ in range(n):
+    def _frames_of(self, stim: Any, n: int, during: str | None = None,
+                   session_trial: int | None = None, capture: str | None = None) -> None:
+        for i in range(n):
             if stim is not None:
                 stim.draw()
-            self._flip()
+            if i == 0 and capture is not None:
+                self._capture(capture)
+            t = self._flip()
+            if i == 0 and during is not None:
+                self._mark(t, during, session_trial)
             self._check_quit()
             self.responder.tick(self.now())
 
@@ -360,17 +633,22 @@ class Task:
         """Show ``text`` until the advance key (or ``max_s`` seconds)."""
         stim = self._text(text)
         self.clocks.rest()  # making the text is not a frame
-        self.kb.clearEvents()
+        self._check_quit()  # and keys pressed before the screen are recorded as stray
         stim.draw()
+        self._capture(f"screen-{name}")
         shown = self._flip()
-        self.log.write("screen", name=name, waiting_for=self.config.keys.advance)
+        self._mark(shown, f"screen:{name}")
+        self.log.write("screen", name=name, waiting_for=self.config.keys.advance,
+                       **({} if max_s is None else {"or_closes_after_s": f"{max_s:g}"}))
         self.responder.on_screen(name, shown)
         listen = [*self.config.keys.quit, self.config.keys.advance]
         while True:
             for press in self._presses(listen):
-                if press.name in self.config.keys.quit:
+                if press.key in self.config.keys.quit:
+                    press.used = True
                     raise Escaped
-                if float(press.tDown) >= shown:
+                if press.t >= shown:
+                    press.used = True
                     self.log.write("advance", name=name)
                     return
             now = self.now()
@@ -380,20 +658,28 @@ class Task:
             stim.draw()
             self._flip()
 
-    def trial(self, trial: Trial) -> Outcome:
-        """Present one trial and return what happened (see the module docstring)."""
+    def trial(self, trial: Trial, session_trial: int) -> Outcome:
+        """Present one trial (number ``session_trial`` of the session) and return what
+        happened (see the module docstring); its key presses are in :attr:`presses`."""
         stim = self.images[(trial["source"], trial["image"])]
         n = self.frames
+        self._mark(self.now(), "fixation", session_trial)
         self._frames_of(self.fixation, n.fixation)
         self._check_quit()
-        self.kb.clearEvents()
         stim.draw()
+        self._draw_prompt()
         before = self.clocks.returned
         if self.capture is not None:
-            self._save_back_buffer(trial)
+            self._photodiode(True)
+            self._save_back_buffer(f"onset-b{trial['block']:02d}-t{trial['trial']:03d}")
             self.clocks.rest()
             before = None
-        onset = self._flip()
+        onset = self._flip(image=True)
+        self._mark(onset, "image", session_trial)
+        self.onsets[session_trial] = onset
+        event = {**trial, "session_trial": session_trial}
+        if self.hooks.onset is not None:
+            self.hooks.onset(event, onset + self.epoch_offset)
         if before is not None:
             self.clocks.onset_work.append(self.clocks.work[-1])
         self.log.write("onset", block=trial["block"], phase=trial["phase"],
@@ -403,43 +689,72 @@ class Task:
         flips, press = [onset], None
         while True:
             for p in self._presses(listen):
-                if p.name in self.config.keys.quit:
+                if p.key in self.config.keys.quit:
+                    p.used = True
                     raise Escaped
-                if press is None and float(p.tDown) >= onset:
+                if press is None and p.t >= onset:
                     press = p
+                    p.used = True
+                    if self.hooks.response is not None:
+                        self.hooks.response(event, p.key, p.t + self.epoch_offset)
             if press is not None or len(flips) >= n.response:
                 break
             self.responder.tick(self.now())
-            if len(flips) < n.stimulus:
+            showing = len(flips) < n.stimulus
+            if showing:
                 stim.draw()
-            flips.append(self._flip())
+            self._draw_prompt()  # every frame of this loop is in the response window
+            flips.append(self._flip(image=showing))
+            if len(flips) == n.stimulus + 1:
+                self._mark(flips[-1], "blank", session_trial)
+                self._offset(event, flips[-1])
         shown = min(len(flips), n.stimulus)
-        key = press.name if press is not None else None
+        key = press.key if press is not None else None
         response = self.category_of.get(key) if key is not None else None
         after = None
         if trial["feedback"] and n.feedback > 0:
             kind = "timeout" if response is None else (
                 "correct" if response == trial["category"] else "incorrect")
             after = self.feedback[(kind, trial["category"])]
+        # (captured after the offset flip, so that saving it cannot delay the offset)
+        shot = f"feedback-{kind}" if after is not None else None
         if shown == len(flips):  # the image is still on: the next flip takes it off
             if after is not None:
                 after.draw()
             flips.append(self._flip())
+            self._mark(flips[-1], "blank" if after is None else "feedback", session_trial)
+            self._offset(event, flips[-1])
             self._check_quit()
             remaining = n.feedback - 1 if after is not None else 0
         else:
             remaining = n.feedback if after is not None else 0
-        self._frames_of(after, remaining)
+        self._frames_of(after, remaining, "feedback", session_trial, shot)
         intervals = np.diff(flips[: shown + 1])
         dropped = int(np.sum(intervals > DROP_FACTOR / self.refresh_hz))
         self.clocks.stimulus_frames += shown
         self.clocks.stimulus_dropped += dropped
-        rt = float(press.tDown) - onset if press is not None else None
+        rt = press.t - onset if press is not None else None
         self.log.write("response", block=trial["block"], trial=trial["trial"],
                        key=key or "-", rt=f"{rt:.4f}" if rt is not None else "-")
         return Outcome(key, response, rt, onset, flips[shown] - onset, shown, dropped)
 
-    def _save_back_buffer(self, trial: Trial) -> None:
+    def _draw_prompt(self) -> None:
+        """The key reminder, on the frames during which a response is taken."""
+        if self.prompt is not None:
+            self.prompt.draw()
+
+    def _offset(self, event: Trial, t: float) -> None:
+        if self.hooks.offset is not None:
+            self.hooks.offset(event, t + self.epoch_offset)
+
+    def _capture(self, name: str) -> None:
+        """With ``capture``, save the back buffer (the frame about to be shown) as
+        ``name``.png; the time it takes is not a frame's."""
+        if self.capture is not None and not (self.capture / f"{name}.png").exists():
+            self._save_back_buffer(name)
+            self.clocks.rest()
+
+    def _save_back_buffer(self, name: str) -> None:
         assert self.capture is not None
         self.capture.mkdir(parents=True, exist_ok=True)
         image = self.win.getMovieFrame(buffer="back")
@@ -448,8 +763,7 @@ class Task:
 
         buffer = io.BytesIO()  # written whole under its name, or not at all
         image.save(buffer, format="PNG", compress_level=1)
-        write_bytes(self.capture / f"onset-b{trial['block']:02d}-t{trial['trial']:03d}.png",
-                    buffer.getvalue())
+        write_bytes(self.capture / f"{name}.png", buffer.getvalue())
 
     # -- facts for the sidecar -----------------------------------------------------------
 

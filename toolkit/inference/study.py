@@ -14,7 +14,6 @@ The steps the paper's Protocol 6 takes, over the files the earlier stages wrote:
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from collections.abc import Mapping, Sequence
@@ -26,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from toolkit.errors import InputError
+from toolkit.experiment.datafile import sidecars
 from toolkit.inference.informativeness import Selection
 from toolkit.progress import say
 from toolkit.stimset.manifest import Stimulus, StimulusSet
@@ -196,33 +196,35 @@ def read_data(folder: str | Path, stimset: StimulusSet) -> pd.DataFrame:
     root = Path(folder)
     if not root.is_dir():
         raise InputError(f"data folder not found: {root}")
-    files = sorted(root.glob("*_session*.csv"))
-    if not files:
-        raise InputError(f"{root} holds no data files (<participant>_session<N>.csv); "
-                         "expected the experiment's data folder")
+    records = sidecars(root)
+    named = {name for _, r in records for name in (r.get("data_file"), r.get("keys_file"))}
+    stray = [p for p in sorted(root.glob("*.csv")) if p.name not in named]
+    if stray:
+        raise InputError(f"{stray[0]}: no session record names it; expected the JSON the "
+                         "experiment writes beside each data file")
+    if not records:
+        raise InputError(f"{root} holds no data files (session records, <stem>.json, with "
+                         "their <stem>.csv); expected the experiment's data folder")
     expected = {s.image: stimset.files[s.image] for s in stimset.stimuli}
-    sessions = []
-    for path in files:
-        sidecar = path.with_suffix(".json")
-        if not sidecar.is_file():
-            raise InputError(f"{path}: its sidecar {sidecar.name} is missing; expected the "
-                             "JSON the experiment writes beside each data file")
+    sessions_found = []
+    for sidecar, record in records:
+        path = sidecar.with_name(str(record.get("data_file", "")))
         try:
-            record = json.loads(sidecar.read_text(encoding="utf-8"))
             recorded = record["stimulus_set"]["sha256"]
             key = (str(record["participant"]), int(record["session"]))
-        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError,
-                ValueError) as exc:
+        except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{sidecar}: not a session sidecar ({exc})") from None
+        if not path.is_file():
+            raise InputError(f"{sidecar}: its data file {path.name} is missing")
         if recorded != stimset.sha256:
             raise InputError(f"{path} comes from another stimulus set (manifest sha256 "
                              f"{recorded[:12]}..., expected {stimset.sha256[:12]}... of "
                              f"{stimset.root})")
-        sessions.append((key, path, bool(record.get("completed"))))
+        sessions_found.append((key, path, bool(record.get("completed"))))
     tables = []
     # In each participant's order of sessions (session10 sorts after session2), so that
     # trial-by-trial learning follows the order of exposure.
-    for (participant, session), path, completed in sorted(sessions):
+    for (participant, session), path, completed in sorted(sessions_found):
         table = _read_session(path, participant, session)
         shown = table[table["phase"].isin((TRAINING, TEST))]
         for image, sha in zip(shown["image"], shown["image_sha256"], strict=True):
@@ -246,12 +248,11 @@ def observers(folder: str | Path) -> pd.DataFrame:
     simulated observer's own ``true_beta``, ``true_lapse`` and ``true_prior`` (its
     pseudo-count on p(F|C)); NaN for a person, and ``"mixed"`` when the parts differ."""
     rows: dict[str, dict[str, Any]] = {}
-    for sidecar in sorted(Path(folder).glob("*_session*.json")):
+    for sidecar, record in sidecars(folder):
         try:
-            record = json.loads(sidecar.read_text(encoding="utf-8"))
             participant = str(record["participant"])
             parts = [p["responder"] for p in record.get("parts", []) if "responder" in p]
-        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+        except (KeyError, TypeError) as exc:
             raise InputError(f"{sidecar}: not a session sidecar ({exc})") from None
         for responder in parts:
             kind = str(responder.get("kind", "keyboard"))
@@ -288,7 +289,7 @@ def _read_session(path: Path, participant: str, session: int) -> pd.DataFrame:
     table["rt"] = pd.to_numeric(table["rt"])
     level = table["morph_level"]
     table["morph_level"] = pd.to_numeric(level.where(level != ""))
-    table["correct"] = table["correct"].map({"True": True, "False": False, "": None})
+    table["correct"] = table["correct"].map({"1": True, "0": False, "": None})
     return table
 
 
