@@ -555,7 +555,7 @@ with open(sys.argv[5], "w") as fh:
 
 
 def test_hooks_and_the_photodiode_patch_mark_each_onset(stimset, tmp_path):
-    config = write_config(tmp_path / "config.toml",
+    config = write_config(tmp_path / "config.toml", feedback={"duration_s": 0.1, "sound": True},
                           photodiode={"enabled": True, "size_px": 40, "corner": "bottom-left"})
     data, shots, events = tmp_path / "data", tmp_path / "shots", tmp_path / "events.json"
     status, _, err = run([sys.executable, "-c", HOOKED, str(stimset.root), str(config),
@@ -582,6 +582,11 @@ def test_hooks_and_the_photodiode_patch_mark_each_onset(stimset, tmp_path):
         shot = np.asarray(img.convert("RGB")).astype(int)
     assert (shot[-40:, :40] == 255).all()
     assert (shot[-41, :40] == 128).all() and (shot[-40:, 40] == 128).all()
+    # feedback tones asked for: played where an audio device works, else silent and said so
+    sound = sidecar(data / "P01_session1.csv")["parts"][0]["screen"]["sound"]
+    assert sound.startswith("on (") or sound.startswith("unavailable (")
+    if sound.startswith("unavailable"):
+        assert "sound status=unavailable" in (data / "P01_session1.log").read_text()
 
 
 def _dialog_window(process, timeout=30.0):

@@ -196,6 +196,13 @@ class Feedback(_Section):
     correct_color: tuple[int, int, int] = (90, 220, 110)
     incorrect_color: tuple[int, int, int] = (255, 110, 90)
     timeout_color: tuple[int, int, int] = (255, 205, 80)
+    sound: bool = False
+    """Also a tone at the feedback's onset (PsychoPy's sound module): high when correct,
+    low otherwise. Where no audio device works (Xvfb, a lab machine without one) the
+    feedback stays silent, and the log and the sidecar say why."""
+    correct_hz: float = number(880.0, 20.0, 20000.0, "tone of a correct answer, Hz")
+    incorrect_hz: float = number(220.0, 20.0, 20000.0, "tone of a wrong or late answer, Hz")
+    sound_s: float = number(0.15, 0.01, 5.0, "length of the tone, seconds")
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -390,6 +390,8 @@ class Task:
         self.hooks = hooks or Hooks()
         self.diode: Any = None
         self.prompt: Any = None
+        self.tones: dict[str, Any] = {}
+        self.sound = "off"
         self.category_of = {k: c for c, k in self.keys.items()}
         self.capture = Path(capture) if capture is not None else None
         self.clocks = _Clocks()
@@ -471,10 +473,30 @@ class Task:
                 text = getattr(cfg.feedback, kind).format(category=category)
                 self.feedback[(kind, category)] = self._text(
                     text, getattr(cfg.feedback, f"{kind}_color"))
+        self.tones, self.sound = self._tones()
         if cfg.text.prompt:
             self.prompt = self._text(cfg.text.prompt.format(keys=keys_text(self.keys)))
             self.prompt.pos = (0, -self.win.size[1] / 2 + 1.5 * cfg.text.height)
         self.responder.attach(self.kb, self.keys, cfg.keys.advance)
+
+    def _tones(self) -> tuple[dict[str, Any], str]:
+        """The feedback tones, and what became of them: "off", "on (<audio library>)", or
+        "unavailable (<why>)" where PsychoPy's sound module finds no working device."""
+        f = self.config.feedback
+        if not f.sound:
+            return {}, "off"
+        try:
+            from psychopy import sound
+
+            high = sound.Sound(f.correct_hz, secs=f.sound_s)
+            low = sound.Sound(f.incorrect_hz, secs=f.sound_s)
+        except Exception as exc:  # no device: PsychPortAudio and the others raise their own
+            why = f"{type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc) else ''}"
+            status = f"unavailable ({why})"
+            self.log.write("sound", status=status.replace(" ", "_"))
+            return {}, status
+        return ({"correct": high, "incorrect": low, "timeout": low},
+                f"on ({getattr(sound, 'audioLib', '?')})")
 
     def _measure_refresh(self, warmup: int = 10, count: int = 60) -> float:
         """Flips per second of the bare window (the refresh rate when flips sync)."""
@@ -718,6 +740,8 @@ class Task:
             after = self.feedback[(kind, trial["category"])]
         # (captured after the offset flip, so that saving it cannot delay the offset)
         shot = f"feedback-{kind}" if after is not None else None
+        if after is not None and kind in self.tones:  # sounds with the feedback's first flip
+            self.win.callOnFlip(self.tones[kind].play)
         if shown == len(flips):  # the image is still on: the next flip takes it off
             if after is not None:
                 after.draw()
@@ -780,7 +804,7 @@ class Task:
                 "screen_px": list(self.screen_px),
                 "win_type": "pyglet", "stimulus_units": cfg.stimulus.units,
                 "monitor": cfg.monitor.to_dict(),
-                "keyboard_backend": str(self.kb.getBackend())}
+                "keyboard_backend": str(self.kb.getBackend()), "sound": self.sound}
 
     def timing(self) -> dict[str, Any]:
         """Refresh rate, frames per trial part, frame-interval statistics, dropped frames."""
