@@ -13,7 +13,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("export", help="export the sessions for sharing (BIDS)",
                        description="Write the sessions of a data folder in a standard layout "
                                    "for sharing.")
-    inner = p.add_subparsers(dest="format", metavar="FORMAT", required=True)
+    p.epilog = examples("embryo export bids experiments/category_learning/data --out bids/")
+    inner = p.add_subparsers(dest="action", metavar="FORMAT", required=True)
     b = inner.add_parser(
         "bids", help="a BIDS behavioural dataset",
         description="Write DATA's sessions as a BIDS behavioural dataset in OUT (new or "
