@@ -42,6 +42,11 @@ SKIPPED = {
                                 "LocalCluster, tests/cli/test_cli_build.py refuses an "
                                 "address where no scheduler listens",
     ".venv/bin/dask worker": "a server on each worker machine (see dask scheduler)",
+    ".venv/bin/embryo select lineage/ --category K --feature size": "grows the pool until 30 "
+        "members reach a bimodal size, a minute and a half: tests/cli/test_cli_evolve.py::"
+        "test_select_writes_the_extended_lineage_selection_and_figure runs `embryo select` "
+        "on a small lineage, tests/phylogenesis/test_distribution.py the bimodal target and "
+        "the growing pool",
     ".venv/bin/embryo build stimuli/recipes/bimodal-size.toml": "120 images of the Figure-3 "
         "lineage, minutes: tests/stimset/test_sizes.py builds the same kind of targets on a "
         "small recipe and checks them on the masks",

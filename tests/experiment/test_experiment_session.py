@@ -556,7 +556,8 @@ with open(sys.argv[5], "w") as fh:
 
 def test_hooks_and_the_photodiode_patch_mark_each_onset(stimset, tmp_path):
     config = write_config(tmp_path / "config.toml", feedback={"duration_s": 0.1, "sound": True},
-                          photodiode={"enabled": True, "size_px": 40, "corner": "bottom-left"})
+                          photodiode={"enabled": True, "size_px": 40, "corner": "bottom-left"},
+                          text={"end_s": 0.2, "examples": True})
     data, shots, events = tmp_path / "data", tmp_path / "shots", tmp_path / "events.json"
     status, _, err = run([sys.executable, "-c", HOOKED, str(stimset.root), str(config),
                           str(data), str(shots), str(events)], tmp_path / "proc")
@@ -582,8 +583,20 @@ def test_hooks_and_the_photodiode_patch_mark_each_onset(stimset, tmp_path):
         shot = np.asarray(img.convert("RGB")).astype(int)
     assert (shot[-40:, :40] == 255).all()
     assert (shot[-41, :40] == 128).all() and (shot[-40:, 40] == 128).all()
+    # the instructions' examples: each category's first training image, listed as exposures
+    part = sidecar(data / "P01_session1.csv")["parts"][0]
+    first = {c: got[(got["phase"] == "training") & (got["category"] == c)].iloc[0]
+             for c in ("K", "L")}
+    assert [(e["category"], e["image"], e["image_sha256"], e["shown"]) for e in
+            part["examples"]] == [(c, first[c]["image"], first[c]["image_sha256"], 1)
+                                  for c in ("K", "L")]
+    with Image.open(shots / "screen-instructions.png") as img:
+        screen = np.asarray(img.convert("RGB")).astype(int)
+    below = np.all(np.abs(screen[300:] - BACKGROUND) <= 2, axis=2)  # the images' own ground
+    assert below[:, :400].sum() > 1000 and below[:, 400:].sum() > 1000
+    assert not np.all(np.abs(screen[:300] - BACKGROUND) <= 2, axis=2).any()
     # feedback tones asked for: played where an audio device works, else silent and said so
-    sound = sidecar(data / "P01_session1.csv")["parts"][0]["screen"]["sound"]
+    sound = part["screen"]["sound"]
     assert sound.startswith("on (") or sound.startswith("unavailable (")
     if sound.startswith("unavailable"):
         assert "sound status=unavailable" in (data / "P01_session1.log").read_text()

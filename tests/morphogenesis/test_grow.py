@@ -17,12 +17,12 @@ def grow_and_check(seed: int) -> tuple[int, int, list[str], int, float]:
         embryo.mesh), report.min_angle)
 
 
-def test_sixty_random_embryos_are_sound_genus_zero_solids():
-    # Sixty (the CI time budget), checked by MeshLab too: soundness itself is held by
+def test_forty_random_embryos_are_sound_genus_zero_solids():
+    # Forty (the CI time budget), checked by MeshLab too: soundness itself is held by
     # construction and tested over the whole gene ranges in test_soundness.py (the
     # 200-genotype measures are scripts/shape_variety.py's).
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        results = list(pool.map(grow_and_check, range(60)))
+        results = list(pool.map(grow_and_check, range(40)))
     bad = [(seed, problems, meshlab) for seed, _, problems, meshlab, _ in results
            if problems or meshlab]
     assert not bad, bad

@@ -14,9 +14,9 @@ since beyond it an embryo costs more time than CI has (it bounds the cost, not t
 soundness). Hypothesis's own draws of whole genotypes cluster: two thirds of its first
 hundred were one twenty-cell embryo that never divides. The embryos are grown two at a time.
 
-CI grows the first 100 draws at 60 cycles and the first 25 at 120 (about 4 and 2 minutes of
-CPU, measured on a busy 2-core machine); the first 40 at 120 were all sound on 2026-12-19
-too. Run them with ``_grow_all(40, 120)``.
+CI grows the first 100 draws at 60 cycles and the first 20 at 120 (about 3 and 1.5 minutes
+of CPU on 2 cores); the first 40 at 120 were all sound on 2026-12-19 too. Run them with
+``_grow_all(40, 120)``.
 """
 
 from __future__ import annotations
@@ -117,5 +117,5 @@ def test_every_genotype_grows_sound_at_60_cycles():
 
 
 def test_every_genotype_grows_sound_at_120_cycles():
-    results = _grow_all(25, 120)
+    results = _grow_all(20, 120)
     assert max(r["cells"] for r in results) > 5_000

@@ -11,10 +11,13 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from toolkit.cli.usage import Parser, examples
-from toolkit.experiment.hooks import Hooks
 from toolkit.progress import say
+
+if TYPE_CHECKING:  # the experiment package loads only when a session runs
+    from toolkit.experiment.hooks import Hooks
 
 DESCRIPTION = (
     "Run one session of the category-learning experiment on the stimulus set STIMULI: "

@@ -236,6 +236,11 @@ class Text(_Section):
     prompt: str = "{keys}"
     """The key reminder at the bottom of the window while a response is taken (empty:
     none)."""
+    examples: bool = False
+    """The instructions also show one image of each category, captioned with the category
+    and its key: the first of the participant's own training images of it. They are
+    exposures the participant sees with their category: the sidecar lists them (with
+    their sha256) and the log says when; p(F|C) counts only the training trials."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -384,6 +384,19 @@ def _reference_size(trials: Sequence[design.Trial], images: Mapping[tuple[str, s
     return 1
 
 
+def _examples(trials: Sequence[design.Trial], keys: Mapping[str, str]
+              ) -> list[tuple[design.Trial, str]]:
+    """The instructions' example of each category (its first training trial in the
+    schedule), with its caption."""
+    out = []
+    for category, key in keys.items():
+        first = next((t for t in trials if t["phase"] == "training"
+                      and t["category"] == category), None)
+        if first is not None:
+            out.append((first, f"{category}: {key.upper() if len(key) == 1 else key}"))
+    return out
+
+
 def _fresh_seed() -> int:
     entropy = np.random.SeedSequence().entropy
     assert isinstance(entropy, int)
@@ -475,12 +488,16 @@ def _present(participant: str, session: int, part: int, stimset: StimulusSet,
 
     try:
         remaining = trials[point.position:]
-        images = load_images(remaining, stimset, fragment_root)
+        examples = _examples(trials, chosen.keys) if cfg.text.examples else []
+        images = load_images([*remaining, *(t for t, _ in examples)], stimset, fragment_root)
         reference = _reference_size(trials, images, stimset)
         task.open()
         part_record["screen"] = task.screen()
         part_record["responder"] = responder.describe()
-        task.preload(images, reference)
+        task.preload(images, reference, [((t["source"], t["image"]), c) for t, c in examples])
+        part_record["examples"] = [
+            {"category": t["category"], "stimulus": t["stimulus"], "image": t["image"],
+             "image_sha256": t["image_sha256"], "shown": 0} for t, _ in examples]
         save()
         trials = _loop(task, trials, point.position, rows, out, responder, record,
                        part_record, participant, session, part, cfg, chosen, save, facts,
@@ -531,7 +548,13 @@ def _loop(task: Any, trials: list[design.Trial], position: int, rows: list[dict[
     while i < len(trials):
         trial = trials[i]
         if trial["phase"] != shown_phase:
-            task.wait(*screens[trial["phase"]])
+            examples = trial["phase"] == "training" and bool(part_record["examples"])
+            if examples:
+                for e in part_record["examples"]:
+                    e["shown"] += 1
+                    task.log.write("example", category=e["category"], stimulus=e["stimulus"])
+                save()
+            task.wait(*screens[trial["phase"]], examples=examples)
             save_presses()
             shown_phase = trial["phase"]
         outcome = task.trial(trial, i + 1)

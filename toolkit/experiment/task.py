@@ -34,7 +34,7 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -274,19 +274,17 @@ def display_size(config: Config, key: tuple[str, str], size: tuple[int, int],
     return "pix", (float(w), float(h))
 
 
-def screen_scale(config: Config, units: str, size: tuple[float, float],
-                 pixels: tuple[int, int], monitor: Any, window_px: tuple[int, int]
-                 ) -> tuple[float, float]:
+def screen_scale(units: str, size: tuple[float, float], pixels: tuple[int, int],
+                 monitor: Any, window_px: tuple[int, int]) -> tuple[float, float]:
     """Screen pixels per image pixel, across and down, of an image of ``pixels`` shown at
-    ``size`` in ``units``."""
-    from psychopy.tools import monitorunittools as mut
+    ``size`` in ``units`` (``monitor``: PsychoPy's, needed for degrees and cm only)."""
+    if units in ("deg", "cm"):
+        from psychopy.tools import monitorunittools as mut
 
-    if units == "pix":
+        convert = mut.deg2pix if units == "deg" else mut.cm2pix
+        shown = (float(convert(size[0], monitor)), float(convert(size[1], monitor)))
+    elif units == "pix":
         shown = size
-    elif units == "deg":
-        shown = (float(mut.deg2pix(size[0], monitor)), float(mut.deg2pix(size[1], monitor)))
-    elif units == "cm":
-        shown = (float(mut.cm2pix(size[0], monitor)), float(mut.cm2pix(size[1], monitor)))
     elif units == "height":
         shown = (size[0] * window_px[1], size[1] * window_px[1])
     else:  # norm
@@ -303,7 +301,7 @@ def check_scaling(config: Config, sizes: Mapping[tuple[str, str], tuple[int, int
     scales = {}
     for key, pixels in sizes.items():
         units, size = display_size(config, key, pixels, reference_px)
-        sx, sy = screen_scale(config, units, size, pixels, monitor, window_px)
+        sx, sy = screen_scale(units, size, pixels, monitor, window_px)
         scales[key] = (round(sx, 6), round(sy, 6))
     odd = {k: v for k, v in scales.items()
            if any(abs(c - round(c)) > 1e-3 or round(c) < 1 for c in v)}
@@ -392,6 +390,7 @@ class Task:
         self.prompt: Any = None
         self.tones: dict[str, Any] = {}
         self.sound = "off"
+        self.examples: list[Any] = []
         self.category_of = {k: c for c, k in self.keys.items()}
         self.capture = Path(capture) if capture is not None else None
         self.clocks = _Clocks()
@@ -530,11 +529,13 @@ class Task:
             table += list(range(256))
         return image.point(table)
 
-    def preload(self, images: Mapping[tuple[str, str], Any], reference_px: int) -> None:
+    def preload(self, images: Mapping[tuple[str, str], Any], reference_px: int,
+                examples: Sequence[tuple[tuple[str, str], str]] = ()) -> None:
         """Make an ``ImageStim`` of each decoded image (PIL), and draw each once unseen.
 
         ``reference_px`` is the largest side of the set's trial images: a fragment shown
-        with ``fragments.size = 0`` is scaled as they are.
+        with ``fragments.size = 0`` is scaled as they are. ``examples`` are the images (and
+        their captions) the instructions show, in a row under the text.
         """
         for key, image in images.items():
             units, size = display_size(self.config, key, image.size, reference_px)
@@ -543,7 +544,20 @@ class Task:
                                           interpolate=self.config.stimulus.interpolate)
             stim.draw()
             self.images[key] = stim
-        texts = [self.fixation, *self.feedback.values()]
+        w, h = self.win.size
+        side = min(256.0, 0.8 * w / max(len(examples), 1), 0.35 * h)
+        self.examples = []
+        for i, (key, caption) in enumerate(examples):
+            image = images[key]
+            x, y = (i - (len(examples) - 1) / 2) * 1.25 * side, -0.2 * h
+            scale = side / max(image.size)
+            picture = self._visual.ImageStim(
+                self.win, image=self._linearized(image), units="pix", pos=(x, y),
+                size=(image.size[0] * scale, image.size[1] * scale), interpolate=True)
+            label = self._text(caption)
+            label.pos = (x, y - side / 2 - self.config.text.height)
+            self.examples += [picture, label]
+        texts = [self.fixation, *self.feedback.values(), *self.examples]
         if self.prompt is not None:
             texts.append(self.prompt)
         for text in texts:  # glyphs and shaders, too
@@ -651,12 +665,18 @@ class Task:
 
     # -- screens and trials --------------------------------------------------------------
 
-    def wait(self, name: str, text: str, max_s: float | None = None) -> None:
-        """Show ``text`` until the advance key (or ``max_s`` seconds)."""
-        stim = self._text(text)
+    def wait(self, name: str, text: str, max_s: float | None = None,
+             examples: bool = False) -> None:
+        """Show ``text`` (with ``examples``: above the example images of :meth:`preload`)
+        until the advance key (or ``max_s`` seconds)."""
+        parts = [self._text(text)]
+        if examples and self.examples:
+            parts[0].pos = (0, 0.22 * self.win.size[1])
+            parts += self.examples
         self.clocks.rest()  # making the text is not a frame
         self._check_quit()  # and keys pressed before the screen are recorded as stray
-        stim.draw()
+        for part in parts:
+            part.draw()
         self._capture(f"screen-{name}")
         shown = self._flip()
         self._mark(shown, f"screen:{name}")
@@ -677,7 +697,8 @@ class Task:
             if max_s is not None and now - shown >= max_s:
                 return
             self.responder.tick(now)
-            stim.draw()
+            for part in parts:
+                part.draw()
             self._flip()
 
     def trial(self, trial: Trial, session_trial: int) -> Outcome:
