@@ -88,17 +88,13 @@ def export_bids(data: str | Path, stimset: Any, out: str | Path, incomplete: boo
     """
     from toolkit import __version__
     from toolkit.experiment.datafile import sidecars
-    from toolkit.inference.study import observers, read_data
+    from toolkit.inference.study import finished_sessions, observers, read_data
 
     trials = read_data(data, stimset)  # every check the analysis makes
     records = {(str(r["participant"]), int(r["session"])): r for _, r in sidecars(data)}
-    left_out = []
+    left_out: list[str] = []
     if not incomplete:
-        for key, record in sorted(records.items()):
-            if not record.get("completed"):
-                left_out.append(f"{key[0]} session {key[1]} did not finish; left out "
-                                "(--incomplete exports what it has)")
-        trials = trials[trials["completed"].astype(bool)]
+        trials, left_out = finished_sessions(trials, "exports")
     if trials.empty:
         raise InputError(f"{data}: no session to export" + ("" if incomplete else
                          " (--incomplete includes sessions that did not finish)"))

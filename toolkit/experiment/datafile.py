@@ -236,16 +236,22 @@ def open_keys(csv_path: str | Path) -> DataFile:
     path = keys_path(csv_path)
     if not path.exists():
         return DataFile.create(path, KEY_COLUMNS)
-    data = path.read_bytes()
-    complete = len(data[: data.rfind(b"\n") + 1])
-    if complete != len(data):
-        with open(path, "r+b") as fh:
-            fh.truncate(complete)
-            os.fsync(fh.fileno())
-    if complete == 0:
+    if not _complete_lines(path, path.read_bytes(), repair=True):
         path.unlink()
         return DataFile.create(path, KEY_COLUMNS)
     return DataFile.append_to(path, KEY_COLUMNS)
+
+
+def _complete_lines(path: Path, data: bytes, repair: bool) -> bytes:
+    """``data`` (the bytes of ``path``) up to its last line end; with ``repair`` the file is
+    cut there too, so the line a kill interrupted is not appended to."""
+    complete = data[: data.rfind(b"\n") + 1]
+    if len(complete) != len(data) and repair:
+        with open(path, "r+b") as fh:
+            fh.truncate(len(complete))
+            fh.flush()
+            os.fsync(fh.fileno())
+    return complete
 
 
 def read_rows(path: str | Path, participant: str, session: int,
@@ -262,12 +268,7 @@ def read_rows(path: str | Path, participant: str, session: int,
     if data.startswith(b"\xef\xbb\xbf"):
         raise DataError(f"{path} starts with a byte-order mark; expected a file written by "
                         "this toolkit")
-    complete = data[: data.rfind(b"\n") + 1]
-    if len(complete) != len(data) and repair:
-        with open(path, "r+b") as fh:
-            fh.truncate(len(complete))
-            fh.flush()
-            os.fsync(fh.fileno())
+    complete = _complete_lines(path, data, repair)
     try:
         text = complete.decode("utf-8")
     except UnicodeDecodeError as exc:

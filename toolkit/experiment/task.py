@@ -427,13 +427,16 @@ class Task:
         self.screen_px = screen_pixels(cfg)
         self.monitor = monitor_for(cfg, self.screen_px)
         self.lut = linearization(cfg, self.monitor)
-        # The window gets the monitor's geometry only: given a gamma, PsychoPy would load it
-        # into the display's gamma table, on top of (or instead of) the linearisation here.
-        from psychopy import monitors
+        # The window gets a Monitor Center monitor's geometry only: given a gamma, PsychoPy
+        # would load it into the display's gamma table, on top of (or instead of) the
+        # linearisation here. The config's own monitor has geometry only already.
+        geometry = self.monitor
+        if cfg.monitor.name:
+            from psychopy import monitors
 
-        geometry = monitors.Monitor("embryo-session", width=self.monitor.getWidth(),
-                                    distance=self.monitor.getDistance(), autoLog=False)
-        geometry.setSizePix(list(self.monitor.getSizePix()))
+            geometry = monitors.Monitor("embryo-session", width=self.monitor.getWidth(),
+                                        distance=self.monitor.getDistance(), autoLog=False)
+            geometry.setSizePix(list(self.monitor.getSizePix()))
         try:
             self.win = visual.Window(
                 size=list(cfg.window.size), fullscr=cfg.window.fullscr,

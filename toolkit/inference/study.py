@@ -465,17 +465,23 @@ def analyze_study(data: str | Path, stimset: StimulusSet, selection: Selection,
     return path
 
 
+def finished_sessions(trials: pd.DataFrame, verb: str) -> tuple[pd.DataFrame, list[str]]:
+    """The trials of the sessions that finished, and a line for each session left out,
+    saying what ``--incomplete`` would do instead (``verb``: "analyses", "exports")."""
+    lines = []
+    sessions = trials.groupby(["participant", "session"], sort=True)["completed"]
+    for (participant, session), done in sessions:
+        if not done.all():
+            lines.append(f"{participant} session {session} did not finish ({len(done)} "
+                         f"trials on disk); left out (--incomplete {verb} what it has)")
+    return trials[trials["completed"].astype(bool)], lines
+
+
 def _analysable(trials: pd.DataFrame, incomplete: bool) -> tuple[pd.DataFrame, list[str]]:
     """The trials to analyse, and a line for each session or participant left out."""
-    lines = []
+    lines: list[str] = []
     if not incomplete:
-        sessions = trials.groupby(["participant", "session"], sort=True)["completed"]
-        for (participant, session), done in sessions:
-            if not done.all():
-                lines.append(f"{participant} session {session} did not finish "
-                             f"({len(done)} trials on disk); left out (--incomplete analyses "
-                             "what it has)")
-        trials = trials[trials["completed"].astype(bool)]
+        trials, lines = finished_sessions(trials, "analyses")
     for participant, mine in trials.groupby("participant", sort=True):
         phases = set(mine["phase"])
         if not {TRAINING, TEST} <= phases:
