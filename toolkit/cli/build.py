@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from toolkit.cli.usage import examples
 from toolkit.progress import say
@@ -34,7 +35,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from toolkit.stimset.build import build
     from toolkit.stimset.executors import Dask, Local
-    from toolkit.stimset.measures import size_spread
+    from toolkit.stimset.measures import measure_spread
     from toolkit.stimset.recipe import read_recipe
 
     source = read_recipe(args.recipe, seed=args.seed)
@@ -46,10 +47,29 @@ def run(args: argparse.Namespace) -> int:
     say(f"{args.out}: stimulus set '{stimset.name}' (seed {stimset.seed}), "
         f"{len(stimset.stimuli)} images ({counts}) on {ran_on}; manifest sha256 "
         f"{stimset.sha256[:12]}")
+    targets = {c.name: c.photometric for c in source.recipe.categories}
     for category in stimset.categories:
-        d = size_spread(stimset.select(category))
+        d = measure_spread(stimset.select(category))
         if d is not None:
             say(f"  {category}: image size (sqrt of mask area) mean {d['mean']:.1f} px, CV "
                 f"{d['cv']:.3f}, bimodality coefficient {d['bimodality']:.2f}, two groups "
                 f"{d['modes_ratio']:.2f}x apart")
+        for name in targets.get(category, ()):
+            say(f"  {category}: {photometric_summary(stimset, category, name)}")
     return 0
+
+
+def photometric_summary(stimset: Any, category: str, name: str) -> str:
+    """One line on how a category's images met its ``luminance`` or ``contrast`` target."""
+    from toolkit.stimset.measures import measure_spread
+
+    wanted = {e.id: e.targets[name] for e in stimset.exemplars if name in e.targets}
+    shown = [s for s in stimset.select(category) if s.exemplar in wanted]
+    misses = [abs(s.measures[f"object_{name}"] - wanted[s.exemplar]) for s in shown]
+    d = measure_spread(shown, f"object_{name}")
+    spread = "" if d is None else (f"mean {d['mean']:.3f}, CV {d['cv']:.3f}, bimodality "
+                                   f"coefficient {d['bimodality']:.2f}, two groups "
+                                   f"{d['modes_ratio']:.2f}x apart; ")
+    close = sum(m <= 0.01 for m in misses)
+    return (f"object {name} {spread}{close} of {len(shown)} images within 0.01 of their "
+            f"exemplar's target (largest miss {max(misses, default=0.0):.3f})")

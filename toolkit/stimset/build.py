@@ -8,8 +8,10 @@ A build has three stages, each resumable:
 2. *Images*: one task per exemplar renders all of its images, each with the viewpoint, size
    and texture seed drawn from ``SeedSequence(seed, spawn_key=(3, category, exemplar,
    view))`` (a continuum's levels, sharing their views, from ``spawn_key=(6, continuum,
-   view))``; an ``image_size`` target's sizes from ``spawn_key=(5, category, role)``), and
-   measures them and the exemplar's mesh (:mod:`toolkit.stimset.measures`). Tasks run on
+   view))``; the values of an ``image_size``, ``luminance`` or ``contrast`` target from
+   ``spawn_key=(5, 7 or 8, category, role)``, a luminance or contrast reached by relighting
+   each view, :mod:`toolkit.stimset.photometry`), and measures them and the exemplar's mesh
+   (:mod:`toolkit.stimset.measures`). Tasks run on
    the executor; their PNG bytes come back here and are written as they arrive, each task's
    hashes and measures recorded in ``.build/done/``.
 3. *Manifest*: contact sheets per category and the set's report page
@@ -28,6 +30,7 @@ holds an operating-system lock on its folder: a second build into it is refused 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from dataclasses import asdict, dataclass, replace
@@ -56,7 +59,9 @@ STATE = ".build"
 """The folder of an unfinished build's state, inside the set's folder."""
 
 # Spawn keys under the set's seed: one stream per purpose, so no draw shifts another.
-_ROLES, _VIEWS, _PCA, _SIZES, _CONTINUUM_VIEWS = 2, 3, 4, 5, 6
+_ROLES, _VIEWS, _PCA, _SIZES, _CONTINUUM_VIEWS, _LUMINANCE, _CONTRAST = 2, 3, 4, 5, 6, 7, 8
+_TARGETS = {"image_size": _SIZES, "luminance": _LUMINANCE, "contrast": _CONTRAST}
+"""The per-exemplar targets a category may set, with the spawn key of each one's draws."""
 
 
 class BuildError(InputError):
@@ -73,6 +78,8 @@ class ExemplarTask:
     stimuli: tuple[tuple[str, dict[str, Any], dict[str, Any] | None], ...]
     """(stimulus id, scene as a dict with absolute image paths, the clean scene of a
     camouflaged one or ``None``), in order."""
+    photometry: tuple[tuple[str, float], ...] = ()
+    """The ``luminance`` and ``contrast`` every image of it is to be lit to show."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +94,8 @@ class Rendered:
     """Per stimulus id, what its image shows (:func:`toolkit.stimset.measures.image_measures`)."""
     features: dict[str, float]
     """The exemplar's mesh features (:func:`toolkit.phylogenesis.features.measure`)."""
+    lighting: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    """Per stimulus id of a relit image, the lighting it was rendered with."""
 
 
 def render_exemplar(task: ExemplarTask) -> Rendered:
@@ -95,18 +104,28 @@ def render_exemplar(task: ExemplarTask) -> Rendered:
     from toolkit.rendering.renderer import render
     from toolkit.rendering.scene import Scene
     from toolkit.stimset.measures import image_measures
+    from toolkit.stimset.photometry import fit_lighting
 
     mesh = Mesh(task.vertices, task.faces)
-    images, measures, clean = [], {}, {}
+    images, measures, clean, lighting = [], {}, {}, {}
     for stimulus_id, record, clean_record in task.stimuli:
         scene = Scene.from_dict(record)
+        if task.photometry:
+            # Lit as the plain scene would be (a camouflaged image is lit as its clean
+            # render), so that what is targeted is the object, not the clutter.
+            plain = Scene.from_dict(clean_record) if clean_record is not None else scene
+            relit, _ = fit_lighting(mesh, plain, **dict(task.photometry))
+            scene = replace(scene, lighting=relit.lighting)
+            lighting[stimulus_id] = relit.lighting.to_dict()
         rendering = render(mesh, scene)
         images.append((stimulus_id, rendering.png(), rendering.mask_png()))
         measures[stimulus_id] = image_measures(rendering.image, rendering.coverage,
                                                scene.size.monitor)
         if clean_record is not None:
-            clean[stimulus_id] = render(mesh, Scene.from_dict(clean_record)).png()
-    return Rendered(images=images, clean=clean, measures=measures, features=measure(mesh))
+            plain = Scene.from_dict(clean_record)
+            clean[stimulus_id] = render(mesh, replace(plain, lighting=scene.lighting)).png()
+    return Rendered(images=images, clean=clean, measures=measures, features=measure(mesh),
+                    lighting=lighting)
 
 
 def build(source: RecipeFile, out: str | Path, executor: Executor) -> StimulusSet:
@@ -156,9 +175,13 @@ def _build(source: RecipeFile, out: Path, identity: dict[str, Any], executor: Ex
         return finished
     remove_parts(out)  # unfinished writes of a killed build: never part of the set
     exemplars, meshes, extra = _exemplars(source, out, identity, executor)
+    targets = _targets(recipe, exemplars)
+    exemplars = [replace(e, targets=targets.get(e.id, {})) for e in exemplars]
     stimuli, tasks = _plan(source, exemplars, meshes)
-    measures, features = _render(out, tasks, executor)
-    stimuli = [replace(s, measures=measures[s.id]) for s in stimuli]
+    measures, features, lighting = _render(out, tasks, executor)
+    stimuli = [replace(s, measures=measures[s.id],
+                       scene={**s.scene, "lighting": lighting[s.id]} if s.id in lighting
+                       else s.scene) for s in stimuli]
     exemplars = [replace(e, features=features[e.id]) for e in exemplars]
     names = [c.name for c in recipe.categories]
     extra += _sheets(out, recipe.name, names, exemplars, stimuli)
@@ -442,7 +465,6 @@ def _plan(source: RecipeFile, exemplars: list[Exemplar], meshes: dict[str, Mesh]
     counters: dict[str, int] = {}
     stimuli: list[Stimulus] = []
     tasks: list[ExemplarTask] = []
-    extents = _image_sizes(recipe, exemplars)
     for exemplar in exemplars:
         ci = index[exemplar.category]
         ei = counters[exemplar.category] = counters.get(exemplar.category, -1) + 1
@@ -460,8 +482,8 @@ def _plan(source: RecipeFile, exemplars: list[Exemplar], meshes: dict[str, Mesh]
             fill, degrees = rng.uniform(*vary.fill), rng.uniform(*vary.degrees)
             size = replace(base.size, fill=fill,
                            degrees=degrees if vary.degrees[1] > 0 else base.size.degrees)
-            if exemplar.id in extents:
-                extent = extents[exemplar.id]
+            if "image_size" in exemplar.targets:
+                extent = exemplar.targets["image_size"]
                 size = replace(base.size, pixels=extent, degrees=0.0)
                 if rendering.size_unit == "degrees":
                     size = replace(base.size, pixels=0.0, degrees=extent)
@@ -483,33 +505,40 @@ def _plan(source: RecipeFile, exemplars: list[Exemplar], meshes: dict[str, Mesh]
                                     key, scene.to_dict(), clean=clean_path))
             jobs.append((stimulus_id, _with_paths(scene.to_dict(), source), clean))
         mesh = meshes[exemplar.id]
-        tasks.append(ExemplarTask(exemplar.id, mesh.vertices, mesh.faces, tuple(jobs)))
+        photometry = tuple((k, v) for k, v in exemplar.targets.items() if k != "image_size")
+        tasks.append(ExemplarTask(exemplar.id, mesh.vertices, mesh.faces, tuple(jobs),
+                                  photometry))
     return stimuli, tasks
 
 
-def _image_sizes(recipe: SetRecipe, exemplars: list[Exemplar]) -> dict[str, float]:
-    """The largest extent of each exemplar of a category with an ``image_size`` target.
+def _targets(recipe: SetRecipe, exemplars: list[Exemplar]) -> dict[str, dict[str, float]]:
+    """Per exemplar, the values its category's per-exemplar targets (``image_size``,
+    ``luminance``, ``contrast``) give it.
 
-    The exemplars of each role take the target's quantiles at ``(i + 0.5) / n`` in an order
-    drawn from the set's seed, so that training and test exemplars each follow the target
-    as closely as ``n`` values can (a Kolmogorov-Smirnov distance of ``1 / 2n``).
+    For each target, the exemplars of each role take its quantiles at ``(i + 0.5) / n`` in
+    an order drawn from the set's seed, so that training and test exemplars each follow the
+    target as closely as ``n`` values can (a Kolmogorov-Smirnov distance of ``1 / 2n``).
+    Morphs keep the scene's own size and light.
     """
-    from toolkit.phylogenesis.selection import quantile
+    from toolkit.phylogenesis.selection import Target, quantile
 
-    extents: dict[str, float] = {}
+    out: dict[str, dict[str, float]] = {}
     for ci, category in enumerate(recipe.categories):
-        if not category.sized:
-            continue
-        for ri, role in enumerate(ROLES):
-            ids = [e.id for e in exemplars if e.category == category.name and e.role == role
-                   and e.morph_level is None]  # morphs keep the scene's own size
-            if not ids:
+        for name, key in _TARGETS.items():
+            target = getattr(category, name)
+            if target == Target():
                 continue
-            values = quantile(category.image_size, (np.arange(len(ids)) + 0.5) / len(ids))
-            order = np.random.default_rng(np.random.SeedSequence(
-                recipe.seed, spawn_key=(_SIZES, ci, ri))).permutation(len(ids))
-            extents.update(zip(ids, values[order].tolist(), strict=True))
-    return extents
+            for ri, role in enumerate(ROLES):
+                ids = [e.id for e in exemplars if e.category == category.name
+                       and e.role == role and e.morph_level is None]
+                if not ids:
+                    continue
+                values = quantile(target, (np.arange(len(ids)) + 0.5) / len(ids))
+                order = np.random.default_rng(np.random.SeedSequence(
+                    recipe.seed, spawn_key=(key, ci, ri))).permutation(len(ids))
+                for exemplar_id, value in zip(ids, values[order].tolist(), strict=True):
+                    out.setdefault(exemplar_id, {})[name] = value
+    return out
 
 
 def _with_paths(scene: dict[str, Any], source: RecipeFile) -> dict[str, Any]:
@@ -521,9 +550,11 @@ def _with_paths(scene: dict[str, Any], source: RecipeFile) -> dict[str, Any]:
 
 
 def _render(out: Path, tasks: list[ExemplarTask], executor: Executor
-            ) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, float]]]:
-    """Render every task not already done; the measures of every image and the features of
-    every exemplar (kept, with the files' hashes, in each task's record)."""
+            ) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, float]],
+                       dict[str, dict[str, Any]]]:
+    """Render every task not already done; the measures of every image, the features of
+    every exemplar and the lighting of every relit image (kept, with the files' hashes, in
+    each task's record)."""
     from toolkit.io import write_bytes, write_text
 
     def record(task: ExemplarTask) -> Path:
@@ -538,6 +569,7 @@ def _render(out: Path, tasks: list[ExemplarTask], executor: Executor
 
     measures: dict[str, dict[str, Any]] = {}
     features: dict[str, dict[str, float]] = {}
+    lighting: dict[str, dict[str, Any]] = {}
     pending = []
     for task in tasks:
         done = finished(task)
@@ -546,6 +578,7 @@ def _render(out: Path, tasks: list[ExemplarTask], executor: Executor
         else:
             measures.update(done["measures"])
             features[task.exemplar] = done["features"]
+            lighting.update(done.get("lighting", {}))
     results = executor.imap(render_exemplar, pending, "rendering")
     for task, rendered in zip(pending, results, strict=True):
         hashes = {}
@@ -559,10 +592,12 @@ def _render(out: Path, tasks: list[ExemplarTask], executor: Executor
                 write_bytes(out / relative, data)
                 hashes[relative] = _sha256(data)
         write_text(record(task), json.dumps({"sha256": hashes, "measures": rendered.measures,
-                                             "features": rendered.features}, indent=1) + "\n")
+                                             "features": rendered.features,
+                                             "lighting": rendered.lighting}, indent=1) + "\n")
         measures.update(rendered.measures)
         features[task.exemplar] = rendered.features
-    return measures, features
+        lighting.update(rendered.lighting)
+    return measures, features, lighting
 
 
 def _sha256(data: bytes) -> str:

@@ -65,6 +65,9 @@ class Exemplar:
         weights, and the seed.
     features : dict
         Every shape feature of its mesh (:func:`toolkit.phylogenesis.features.measure`).
+    targets : dict
+        What its category's per-exemplar targets drew for it: ``image_size`` (its images'
+        largest extent), ``luminance`` and ``contrast`` (what its images are lit to show).
     """
 
     id: str
@@ -73,6 +76,7 @@ class Exemplar:
     mesh: str
     origin: dict[str, Any] = field(default_factory=dict)
     features: dict[str, float] = field(default_factory=dict)
+    targets: dict[str, float] = field(default_factory=dict)
 
     @property
     def morph_level(self) -> float | None:

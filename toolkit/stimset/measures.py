@@ -150,10 +150,11 @@ def spread(values: Any) -> dict[str, float]:
             "modes_ratio": float(np.median(x[cut:]) / np.median(x[:cut]))}
 
 
-def size_spread(stimuli: Any) -> dict[str, float] | None:
-    """:func:`spread` of the image sizes (``size_px``, sqrt of the mask area) of these
-    stimuli; ``None`` when fewer than 4 show their object or all are the same size."""
-    sizes = [s.measures["size_px"] for s in stimuli if s.measures.get("size_px") is not None]
-    if len(sizes) < 4 or max(sizes) == min(sizes):
+def measure_spread(stimuli: Any, measure: str = "size_px") -> dict[str, float] | None:
+    """:func:`spread` of one of :data:`MEASURES` over these stimuli (by default the image
+    size, ``size_px``: sqrt of the mask area); ``None`` when fewer than 4 images show their
+    object or all have the same value."""
+    values = [s.measures[measure] for s in stimuli if s.measures.get(measure) is not None]
+    if len(values) < 4 or max(values) == min(values):
         return None
-    return spread(sizes)
+    return spread(values)

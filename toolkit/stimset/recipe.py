@@ -36,6 +36,14 @@ How big an object appears is set in one of three ways:
   target's quantiles in an order drawn from the seed, so that training and test exemplars
   each follow the target (``stimuli/recipes/bimodal-size.toml``).
 
+How light or dark an object looks, and how deep its shading, can be drawn per exemplar the
+same way: a category's ``luminance`` target (the object's mean relative luminance in its
+images, 0 to 1) and ``contrast`` target (its RMS contrast, the standard deviation of
+luminance over the mean), each a distribution as ``image_size`` is. Every view of an exemplar
+is relit to show its values (:mod:`toolkit.stimset.photometry`; the backdrop is left as it
+is), and the exemplars of each role take the targets' quantiles (``stimuli/recipes/
+luminance.toml``).
+
 A category's ``source`` is one of
 
 ``lineage``
@@ -66,6 +74,10 @@ from toolkit.rendering.scene import TEXTURES, Scene
 from toolkit.stimset.counterbalance import Design
 
 SOURCES: tuple[str, ...] = ("lineage", "meshes", "pca", "morph")
+
+PHOTOMETRIC: dict[str, tuple[float, float]] = {"luminance": (0.0, 1.0), "contrast": (0.0, 4.0)}
+"""The photometric targets a category may set, with the open range each target's values
+must keep within."""
 
 
 class RecipeError(InputError):
@@ -103,6 +115,8 @@ class Source(_Settings):
     target: Target = field(default_factory=Target)
     tolerance: float = number(0.15, 0.0, 1.0, "largest KS distance to the target")
     image_size: Target = field(default_factory=Target)
+    luminance: Target = field(default_factory=Target)
+    contrast: Target = field(default_factory=Target)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -128,6 +142,18 @@ class Source(_Settings):
                 raise RecipeError(f"{where}: unknown feature {self.feature!r}; expected one "
                                   f"of {', '.join(FEATURES)}")
 
+    @classmethod
+    def from_dict(cls, data: Any, where: str = "") -> Source:
+        source = super().from_dict(data, where)
+        for name in ("image_size", *PHOTOMETRIC):
+            target = getattr(source, name)
+            # Given but equal to the default (``{ kind = "bimodal" }``): not "no target".
+            if name in data and target == Target():
+                raise RecipeError(f"category '{source.name}': {name} kind '{target.kind}' "
+                                  f"needs {' and '.join(target.unset)}; expected every "
+                                  "setting of its shape")
+        return source
+
     @property
     def lineage_category(self) -> str:
         return self.category or self.name
@@ -136,6 +162,11 @@ class Source(_Settings):
     def sized(self) -> bool:
         """Whether the category draws its exemplars' image sizes from ``image_size``."""
         return self.image_size != Target()
+
+    @property
+    def photometric(self) -> tuple[str, ...]:
+        """The photometric measures (``luminance``, ``contrast``) the category targets."""
+        return tuple(name for name in PHOTOMETRIC if getattr(self, name) != Target())
 
 
 @dataclass(frozen=True)
@@ -246,6 +277,7 @@ class SetRecipe(_Settings):
         for category in self.categories:
             if category.sized:
                 _check_image_size(category, self.rendering)
+            _check_photometric(category, self.rendering)
         _check_folds(self)
         _check_continuum(self)
 
@@ -316,6 +348,39 @@ def _check_image_size(category: Source, rendering: Rendering) -> None:
         raise RecipeError(f"{where} reaches {extremes[0]:.4g} to {extremes[1]:.4g} "
                           f"{rendering.size_unit} ({low:.1f} to {high:.1f} px); expected "
                           f"extents from 1 px to the image's smaller side, {side} px")
+
+
+def _check_photometric(category: Source, rendering: Rendering) -> None:
+    """Refuse a ``luminance`` or ``contrast`` target with a setting left to a pool (there is
+    none), whose values leave the measure's range, or that the scene's light cannot reach."""
+    from toolkit.phylogenesis.selection import quantile
+
+    for name in category.photometric:
+        where = f"category '{category.name}': {name}"
+        target = getattr(category, name)
+        if target.unset:
+            raise RecipeError(f"{where} kind '{target.kind}' needs "
+                              f"{' and '.join(target.unset)}; expected every setting of its "
+                              "shape")
+        # The draws are the target's quantiles within each role, as for image sizes; the
+        # settings themselves are in the measure's units too (0 to 1, not 0 to 255).
+        fewest = min(n for n in (category.train, category.exemplars - category.train) if n > 0)
+        drawn = [float(v) for v in quantile(target, [0.5 / fewest, 1.0 - 0.5 / fewest])]
+        given = [v for v in (target.low, target.high, target.mean, *target.modes,
+                             *target.edges) if not math.isnan(v)]
+        low, high = min(drawn + given), max(drawn + given)
+        lo, hi = PHOTOMETRIC[name]
+        if not lo < low <= high < hi:
+            raise RecipeError(f"{where} reaches {low:.4g} to {high:.4g}; expected values "
+                              f"between {lo:g} and {hi:g} (exclusive)")
+    light = rendering.scene.lighting
+    unlit = light.ambient + sum(lamp.intensity for lamp in light.lights) <= 0
+    if category.photometric and (unlit or ("contrast" in category.photometric
+                                           and not light.lights)):
+        raise RecipeError(f"category '{category.name}': {' and '.join(category.photometric)} "
+                          "relight the scene, but 'rendering.scene.lighting' has no light"
+                          + ("" if unlit else " from a lamp")
+                          + "; expected ambient light or a lamp (a lamp for contrast)")
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,8 @@ writes it again elsewhere) with
 - the contact sheet of each category;
 - the image sizes each category reached, measured from the masks, against its
   ``image_size`` target where it has one, with Sarle's bimodality coefficient;
+- where a category targets them, the object luminance and contrast its images show,
+  against the ``luminance`` and ``contrast`` targets;
 - the mesh feature each category was selected on (or its size), against its target and
   the lineage pool it was selected from (before and after selection);
 - the exemplars' shape-distance matrix and dendrogram (:mod:`toolkit.phylogenesis.similarity`);
@@ -58,7 +60,7 @@ def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str
 
     from toolkit.inference.report import write_report
     from toolkit.phylogenesis.similarity import cluster, dendrogram_figure, distance_matrix
-    from toolkit.stimset.measures import size_spread
+    from toolkit.stimset.measures import measure_spread
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -81,6 +83,16 @@ def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str
     captions["image sizes"] = (
         "Largest extent of the object in each image, measured from its mask, per category; "
         "the dashed line is the category's image_size target (where it has one).")
+    for measure in ("luminance", "contrast"):
+        if any(measure in tables.get(c, {}) for c in categories):
+            title = f"object {measure}"
+            figures[title] = _plot_photometric(categories, stimuli, tables, measure)
+            what = "mean relative luminance" if measure == "luminance" else "RMS contrast"
+            captions[title] = (
+                f"The object's {what} in each image, measured from its pixels, per "
+                "category; the dashed line is "
+                f"the category's {measure} target (where it has one), which each image was "
+                "relit to show.")
     figures["mesh features"] = _plot_mesh_features(categories, exemplars, tables,
                                                    _pools(root, categories, tables))
     captions["mesh features"] = (
@@ -106,7 +118,7 @@ def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str
                                "exemplars": sum(e.category == category for e in exemplars),
                                "images": len(shown),
                                "target": tables.get(category, {}).get("image_size_kind", "")}
-        d = size_spread(shown)
+        d = measure_spread(shown)
         if d is not None:
             row.update({"size_px mean": d["mean"], "size_px CV": d["cv"],
                         "bimodality": d["bimodality"], "modes ratio": d["modes_ratio"]})
@@ -114,7 +126,8 @@ def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str
     images = pd.DataFrame([{"stimulus": s.id, "exemplar": s.exemplar, "category": s.category,
                             "role": s.role, **s.measures} for s in stimuli])
     features = pd.DataFrame([{"exemplar": e.id, "category": e.category, "role": e.role,
-                              **e.features} for e in exemplars])
+                              **e.features, **{f"target {k}": v for k, v in e.targets.items()}}
+                             for e in exemplars])
     notes = [f"Stimulus set '{name}': {len(exemplars)} exemplars, {len(stimuli)} images in "
              f"{len(categories)} categories. Image sizes are sqrt(mask area) and largest "
              "extent in pixels; a bimodality coefficient above 5/9 suggests two modes, and "
@@ -212,6 +225,21 @@ def _plot_image_sizes(categories: Sequence[str], stimuli: Sequence[Stimulus],
         _histogram(ax, extents, _target(tables.get(category), "image_size"),
                    f"largest extent in the image, {unit}")
         ax.set_title(f"{category} (n = {len(extents)} images)", fontsize=9)
+    return fig
+
+
+def _plot_photometric(categories: Sequence[str], stimuli: Sequence[Stimulus],
+                      tables: dict[str, dict[str, Any]], measure: str) -> Figure:
+    fig, axes = _panels(len(categories))
+    for ax, category in zip(axes, categories, strict=True):
+        values = np.array([s.measures[f"object_{measure}"] for s in stimuli
+                           if s.category == category
+                           and s.measures.get(f"object_{measure}") is not None])
+        if len(values) == 0:
+            ax.set_title(f"{category}: no object visible", fontsize=9)
+            continue
+        _histogram(ax, values, _target(tables.get(category), measure), f"object {measure}")
+        ax.set_title(f"{category} (n = {len(values)} images)", fontsize=9)
     return fig
 
 
