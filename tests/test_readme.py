@@ -50,6 +50,12 @@ SKIPPED = {
     ".venv/bin/embryo build stimuli/recipes/bimodal-size.toml": "120 images of the Figure-3 "
         "lineage, minutes: tests/stimset/test_sizes.py builds the same kind of targets on a "
         "small recipe and checks them on the masks",
+    ".venv/bin/python scripts/difficulty_sweep.py": "18 stimulus sets built and measured, "
+        "25 minutes: tests/phylogenesis/test_lineage.py holds the recipe's sibling distances, "
+        "tests/inference/test_camouflage.py the fragment selection it measures with",
+    ".venv/bin/embryo build stimuli/recipes/luminance.toml": "80 relit images of the "
+        "Figure-3 lineage, minutes: tests/stimset/test_photometry.py builds luminance and "
+        "contrast targets on a small recipe and checks every image",
     ".venv/bin/embryo demo --recipe stimuli/recipes/camouflage3.toml": "the main job on "
         "96 camouflaged images and 4 sessions, minutes: tests/inference/test_camouflage.py "
         "runs `embryo demo` on a small camouflaged 3-category recipe",

@@ -69,6 +69,17 @@ def test_within_category_distances_are_smaller_than_between(figure3):
     assert mean_within(d, ell) < mean_between(d, k, ell)
 
 
+def test_every_category_member_differs_from_its_nearest_relative(figure3):
+    # The bar for visible within-category variation: each member's nearest relative
+    # in its category at least 0.05 away (RMS vertex distance after rigid alignment), on
+    # average. The recipe met it at 0.015 before its mutation and growth were raised.
+    for name, members in figure3.categories.items():
+        d = distance_matrix([figure3[m].mesh for m in members], method="procrustes")
+        np.fill_diagonal(d, np.inf)
+        assert d.min(axis=1).mean() >= 0.05, name
+        assert np.percentile(d.min(axis=1), 10) > 0.02, name  # no near-twins either
+
+
 def test_all_specimens_are_sound_solids(figure3):
     # Also the ones grown without division, which cannot rearrange or extrude cells.
     for s in figure3.specimens[1:]:
