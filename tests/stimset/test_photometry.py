@@ -61,6 +61,19 @@ def test_relighting_reaches_the_luminance_and_contrast_asked(embryo, luminance, 
     assert relit.view == scene.view and relit.material == scene.material
 
 
+def test_a_camouflaged_object_is_relit_apart_from_its_clutter(embryo):
+    # The object's mask excludes the distractors, so its own luminance is what is reached
+    # (the distractors, lit by the same light, brighten with it).
+    from toolkit.rendering.scene import camouflage
+
+    scene = camouflage(Scene(width=96, height=96, samples=0), "leafy", 5, 40.0, distractors=3)
+    before = shown(embryo, scene)
+    relit, record = fit_lighting(embryo, scene, luminance=0.2)
+    after = shown(embryo, relit)
+    assert before["object_luminance"] < 0.15
+    assert record["beyond"] == [] and after["object_luminance"] == pytest.approx(0.2, abs=0.003)
+
+
 def test_a_luminance_beyond_the_allowed_light_takes_the_brightest_and_says_so(embryo):
     scene = Scene(width=64, height=64, samples=0)
     relit, record = fit_lighting(embryo, scene, luminance=0.999)

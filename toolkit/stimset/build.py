@@ -9,9 +9,9 @@ A build has three stages, each resumable:
    and texture seed drawn from ``SeedSequence(seed, spawn_key=(3, category, exemplar,
    view))`` (a continuum's levels, sharing their views, from ``spawn_key=(6, continuum,
    view))``; the values of an ``image_size``, ``luminance`` or ``contrast`` target from
-   ``spawn_key=(5, 7 or 8, category, role)``, a luminance or contrast reached by relighting
-   each view, :mod:`toolkit.stimset.photometry`), and measures them and the exemplar's mesh
-   (:mod:`toolkit.stimset.measures`). Tasks run on
+   ``spawn_key=(k, category, role)`` with k 5, 7 and 8, a luminance or contrast reached by
+   relighting each view, :mod:`toolkit.stimset.photometry`), and measures them and the
+   exemplar's mesh (:mod:`toolkit.stimset.measures`). Tasks run on
    the executor; their PNG bytes come back here and are written as they arrive, each task's
    hashes and measures recorded in ``.build/done/``.
 3. *Manifest*: contact sheets per category and the set's report page
@@ -111,19 +111,15 @@ def render_exemplar(task: ExemplarTask) -> Rendered:
     for stimulus_id, record, clean_record in task.stimuli:
         scene = Scene.from_dict(record)
         if task.photometry:
-            # Lit as the plain scene would be (a camouflaged image is lit as its clean
-            # render), so that what is targeted is the object, not the clutter.
-            plain = Scene.from_dict(clean_record) if clean_record is not None else scene
-            relit, _ = fit_lighting(mesh, plain, **dict(task.photometry))
-            scene = replace(scene, lighting=relit.lighting)
-            lighting[stimulus_id] = relit.lighting.to_dict()
+            scene, _ = fit_lighting(mesh, scene, **dict(task.photometry))
+            lighting[stimulus_id] = scene.lighting.to_dict()
         rendering = render(mesh, scene)
         images.append((stimulus_id, rendering.png(), rendering.mask_png()))
         measures[stimulus_id] = image_measures(rendering.image, rendering.coverage,
                                                scene.size.monitor)
         if clean_record is not None:
-            plain = Scene.from_dict(clean_record)
-            clean[stimulus_id] = render(mesh, replace(plain, lighting=scene.lighting)).png()
+            plain = replace(Scene.from_dict(clean_record), lighting=scene.lighting)
+            clean[stimulus_id] = render(mesh, plain).png()
     return Rendered(images=images, clean=clean, measures=measures, features=measure(mesh),
                     lighting=lighting)
 

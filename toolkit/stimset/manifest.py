@@ -107,8 +107,8 @@ class Stimulus:
         (:func:`toolkit.stimset.measures.image_measures`).
     clean : str
         In a camouflaged set, the path of the same view rendered without camouflage (the
-        recipe's own material, background and light, no distractors): what an observer who
-        has found the object sees of it. ``""`` otherwise.
+        recipe's own material and background, the image's light, no distractors): what an
+        observer who has found the object sees of it. ``""`` otherwise.
     """
 
     id: str

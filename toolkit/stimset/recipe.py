@@ -42,7 +42,8 @@ images, 0 to 1) and ``contrast`` target (its RMS contrast, the standard deviatio
 luminance over the mean), each a distribution as ``image_size`` is. Every view of an exemplar
 is relit to show its values (:mod:`toolkit.stimset.photometry`; the backdrop is left as it
 is), and the exemplars of each role take the targets' quantiles (``stimuli/recipes/
-luminance.toml``).
+luminance.toml``). A camouflaged backdrop is not lit either, so there a luminance target sets
+the object (and its distractors, lit alike) lighter or darker than its surround.
 
 A category's ``source`` is one of
 
