@@ -10,16 +10,17 @@ mutate and grow as ``stimuli/recipes/figure3.toml``'s do (strength 0.3, 10 cycle
 level and seed the script evolves the lineage, builds a two-category stimulus set from it (24
 exemplars per category: 16 for training, 8 novel ones for test, 256-pixel images, the views'
 azimuths drawn from ``--azimuth``), selects the 8 most informative fragments from the training
-images (:func:`toolkit.inference.study.select_fragments`) and measures the fragment ideal
-observer on the test images: p(F|C) counted over every training image with one pseudo-count
-(add-one smoothing, so that a fragment never seen in a category does not rule it out; the
-seed's exact fractions are reported beside), flat priors, the maximum a posteriori category
-(ties split evenly). Each level's accuracy is pooled over the seeds' lineages: a single pair
-of founders is one draw of how far apart a mutation strength takes them. It also reports each
-category's mean nearest-sibling Procrustes distance (the within-category variation at that
-level). It writes ``sweep.csv`` and ``difficulty.png`` (accuracy, and nearest sibling, against
-the level) into ``--out`` (default ``difficulty-sweep/``) and prints one line per level and
-seed, then one per level; ``--replot`` draws the figure again from a ``sweep.csv``.
+images and measures the fragment ideal observer on the test images
+(:func:`toolkit.inference.study.expected_accuracy`): p(F|C) counted over every training image
+with one pseudo-count (add-one smoothing, so that a fragment never seen in a category does not
+rule it out; the seed's exact fractions are reported beside), flat priors, the maximum a
+posteriori category (ties split evenly). Each level's accuracy is pooled over the seeds'
+lineages: a single pair of founders is one draw of how far apart a mutation strength takes
+them. It also reports each category's mean nearest-sibling Procrustes distance (the
+within-category variation at that level). It writes ``sweep.csv`` and ``difficulty.png``
+(accuracy, and nearest sibling, against the level) into ``--out`` (default
+``difficulty-sweep/``) and prints one line per level and seed, then one per level; ``--replot``
+draws the figure again from a ``sweep.csv``.
 
 A sweep takes one to two minutes per level and seed on two cores; it is a script, not a test.
 Measured on 2026-12-20 with the defaults (96 novel test images per level): accuracy 0.615,
@@ -92,9 +93,7 @@ texture_seed = false
 def level_result(level: float, seed: int, folder: Path, workers: int, azimuth: str = "0.0, 360.0"
                  ) -> dict[str, float]:
     """Build the set of one level and measure its fragment ideal observer."""
-    from toolkit.inference.bayes import likelihoods, posteriors
-    from toolkit.inference.fragments import binary, load_luminance, ncc_max
-    from toolkit.inference.study import FragmentSettings, select_fragments
+    from toolkit.inference.study import FragmentSettings, expected_accuracy
     from toolkit.io import read_mesh
     from toolkit.phylogenesis.similarity import distance_matrix
     from toolkit.stimset.build import build
@@ -105,32 +104,17 @@ def level_result(level: float, seed: int, folder: Path, workers: int, azimuth: s
     (folder / "set.toml").write_text(SET.format(seed=seed, azimuth=azimuth))
     with Local(workers) as executor:
         stimset = build(read_recipe(folder / "set.toml"), folder / "set", executor)
-    settings = FragmentSettings(k=8, sizes=(24, 32, 48), candidates=400, controls=False,
-                                seed=seed)
-    informative, _ = select_fragments(stimset, settings)
-    train, test = stimset.select(role="train"), stimset.select(role="test")
-
-    def features(stimuli: list) -> np.ndarray:
-        images = [load_luminance(stimset.path(s.image)) for s in stimuli]
-        return binary(ncc_max(images, informative.fragments), informative.thresholds)
-
-    trained, tested = features(train), features(test)
-    accuracy = {}
-    for alpha in (0, 1):
-        lik = likelihoods(trained, [s.category for s in train], alpha=alpha)
-        best = posteriors(lik, "flat", tested).map_set()
-        truth = np.array([lik.categories.index(s.category) for s in test])
-        accuracy[alpha] = float(np.mean(best[np.arange(len(test)), truth] / best.sum(axis=1)))
+    observer = expected_accuracy(stimset, FragmentSettings(
+        k=8, sizes=(24, 32, 48), candidates=400, controls=False, seed=seed))
     nearest = {}
     for category in stimset.categories:
         members = [e for e in stimset.exemplars if e.category == category]
         d = distance_matrix([read_mesh(stimset.path(e.mesh)) for e in members])
         np.fill_diagonal(d, np.inf)
         nearest[category] = float(d.min(axis=1).mean())
-    return {"level": level, "seed": seed, "accuracy": accuracy[1],
-            "accuracy_exact": accuracy[0],
-            "test_images": len(test),
-            "mi_bits": float(sum(informative.mi)),
+    return {"level": level, "seed": seed, "accuracy": observer["accuracy"],
+            "accuracy_exact": observer["accuracy_exact"],
+            "test_images": observer["test_images"], "mi_bits": observer["mi_bits"],
             "nearest_sibling_K": nearest["K"], "nearest_sibling_L": nearest["L"]}
 
 

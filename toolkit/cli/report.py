@@ -15,12 +15,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Write the HTML page of the stimulus set in SET into OUT: the contact "
                     "sheet of each category, the image sizes and mesh features each category "
                     "reached against its targets, the exemplars' shape-distance matrix and "
-                    "dendrogram, and every image's measures and every exemplar's features as "
-                    "CSV. `embryo build` writes the same page into SET/report/.")
+                    "dendrogram, every image's measures and every exemplar's features as "
+                    "CSV, and the fragment ideal observer's expected accuracy on the test "
+                    "images. `embryo build` writes the same page, without the observer, into "
+                    "SET/report/.")
     p.epilog = examples(
         "embryo report stimuli/sets/pilot --out pilot-report/")
     p.add_argument("folder", type=Path, metavar="SET")
     p.add_argument("--out", type=Path, required=True, metavar="REPORT_DIR")
+    p.add_argument("--no-observer", action="store_true",
+                   help="leave out the fragment ideal observer's expected accuracy (which "
+                        "selects fragments from the training images: a minute for a "
+                        "hundred 512-pixel images)")
     p.set_defaults(run=run)
 
 
@@ -40,8 +46,18 @@ def run(args: argparse.Namespace) -> int:
                          "older toolkit); expected a set built by this one (build it again)")
     folder_out(args.out)
     meshes = {e.id: read_mesh(stimset.path(e.mesh)) for e in stimset.exemplars}
+    observer = None
+    if not args.no_observer:
+        from toolkit.inference.study import expected_accuracy
+
+        observer = expected_accuracy(stimset)
     with staged(args.out) as stage:
         write_set_report(stage, stimset.root, stimset.name, stimset.recipe,
-                         stimset.categories, stimset.exemplars, stimset.stimuli, meshes)
+                         stimset.categories, stimset.exemplars, stimset.stimuli, meshes,
+                         observer)
+    if observer is not None:
+        say(f"ideal observer: {observer['accuracy']:.3f} of {observer['test_images']} novel "
+            f"test images (exact p(F|C): {observer['accuracy_exact']:.3f}; chance "
+            f"{observer['chance']:.3f})")
     say(f"report: {args.out / 'index.html'}")
     return 0

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -146,6 +146,63 @@ def select_fragments(stimset: StimulusSet, settings: FragmentSettings = Fragment
                             sizes=[p.size for p in pool], rng=rng, max_mi=bound)
     return informative, Selection.from_choice(pool, control, "uninformative",
                                               {**meta, "control_mi": bound})
+
+
+def expected_accuracy(stimset: StimulusSet, settings: FragmentSettings | None = None,
+                      alpha: float = 1.0) -> dict[str, Any]:
+    """How well the fragment ideal observer tells the set's categories apart: trained on
+    every training image, tested on every test image (novel exemplars).
+
+    The ``k`` most informative fragments of the training images
+    (:func:`select_fragments`; by default fragment sizes scaled to the images' width from
+    those for 512 pixels), p(F|C) counted over the training images with ``alpha``
+    pseudo-counts (and exactly, ``alpha`` 0), flat priors, the maximum a posteriori category
+    with ties split evenly.
+
+    Returns
+    -------
+    dict
+        ``accuracy`` (with ``alpha``), ``accuracy_exact``, ``chance``, ``test_images``,
+        ``fragments``, ``mi_bits`` (the fragments' summed information) and
+        ``per_category`` (accuracy on each category's test images, with ``alpha``).
+
+    Raises
+    ------
+    InputError
+        If the set has no training or no test images.
+    """
+    from toolkit.inference.bayes import likelihoods, posteriors
+    from toolkit.inference.fragments import binary, load_luminance, ncc_max
+
+    train, test = stimset.select(role="train"), stimset.select(role="test")
+    if not train or not test:
+        raise InputError(f"stimulus set {stimset.root} has {len(train)} training and "
+                         f"{len(test)} test images; expected some of each")
+    if settings is None:
+        width = int(stimset.stimuli[0].scene.get("width", 512))
+        settings = FragmentSettings(sizes=tuple(max(6, round(s * width / 512))
+                                                for s in FragmentSettings.sizes))
+    informative, _ = select_fragments(stimset, replace(settings, controls=False))
+    measured = measured_images(stimset, settings.images)
+
+    def features(stimuli: list[Stimulus]) -> np.ndarray:
+        images = [load_luminance(measured_path(stimset, s, measured)) for s in stimuli]
+        return binary(ncc_max(images, informative.fragments), informative.thresholds)
+
+    trained, tested = features(train), features(test)
+    out: dict[str, Any] = {"chance": 1.0 / len(stimset.categories), "test_images": len(test),
+                           "fragments": len(informative.fragments),
+                           "mi_bits": float(sum(informative.mi))}
+    for key, pseudo in (("accuracy", alpha), ("accuracy_exact", 0.0)):
+        lik = likelihoods(trained, [s.category for s in train], alpha=pseudo)
+        best = posteriors(lik, "flat", tested).map_set()
+        truth = np.array([lik.categories.index(s.category) for s in test])
+        right = best[np.arange(len(test)), truth] / best.sum(axis=1)
+        out[key] = float(right.mean())
+        if key == "accuracy":
+            out["per_category"] = {c: float(right[truth == i].mean())
+                                   for i, c in enumerate(lik.categories) if (truth == i).any()}
+    return out
 
 
 def save_fragments(folder: str | Path, stimset: StimulusSet, informative: Selection,

@@ -12,7 +12,9 @@ writes it again elsewhere) with
 - the mesh feature each category was selected on (or its size), against its target and
   the lineage pool it was selected from (before and after selection);
 - the exemplars' shape-distance matrix and dendrogram (:mod:`toolkit.phylogenesis.similarity`);
-- tables of every image's measures and every exemplar's features (also as CSV).
+- tables of every image's measures and every exemplar's features (also as CSV);
+- with ``embryo report``, the fragment ideal observer's expected accuracy on the test images
+  (:func:`toolkit.inference.study.expected_accuracy`).
 
 The page is :func:`toolkit.inference.report.write_report`'s: self-contained apart from its
 PNGs, no network, no JavaScript.
@@ -41,7 +43,8 @@ REPORT = "report"
 
 def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str, Any],
                      categories: Sequence[str], exemplars: Sequence[Exemplar],
-                     stimuli: Sequence[Stimulus], meshes: dict[str, Mesh]) -> Path:
+                     stimuli: Sequence[Stimulus], meshes: dict[str, Mesh],
+                     observer: dict[str, Any] | None = None) -> Path:
     """Write the set's report page into ``folder``; the ``index.html`` written.
 
     Parameters
@@ -55,6 +58,9 @@ def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str
         stimulus measured and every exemplar's features.
     meshes : dict of str to Mesh
         Each exemplar's mesh, by id (for the shape distances).
+    observer : dict, optional
+        The fragment ideal observer's expected accuracy
+        (:func:`toolkit.inference.study.expected_accuracy`), shown when given.
     """
     import pandas as pd
 
@@ -132,15 +138,33 @@ def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str
              f"{len(categories)} categories. Image sizes are sqrt(mask area) and largest "
              "extent in pixels; a bimodality coefficient above 5/9 suggests two modes, and "
              "the modes ratio is that of the medians of the two groups the sizes split into.",
-             "The fragment ideal observer's accuracy on this set is in the analysis report "
-             "(`embryo fragments select`, then `embryo analyze`)."]
-    return write_report(folder, {"categories": pd.DataFrame(rows), "images": images,
-                                 "exemplars": features},
-                        figures, title=f"Stimulus set {name}", notes=notes,
+             _observer_note(observer)]
+    tables = {"categories": pd.DataFrame(rows), "images": images, "exemplars": features}
+    if observer is not None:
+        tables["ideal observer"] = pd.DataFrame(
+            [{"test images": "all", "accuracy": observer["accuracy"],
+              "accuracy (exact p(F|C))": observer["accuracy_exact"]}]
+            + [{"test images": c, "accuracy": a} for c, a in observer["per_category"].items()])
+    return write_report(folder, tables, figures, title=f"Stimulus set {name}", notes=notes,
                         captions={**captions,
                                   "categories": "Per category: image size reached",
                                   "images": "Every image, measured from its pixels",
-                                  "exemplars": "Every exemplar's mesh features"})
+                                  "exemplars": "Every exemplar's mesh features",
+                                  "ideal observer": "The fragment ideal observer on the "
+                                                    "novel test exemplars"})
+
+
+def _observer_note(observer: dict[str, Any] | None) -> str:
+    if observer is None:
+        return ("`embryo report SET --out DIR` adds the fragment ideal observer's expected "
+                "accuracy; a study's own is in the analysis report (`embryo fragments "
+                "select`, then `embryo analyze`).")
+    return (f"The fragment ideal observer, with {observer['fragments']} fragments "
+            f"({observer['mi_bits']:.2f} bits together) from every training image, labels "
+            f"{observer['accuracy']:.3f} of the {observer['test_images']} test images (novel "
+            f"exemplars) correctly with one pseudo-count in p(F|C) and "
+            f"{observer['accuracy_exact']:.3f} with exact fractions; chance is "
+            f"{observer['chance']:.3f}. A participant sees fewer images than it does.")
 
 
 def _categories_recipe(recipe: dict[str, Any]) -> dict[str, dict[str, Any]]:
