@@ -141,3 +141,27 @@ def test_a_strip_that_would_cross_itself_can_be_clamped_instead(cli, tmp_path, m
     assert records[2]["asked"] == -40.0 and -40 < records[2]["weight"] < 0
     for i in range(3):
         assert check(read_mesh(tmp_path / "s" / f"pc1-{i:02d}.obj")).sound
+
+
+def test_grid_points_and_samples_that_would_cross_themselves_can_be_clamped(cli, tmp_path,
+                                                                           meshes):
+    from toolkit.meshcheck import check
+
+    space = tmp_path / "space.npz"
+    assert cli("pca", "fit", *map(str, meshes), "--scale", "sd", "--out", str(space))[0] == 0
+    status, _, err = cli("pca", "sample", str(space), "--grid", "1", "2", "--weights", "30",
+                         "0", "--out", str(tmp_path / "g"))
+    assert status == 1 and "not written" in err and not (tmp_path / "g").exists()
+    status, _, err = cli("pca", "sample", str(space), "--grid", "1", "2", "--weights", "30",
+                         "0", "--clamp", "--out", str(tmp_path / "g"))
+    assert status == 0 and err.count("\n") == 1 and "of 4 grid points brought toward" in err
+    records = [json.loads((tmp_path / "g" / f"grid-{i:03d}.json").read_text())
+               for i in range(4)]
+    assert 0 < records[0]["scaled"] < 1 and "scaled" not in records[3]  # +30,+30; 0,0
+    status, _, err = cli("pca", "sample", str(space), "--count", "6", "--spread", "20",
+                         "--seed", "1", "--clamp", "--out", str(tmp_path / "n"))
+    assert status == 0 and "samples brought toward the mean" in err, err
+    for folder, count in (("g", 4), ("n", 6)):
+        names = sorted((tmp_path / folder).glob("*.obj"))
+        assert len(names) == count
+        assert all(check(read_mesh(p)).sound for p in names)

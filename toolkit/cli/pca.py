@@ -66,9 +66,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sample.add_argument("--spread", type=float, default=1.0,
                         help="spread of random weights, in standard deviations")
     sample.add_argument("--clamp", action="store_true",
-                        help="with --strip: shorten each weight whose shape would cross "
-                             "itself to the furthest sound one (with a warning), instead of "
-                             "refusing the strip")
+                        help="bring each object whose shape would cross itself toward the "
+                             "mean, to the furthest sound one on the way (a strip's weight "
+                             "shortened, a grid point's or a sample's weights scaled down "
+                             "together; with a warning), instead of refusing to write")
     sample.add_argument("--seed", type=int, default=0)
     sample.add_argument("--out", type=Path, required=True, help="output folder")
     sample.set_defaults(run=run_sample)
@@ -163,21 +164,41 @@ def _samples(args: argparse.Namespace, space: Any, weights: Any
                      f"({space.scale} scale)"})
     if args.grid:
         c1, c2 = args.grid
-        rows = space.grid([c1 - 1, c2 - 1], [weights.tolist(), weights.tolist()])
-        flat = [m for row in rows for m in row]
+        rows = []
+        for a in weights:  # rows along the first component, as ShapeSpace.grid has them
+            for b in weights:
+                row = np.zeros(max(c1, c2))
+                row[c1 - 1], row[c2 - 1] = a, b
+                rows.append(row)
+        factors = _clamped(space, rows, "grid points") if args.clamp else [1.0] * len(rows)
         labels = [f"{a:+.1f},{b:+.1f}" for a in weights for b in weights]
-        out = [(f"grid-{i:03d}.obj", m, {**source, "components": [c1, c2], "weights": label})
-               for i, (m, label) in enumerate(zip(flat, labels, strict=True))]
+        out = [(f"grid-{i:03d}.obj", space.shape(f * row),
+                {**source, "components": [c1, c2], "weights": label,
+                 **({"scaled": f} if f != 1.0 else {})})
+               for i, (row, f, label) in enumerate(zip(rows, factors, labels, strict=True))]
         return out, ("grid.png", {"labels": labels, "size": 72, "columns": len(weights),
                                   "title": f"PC{c1} x PC{c2}"})
     if not 1 <= args.count <= MAX_COUNT:
         raise InputError(f"--count {args.count}; expected 1 to {MAX_COUNT} objects")
-    meshes = space.sample(args.count, args.seed, distribution=args.distribution,
-                          spread=args.spread)
-    return [(f"sample-{i:03d}.obj", m, {**source, "seed": args.seed, "index": i,
-                                        "distribution": args.distribution,
-                                        "spread": args.spread})
-            for i, m in enumerate(meshes)], None
+    drawn = space.sample_weights(args.count, args.seed, distribution=args.distribution,
+                                 spread=args.spread)
+    factors = _clamped(space, list(drawn), "samples") if args.clamp else [1.0] * len(drawn)
+    return [(f"sample-{i:03d}.obj", space.shape(f * row),
+             {**source, "seed": args.seed, "index": i, "distribution": args.distribution,
+              "spread": args.spread, **({"scaled": f} if f != 1.0 else {})})
+            for i, (row, f) in enumerate(zip(drawn, factors, strict=True))], None
+
+
+def _clamped(space: Any, rows: list[Any], what: str) -> list[float]:
+    """For each weight vector, the factor that brings its shape to the furthest sound one
+    toward the mean (1 where it is sound); a warning line when any is below 1."""
+    factors = [space.sound_factor(row) for row in rows]
+    scaled = [f for f in factors if f != 1.0]
+    if scaled:
+        say(f"warning: {len(scaled)} of {len(rows)} {what} brought toward the mean where "
+            f"their shapes would cross themselves (weights scaled by {min(scaled):.3g} to "
+            f"{max(scaled):.3g})", sys.stderr)
+    return factors
 
 
 def run_sample(args: argparse.Namespace) -> int:

@@ -211,25 +211,32 @@ class ShapeSpace:
 
     def soundest(self, component: int, weight: float, steps: int = 12) -> float:
         """The weight nearest ``weight`` on its side of the mean whose shape along
-        ``component`` is sound (closed, outward, not crossing itself), found by bisection
-        between the mean (taken as sound) and ``weight`` to ``|weight| / 2**steps``;
-        ``weight`` itself when its shape is sound."""
+        ``component`` is sound (closed, outward, not crossing itself): see
+        :meth:`sound_factor`."""
+        c = self._component(component)
+        row = np.zeros(c + 1)
+        row[c] = weight
+        return float(self.sound_factor(row, steps) * weight)
+
+    def sound_factor(self, weights: Sequence[float] | np.ndarray, steps: int = 12) -> float:
+        """The largest factor f in [0, 1] found such that the shape of ``f * weights`` is
+        sound (closed, outward, not crossing itself): 1 when the shape of ``weights`` is,
+        otherwise found by bisection between the mean (taken as sound) and ``weights`` to
+        ``2**-steps``."""
         from toolkit.meshcheck import check
 
-        c = self._component(component)
+        w = _weights(weights, len(self), "weights")
 
-        def sound(w: float) -> bool:
-            row = np.zeros(c + 1)
-            row[c] = w
-            return check(self.shape(row)).sound
+        def sound(factor: float) -> bool:
+            return check(self.shape(factor * w)).sound
 
-        if sound(weight):
-            return float(weight)
-        low, high = 0.0, 1.0  # sound at low * weight, not at high * weight
+        if sound(1.0):
+            return 1.0
+        low, high = 0.0, 1.0  # sound at low * weights, not at high * weights
         for _ in range(steps):
             mid = 0.5 * (low + high)
-            low, high = (mid, high) if sound(mid * weight) else (low, mid)
-        return float(low * weight)
+            low, high = (mid, high) if sound(mid) else (low, mid)
+        return low
 
     def grid(self, components: Sequence[int],
              weights: Sequence[Sequence[float]]) -> list[Any]:
@@ -294,6 +301,15 @@ class ShapeSpace:
         components : int, optional
             Vary only the first this many components (default all).
         """
+        return [self.shape(row) for row in self.sample_weights(count, rng, distribution,
+                                                                spread, components)]
+
+    def sample_weights(self, count: int,
+                       rng: int | np.random.Generator | np.random.SeedSequence | None,
+                       distribution: str = "normal", spread: float = 1.0,
+                       components: int | None = None) -> np.ndarray:
+        """(count, k) float64: the weights of :meth:`sample`'s shapes (same arguments), in
+        this space's scale."""
         if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 0:
             raise InputError(f"sample count must be a non-negative integer; got {count!r}")
         if distribution not in ("normal", "uniform"):
@@ -311,8 +327,7 @@ class ShapeSpace:
         else:
             sd_units = generator.uniform(-spread, spread, size=(int(count), k))
         # A weight of 1 moves unit[i]; one standard deviation is sqrt(lambda_i).
-        weights = sd_units * np.sqrt(self.eigenvalues[:k]) / self.unit[:k]
-        return [self.shape(row) for row in weights]
+        return np.asarray(sd_units * np.sqrt(self.eigenvalues[:k]) / self.unit[:k])
 
     # -- files ------------------------------------------------------------------------------
 
