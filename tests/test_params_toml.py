@@ -37,3 +37,7 @@ def test_what_has_no_toml_form_is_refused():
 def test_a_recipe_section_round_trips():
     source = Source(name="K", exemplars=10, train=6)
     assert Source.from_dict(tomllib.loads(toml_text(source.to_dict()))) == source
+    lit = Source.from_dict({"name": "K", "luminance": {"kind": "normal", "mean": 0.2,
+                                                       "sd": 0.02}})
+    assert "contrast" not in lit.to_dict() and lit.to_dict()["luminance"]["mean"] == 0.2
+    assert Source.from_dict(tomllib.loads(toml_text(lit.to_dict()))) == lit

@@ -80,6 +80,9 @@ PHOTOMETRIC: dict[str, tuple[float, float]] = {"luminance": (0.0, 1.0), "contras
 """The photometric targets a category may set, with the open range each target's values
 must keep within."""
 
+PER_EXEMPLAR: tuple[str, ...] = ("image_size", *PHOTOMETRIC)
+"""A category's targets drawn per exemplar (none unless given)."""
+
 
 class RecipeError(InputError):
     """A stimulus-set recipe that is malformed or names an unknown or bad setting."""
@@ -143,10 +146,17 @@ class Source(_Settings):
                 raise RecipeError(f"{where}: unknown feature {self.feature!r}; expected one "
                                   f"of {', '.join(FEATURES)}")
 
+    def to_dict(self) -> dict[str, Any]:
+        """As :meth:`Params.to_dict`, but a per-exemplar target the category does not set is
+        left out (its default is "none"; written out, it would read back as a target given
+        without its settings)."""
+        return {name: value for name, value in super().to_dict().items()
+                if name not in PER_EXEMPLAR or getattr(self, name) != Target()}
+
     @classmethod
     def from_dict(cls, data: Any, where: str = "") -> Source:
         source = super().from_dict(data, where)
-        for name in ("image_size", *PHOTOMETRIC):
+        for name in PER_EXEMPLAR:
             target = getattr(source, name)
             # Given but equal to the default (``{ kind = "bimodal" }``): not "no target".
             if name in data and target == Target():
