@@ -53,14 +53,14 @@ from toolkit.stimset.manifest import (
     verify,
     write_manifest,
 )
-from toolkit.stimset.recipe import RecipeError, RecipeFile, SetRecipe, Source
+from toolkit.stimset.recipe import PER_EXEMPLAR, RecipeError, RecipeFile, SetRecipe, Source
 
 STATE = ".build"
 """The folder of an unfinished build's state, inside the set's folder."""
 
 # Spawn keys under the set's seed: one stream per purpose, so no draw shifts another.
 _ROLES, _VIEWS, _PCA, _SIZES, _CONTINUUM_VIEWS, _LUMINANCE, _CONTRAST = 2, 3, 4, 5, 6, 7, 8
-_TARGETS = {"image_size": _SIZES, "luminance": _LUMINANCE, "contrast": _CONTRAST}
+_TARGETS = dict(zip(PER_EXEMPLAR, (_SIZES, _LUMINANCE, _CONTRAST), strict=True))
 """The per-exemplar targets a category may set, with the spawn key of each one's draws."""
 
 

@@ -29,12 +29,18 @@ from toolkit.rendering.scene import Lighting, Scene
 _AMBIENT_MOST, _INTENSITY_MOST = 2.0, 10.0
 """The upper ends of Lighting.ambient and Light.intensity."""
 
+
+def _total(base: Lighting) -> float:
+    """All of ``base``'s light: ambient and every lamp."""
+    return base.ambient + sum(lamp.intensity for lamp in base.lights)
+
+
 def lighting(base: Lighting, strength: float, share: float) -> Lighting:
     """``base`` with its total light times ``strength``, a fraction ``share`` of it from the
     lamps (split among them as in ``base``, evenly if they are all off) and the rest
     ambient. Highlights follow the lamps. ``strength`` 1 and ``share``
     :func:`directional_share` give ``base`` back."""
-    total = base.ambient + sum(lamp.intensity for lamp in base.lights)
+    total = _total(base)
     directional = strength * share * total
     # min(): the brightest light fit_lighting allows sits on these bounds, up to rounding.
     return replace(base, ambient=min(strength * (1.0 - share) * total, _AMBIENT_MOST),
@@ -51,9 +57,8 @@ def _weights(base: Lighting) -> list[float]:
 
 def directional_share(base: Lighting) -> float:
     """The fraction of ``base``'s light that comes from its lamps."""
-    lamps = sum(lamp.intensity for lamp in base.lights)
-    total = base.ambient + lamps
-    return lamps / total if total > 0 else 0.0
+    total = _total(base)
+    return (total - base.ambient) / total if total > 0 else 0.0
 
 
 def fit_lighting(mesh: Mesh, scene: Scene, luminance: float | None = None,
@@ -89,18 +94,22 @@ def fit_lighting(mesh: Mesh, scene: Scene, luminance: float | None = None,
     from toolkit.stimset.measures import image_measures
 
     base = scene.lighting
-    total = base.ambient + sum(lamp.intensity for lamp in base.lights)
+    total = _total(base)
     if total <= 0 or (contrast is not None and not base.lights):
         raise ValueError("a luminance or contrast target needs a lit scene (and a contrast "
                          "at least one lamp)")
     strength, share = 1.0, directional_share(base)
     beyond: list[str] = []
 
+    renders: dict[tuple[float, float], dict[str, Any]] = {}
+
     def measured(name: str, s: float, w: float) -> float:
-        relit = replace(scene, lighting=lighting(base, s, w))
-        rendering = render(mesh, relit)
-        value = image_measures(rendering.image, rendering.coverage,
-                               scene.size.monitor)[f"object_{name}"]
+        # Kept per lighting: brentq evaluates the bracket's ends again after solve has.
+        if (s, w) not in renders:
+            rendering = render(mesh, replace(scene, lighting=lighting(base, s, w)))
+            renders[s, w] = image_measures(rendering.image, rendering.coverage,
+                                           scene.size.monitor)
+        value = renders[s, w][f"object_{name}"]
         if value is None:
             raise ValueError("the object covers no pixel of the image; nothing to light")
         return float(value)

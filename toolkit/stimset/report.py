@@ -139,13 +139,13 @@ def write_set_report(folder: str | Path, root: Path, name: str, recipe: dict[str
              "extent in pixels; a bimodality coefficient above 5/9 suggests two modes, and "
              "the modes ratio is that of the medians of the two groups the sizes split into.",
              _observer_note(observer)]
-    tables = {"categories": pd.DataFrame(rows), "images": images, "exemplars": features}
+    csvs = {"categories": pd.DataFrame(rows), "images": images, "exemplars": features}
     if observer is not None:
-        tables["ideal observer"] = pd.DataFrame(
+        csvs["ideal observer"] = pd.DataFrame(
             [{"test images": "all", "accuracy": observer["accuracy"],
               "accuracy (exact p(F|C))": observer["accuracy_exact"]}]
             + [{"test images": c, "accuracy": a} for c, a in observer["per_category"].items()])
-    return write_report(folder, tables, figures, title=f"Stimulus set {name}", notes=notes,
+    return write_report(folder, csvs, figures, title=f"Stimulus set {name}", notes=notes,
                         captions={**captions,
                                   "categories": "Per category: image size reached",
                                   "images": "Every image, measured from its pixels",
