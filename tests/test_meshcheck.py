@@ -157,3 +157,18 @@ def test_require_sound_names_the_mesh_and_the_problem():
     with pytest.raises(UnsoundOutputError, match=r"^pair.obj: \d+ self-intersecting face pairs; "
                                                  "not written"):
         require_sound(crossing_pair(), "pair.obj")
+
+
+def test_a_meshs_check_is_kept_with_it_and_travels_with_it():
+    import pickle
+
+    from toolkit.meshcheck import examine
+
+    mesh = _sphere()
+    report = check(mesh)
+    assert check(mesh) is report  # a mesh never changes: checked once
+    assert examine(mesh) == report  # and the kept report is the fresh one
+    received = pickle.loads(pickle.dumps(mesh))  # as a worker sends it back
+    assert received.__dict__["report"] == report
+    assert check(received) == report
+    assert check(mesh, self_intersection=False).self_intersections is None

@@ -19,6 +19,8 @@ from toolkit.errors import InputError
 if TYPE_CHECKING:
     import trimesh
 
+    from toolkit.meshcheck import MeshReport
+
 
 def _readonly(array: np.ndarray) -> np.ndarray:
     array = np.array(array, copy=True)
@@ -129,6 +131,18 @@ class Mesh:
         """V - E + F over the vertices that faces use."""
         used = np.unique(self.faces).size
         return int(used - len(self.edges) + len(self.faces))
+
+    @cached_property
+    def report(self) -> MeshReport:
+        """Whether this is a sound solid: :func:`toolkit.meshcheck.check`, computed once.
+
+        A mesh never changes, so neither does its report; and the report travels with the
+        mesh (it is pickled with it), so a mesh checked on the worker that grew it is not
+        checked again where it is written.
+        """
+        from toolkit.meshcheck import examine
+
+        return examine(self)
 
     def corresponds(self, other: Mesh) -> bool:
         """Whether ``other`` has the same vertex count and the same ``faces`` array."""

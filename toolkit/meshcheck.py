@@ -123,12 +123,19 @@ def face_angles(mesh: Mesh) -> np.ndarray:
 def check(mesh: Mesh, self_intersection: bool = True) -> MeshReport:
     """Check ``mesh``; see :class:`MeshReport`.
 
+    The full check is done once per mesh and kept with it (:attr:`toolkit.mesh.Mesh.report`).
+
     Parameters
     ----------
     mesh : Mesh
     self_intersection : bool
         Also search for intersecting triangle pairs (the expensive part).
     """
+    return mesh.report if self_intersection else examine(mesh, self_intersection=False)
+
+
+def examine(mesh: Mesh, self_intersection: bool = True) -> MeshReport:
+    """:func:`check` computed afresh (not kept); the same parameters."""
     f = mesh.faces
     n, m = len(mesh.vertices), len(f)
     half = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)

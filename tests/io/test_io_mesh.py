@@ -123,3 +123,15 @@ def test_an_unsound_mesh_is_never_written(tmp_path, suffix):
     # Tests that need a broken file on purpose say so.
     write_mesh(crossing_pair(), tmp_path / f"m{suffix}", refuse_unsound=False)
     assert [p.name for p in tmp_path.iterdir()] == [f"m{suffix}"]
+
+
+def test_obj_file_is_what_write_mesh_writes_and_refuses_the_unsound(tmp_path):
+    from toolkit.errors import UnsoundOutputError
+    from toolkit.io.mesh import obj_file
+
+    mesh = icosahedron()
+    write_mesh(mesh, tmp_path / "a.obj")
+    assert obj_file(mesh, "a.obj") == (tmp_path / "a.obj").read_bytes()
+    inverted = Mesh(mesh.vertices, mesh.faces[:, ::-1])
+    with pytest.raises(UnsoundOutputError, match=r"^b\.obj: faces wound inward"):
+        obj_file(inverted, "b.obj")

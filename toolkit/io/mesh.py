@@ -120,6 +120,22 @@ def obj_text(mesh: Mesh, normals: bool = True, comment: str | None = None,
     return "\n".join(lines) + "\n"
 
 
+def obj_file(mesh: Mesh, name: str) -> bytes:
+    """The bytes :func:`write_mesh` writes for an ``.obj`` named ``name``, with vertex normals.
+
+    ``mesh`` is checked first, as there (:class:`~toolkit.errors.UnsoundOutputError` naming
+    ``name``). A function of the mesh alone, so that a build's workers can make its files
+    and only the bytes need writing.
+    """
+    from toolkit.meshcheck import require_sound
+
+    require_sound(mesh, name)
+    return obj_text(mesh, comment=OBJ_COMMENT).encode()
+
+
+OBJ_COMMENT = "written by embryo-toolkit"
+
+
 def write_mesh(mesh: Mesh, path: str | os.PathLike[str],
                provenance: dict[str, Any] | None = None, normals: bool = True,
                vertex_normals: np.ndarray | None = None, refuse_unsound: bool = True) -> Path:
@@ -151,7 +167,7 @@ def write_mesh(mesh: Mesh, path: str | os.PathLike[str],
 
         require_sound(mesh, path.name)
     if suffix == ".obj":
-        write_text(path, obj_text(mesh, normals=normals, comment="written by embryo-toolkit",
+        write_text(path, obj_text(mesh, normals=normals, comment=OBJ_COMMENT,
                                   vertex_normals=vertex_normals))
     elif suffix == ".stl":
         from toolkit.io.stl import write_stl

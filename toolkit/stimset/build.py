@@ -254,7 +254,7 @@ def _exemplars(source: RecipeFile, out: Path, identity: dict[str, Any], executor
 
     All are made in memory first; only then is the folder claimed and are they written.
     """
-    from toolkit.io import is_part, read_mesh, sha256_of, write_mesh, write_text
+    from toolkit.io import is_part, read_mesh, sha256_of, write_bytes, write_text
 
     state = out / STATE / "exemplars.json"
     if state.is_file():
@@ -286,9 +286,12 @@ def _exemplars(source: RecipeFile, out: Path, identity: dict[str, Any], executor
     for exemplar, mesh in _continuum(recipe, exemplars, meshes):
         exemplars.append(exemplar)
         meshes[exemplar.id] = mesh
+    # Checked and encoded on the workers (a lineage's meshes were checked where they grew).
+    files = executor.map(_encoded, [(meshes[e.id], Path(e.mesh).name) for e in exemplars],
+                         "mesh files")
     _claim(out, identity)
-    for e in exemplars:
-        write_mesh(meshes[e.id], out / e.mesh)
+    for e, data in zip(exemplars, files, strict=True):
+        write_bytes(out / e.mesh, data)
     extra: list[str] = []
     if lineage is not None:
         from toolkit.phylogenesis.familytree import family_tree
@@ -535,6 +538,13 @@ def _targets(recipe: SetRecipe, exemplars: list[Exemplar]) -> dict[str, dict[str
                 for exemplar_id, value in zip(ids, values[order].tolist(), strict=True):
                     out.setdefault(exemplar_id, {})[name] = value
     return out
+
+
+def _encoded(job: tuple[Mesh, str]) -> bytes:
+    """:func:`toolkit.io.mesh.obj_file` of one (mesh, file name) pair (a worker's task)."""
+    from toolkit.io.mesh import obj_file
+
+    return obj_file(*job)
 
 
 def _with_paths(scene: dict[str, Any], source: RecipeFile) -> dict[str, Any]:
