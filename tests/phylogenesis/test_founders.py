@@ -122,3 +122,23 @@ def test_bad_founder_recipes_are_refused_by_name(tmp_path):
     (tmp_path / "m.toml").write_text('[[founders]]\nkind = "mesh"\npath = "nowhere.obj"\n')
     recipe = Recipe.from_toml(tmp_path / "m.toml")  # paths are relative to the recipe
     assert recipe.founders[0].path == str(tmp_path / "nowhere.obj")
+
+
+def test_a_generation_can_name_the_genes_that_mutate_in_it():
+    ico = Ancestor(kind="icosahedron", name="ico")
+    only_sources = ("sources.strength", "sources.direction")
+    recipe = Recipe(founders=(ico,), division_until=0, generations=(
+        Generation(children=3, cycles=2, mutation=2.0, genes=only_sources),
+        Generation(children=1, cycles=2)))
+    lineage = evolve(recipe)
+    founder = lineage["G1-0"].genotype
+    for child in lineage.generation(2):
+        # Only the sources moved in G2; G3 mutates the recipe's genes, growth among them.
+        assert child.genotype.growth == founder.growth
+        assert child.genotype.movement == founder.movement
+        assert child.genotype.sources != founder.sources
+    assert any(g.genotype.growth != lineage[g.parent].genotype.growth
+               for g in lineage.generation(3))
+    with pytest.raises(RecipeError, match=r"setting 'genes' of a generation: unknown gene "
+                                          r"'growth\.speed'"):
+        Generation(genes=("growth.speed",))

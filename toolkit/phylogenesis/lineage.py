@@ -99,6 +99,9 @@ class Generation(_Settings):
     by ``feature`` (``prefer`` its ``high`` or ``low`` values). ``procreate`` first narrows the
     candidates: each entry names a specimen of the previous generation by its id (``G2-1``),
     or a whole lineage by its founder's id or name (``G1-4``, ``rock``); empty: everyone.
+    ``genes`` names the genes that mutate in this generation, as :attr:`Mutation.genes` does
+    (empty: the recipe's); founders that differ only in their sources differ in body plan,
+    while their descendants also vary in growth.
     """
 
     children: int = number(2, 1, 1000, "children per parent")
@@ -111,6 +114,15 @@ class Generation(_Settings):
     differentiate: int = number(10, 0, 400, "cycles each child grows alone after a shared "
                                             "trunk (division generations)")
     procreate: tuple[str, ...] = ()
+    genes: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.genes:
+            try:
+                Mutation(genes=self.genes)
+            except InputError as error:
+                raise RecipeError(f"setting 'genes' of a generation: {error}") from None
 
 
 @dataclass(frozen=True)
@@ -396,6 +408,8 @@ def evolve(recipe: Recipe, jobs: int | None = 1, mapper: Mapper | None = None) -
         else:
             trunks = [(p.mesh, p.material) for p in parents]
         mutation = scaled(recipe.mutation, plan.mutation)
+        if plan.genes:
+            mutation = replace(mutation, genes=plan.genes)
         births: list[Birth] = []
         for parent, (start, start_material) in zip(parents, trunks, strict=True):
             for _ in range(plan.children):
