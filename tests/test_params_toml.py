@@ -41,3 +41,14 @@ def test_a_recipe_section_round_trips():
                                                        "sd": 0.02}})
     assert "contrast" not in lit.to_dict() and lit.to_dict()["luminance"]["mean"] == 0.2
     assert Source.from_dict(tomllib.loads(toml_text(lit.to_dict()))) == lit
+
+
+def test_a_lineage_recipe_with_its_arrays_of_tables_round_trips(request):
+    from toolkit.phylogenesis.lineage import Recipe
+
+    recipe = Recipe.from_toml(request.config.rootpath / "stimuli/recipes/figure3.toml")
+    text = toml_text(recipe.to_dict())
+    assert text.count("[[generations]]") == 3
+    assert Recipe.from_dict(tomllib.loads(text)) == recipe
+    nested = {"g": [{"a": 1, "t": {"b": 2}}, {"a": 3, "t": {"b": 4}}]}
+    assert tomllib.loads(toml_text(nested)) == nested

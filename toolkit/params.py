@@ -167,7 +167,8 @@ def _parse(owner: type[Params], hint: Any, value: Any, path: str) -> Any:
 
 
 def toml_text(data: dict[str, Any]) -> str:
-    """``data`` (nested dicts of strings, numbers, booleans and lists of them) as TOML.
+    """``data`` (nested dicts of strings, numbers, booleans and lists of them, and lists of
+    such dicts: arrays of tables) as TOML.
 
     The inverse of :func:`read_toml` for what parameter objects' :meth:`Params.to_dict`
     gives, so a changed copy of a config or recipe can be written for a tool to read.
@@ -187,13 +188,19 @@ def toml_text(data: dict[str, Any]) -> str:
             return "[" + ", ".join(value(x, where) for x in v) + "]"
         raise TypeError(f"{where}: {type(v).__name__} has no TOML form here")
 
+    def tables(v: Any) -> bool:  # an array of tables, such as a recipe's generations
+        return isinstance(v, (list, tuple)) and bool(v) and all(isinstance(x, dict) for x in v)
+
     def table(d: dict[str, Any], prefix: str) -> list[str]:
         lines = [f"{k} = {value(v, prefix + k)}" for k, v in d.items()
-                 if not isinstance(v, dict)]
+                 if not isinstance(v, dict) and not tables(v)]
         for k, v in d.items():
+            name = f"{prefix}{k}"
             if isinstance(v, dict):
-                name = f"{prefix}{k}"
                 lines += ["", f"[{name}]", *table(v, name + ".")]
+            elif tables(v):
+                for item in v:
+                    lines += ["", f"[[{name}]]", *table(item, name + ".")]
         return lines
 
     return "\n".join(table(data, "")).lstrip("\n") + "\n"
