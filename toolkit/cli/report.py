@@ -17,8 +17,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "reached against its targets, the exemplars' shape-distance matrix and "
                     "dendrogram, every image's measures and every exemplar's features as "
                     "CSV, and the fragment ideal observer's expected accuracy on the test "
-                    "images. `embryo build` writes the same page, without the observer, into "
-                    "SET/report/.")
+                    "images. `embryo build` writes the same page into SET/report/.")
     p.epilog = examples(
         "embryo report stimuli/sets/pilot --out pilot-report/")
     p.add_argument("folder", type=Path, metavar="SET")

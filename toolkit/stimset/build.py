@@ -124,7 +124,8 @@ def render_exemplar(task: ExemplarTask) -> Rendered:
                     lighting=lighting)
 
 
-def build(source: RecipeFile, out: str | Path, executor: Executor) -> StimulusSet:
+def build(source: RecipeFile, out: str | Path, executor: Executor, observer: bool = False
+          ) -> StimulusSet:
     """Build (or finish building) the stimulus set ``source`` describes into ``out``.
 
     Parameters
@@ -136,6 +137,10 @@ def build(source: RecipeFile, out: str | Path, executor: Executor) -> StimulusSe
         one (then it is only verified, and rebuilt where files changed).
     executor : Local or Dask
         Where the tasks run (:mod:`toolkit.stimset.executors`).
+    observer : bool
+        Show on the set's page the fragment ideal observer's expected accuracy on the test
+        images (:func:`toolkit.inference.study.expected_accuracy`; it selects fragments from
+        the training images, about a minute for a hundred 512-pixel images).
 
     Returns
     -------
@@ -151,7 +156,8 @@ def build(source: RecipeFile, out: str | Path, executor: Executor) -> StimulusSe
     out.mkdir(parents=True, exist_ok=True)  # a lock needs a folder to hold
     try:
         with locked(out, "a build of a stimulus set", timeout=0, error=BuildError):
-            return _build(source, out, identity, executor, fresh=bool(made))
+            return _build(source, out, identity, executor, fresh=bool(made),
+                          observer=observer)
     except BaseException:
         for folder in made:  # a refused new build leaves no folder behind
             if folder.is_dir() and not any(folder.iterdir()):
@@ -160,7 +166,7 @@ def build(source: RecipeFile, out: str | Path, executor: Executor) -> StimulusSe
 
 
 def _build(source: RecipeFile, out: Path, identity: dict[str, Any], executor: Executor,
-           fresh: bool) -> StimulusSet:
+           fresh: bool, observer: bool = False) -> StimulusSet:
     """The build itself, under the folder's lock."""
     from toolkit.io import remove_parts
 
@@ -181,7 +187,10 @@ def _build(source: RecipeFile, out: Path, identity: dict[str, Any], executor: Ex
     exemplars = [replace(e, features=features[e.id]) for e in exemplars]
     names = [c.name for c in recipe.categories]
     extra += _sheets(out, recipe.name, names, exemplars, stimuli)
-    extra += _report(out, recipe.name, source.record, names, exemplars, stimuli, meshes)
+    observed = _observer(out, recipe.name, recipe.seed, source.record, names, exemplars,
+                         stimuli) if observer else None
+    extra += _report(out, recipe.name, source.record, names, exemplars, stimuli, meshes,
+                     observed)
     stimset = write_manifest(out, recipe.name, recipe.seed, source.record, names, exemplars,
                              stimuli, extra)
     shutil.rmtree(out / STATE)
@@ -652,13 +661,29 @@ def _sheets(out: Path, name: str, categories: list[str], exemplars: list[Exempla
     return written
 
 
+def _observer(out: Path, name: str, seed: int, recipe: dict[str, Any], categories: list[str],
+              exemplars: list[Exemplar], stimuli: list[Stimulus]) -> dict[str, Any] | None:
+    """The fragment ideal observer's expected accuracy on the set as built so far (its images
+    written, its manifest not yet); ``None`` for a set without training or test images."""
+    from toolkit import __version__
+    from toolkit.inference.study import expected_accuracy
+    from toolkit.io import sha256_of
+
+    if not {s.role for s in stimuli} >= set(ROLES):
+        return None
+    files = {p: sha256_of(out / p) for s in stimuli for p in s.files}
+    return expected_accuracy(StimulusSet(out, name, seed, __version__, recipe, tuple(categories),
+                                         tuple(exemplars), tuple(stimuli), files, sha256=""))
+
+
 def _report(out: Path, name: str, recipe: dict[str, Any], categories: list[str],
-            exemplars: list[Exemplar], stimuli: list[Stimulus], meshes: dict[str, Mesh]
-            ) -> list[str]:
+            exemplars: list[Exemplar], stimuli: list[Stimulus], meshes: dict[str, Mesh],
+            observer: dict[str, Any] | None = None) -> list[str]:
     """The set's report page (``report/``); its files, relative to the set."""
     from toolkit.io import is_part
     from toolkit.stimset.report import REPORT, write_set_report
 
-    write_set_report(out / REPORT, out, name, recipe, categories, exemplars, stimuli, meshes)
+    write_set_report(out / REPORT, out, name, recipe, categories, exemplars, stimuli, meshes,
+                     observer)
     return sorted(p.relative_to(out).as_posix() for p in (out / REPORT).rglob("*")
                   if p.is_file() and not is_part(p))

@@ -13,8 +13,9 @@ writes it again elsewhere) with
   the lineage pool it was selected from (before and after selection);
 - the exemplars' shape-distance matrix and dendrogram (:mod:`toolkit.phylogenesis.similarity`);
 - tables of every image's measures and every exemplar's features (also as CSV);
-- with ``embryo report``, the fragment ideal observer's expected accuracy on the test images
-  (:func:`toolkit.inference.study.expected_accuracy`).
+- the fragment ideal observer's expected accuracy on the test images
+  (:func:`toolkit.inference.study.expected_accuracy`), unless ``embryo build --no-observer``
+  or ``embryo report --no-observer`` leaves it out.
 
 The page is :func:`toolkit.inference.report.write_report`'s: self-contained apart from its
 PNGs, no network, no JavaScript.
