@@ -5,12 +5,13 @@ lineage and 120 images of 512 x 512) from scratch into fresh folders, each confi
 a fresh process, one after the other in one run. The Dask cluster is started as a lab runs
 one: a ``dask scheduler`` process and a ``dask worker --nworkers 2 --nthreads 1`` process
 (tests/stimset uses an in-process ``LocalCluster``, whose scheduler shares the building
-process's interpreter). Dask workers run tasks in a thread beside their event loop and set
-``MALLOC_TRIM_THRESHOLD_=65536``; measured inside the task, a render there takes 10-15 %
-longer than in a plain worker process (about 5 % of it from the malloc setting). It prints images
-per second of the whole build and of its rendering stage, the speed-up from 1 to 2 workers
-(goal: at least 1.8) and the Dask path against the local one (goal: within 10 %), and checks
-that all the sets are byte-identical.
+process's interpreter), once as it comes and once with the toolkit's worker preload
+(``--preload toolkit.stimset.daskworker``: no stack-sampling profiler, glibc's usual malloc
+thresholds instead of the nanny's ``MALLOC_TRIM_THRESHOLD_=65536``). It prints the set's size
+on disk; each build's seconds, whole and per stage (evolving the lineage and writing its
+meshes, rendering, and the rest: contact sheets, report page, manifest); images per second;
+the speed-up from 1 to 2 workers (goal: at least 1.8); the Dask paths against the local one
+(goal: within 10 %); and whether all the sets are byte-identical.
 
 On a CPU-only machine a single worker is not single-threaded: llvmpipe (software OpenGL)
 rasterizes on every core. So "1 worker" is shown twice: as a user gets it, and held to one
@@ -39,7 +40,13 @@ CONFIGS = {
     "1 worker, 1 core": ("local", 1, {"LP_NUM_THREADS": "1"}),
     "2 workers": ("local", 2, {}),
     "Dask, 2 workers": ("dask", 2, {}),
+    "Dask + preload": ("dask-preload", 2, {}),
 }
+"""Each configuration: executor, workers, environment. ``dask-preload`` starts the workers
+with ``--preload toolkit.stimset.daskworker``, as the README's deployment note says."""
+
+STAGES = ("_exemplars", "_render")
+"""The build's stages timed apart (the rest: contact sheets, report page, manifest)."""
 
 
 def digest(folder: Path) -> str:
@@ -52,8 +59,9 @@ def digest(folder: Path) -> str:
 
 
 @contextmanager
-def cluster(workers: int) -> Iterator[str]:
-    """A Dask cluster as a lab runs one: ``dask scheduler`` and ``dask worker`` processes."""
+def cluster(workers: int, preload: bool = False) -> Iterator[str]:
+    """A Dask cluster as a lab runs one: ``dask scheduler`` and ``dask worker`` processes
+    (with the toolkit's worker preload, or without)."""
     dask = str(Path(sys.executable).with_name("dask"))
     with tempfile.TemporaryDirectory() as tmp:
         file = Path(tmp) / "scheduler.json"
@@ -66,7 +74,9 @@ def cluster(workers: int) -> Iterator[str]:
                 time.sleep(0.1)
             worker = subprocess.Popen([dask, "worker", "--scheduler-file", str(file),
                                        "--nworkers", str(workers), "--nthreads", "1",
-                                       "--no-dashboard"],
+                                       "--no-dashboard",
+                                       *(["--preload", "toolkit.stimset.daskworker"]
+                                         if preload else [])],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             from distributed import Client
 
@@ -82,20 +92,25 @@ def cluster(workers: int) -> Iterator[str]:
 
 
 def measure(recipe: Path, out: Path, kind: str, workers: int) -> dict[str, float]:
-    """Build once in this process; the whole build's and the rendering stage's seconds."""
+    """Build once in this process; the whole build's seconds and each stage's."""
     from toolkit.stimset import build as build_module
     from toolkit.stimset.executors import Dask, Local
     from toolkit.stimset.recipe import read_recipe
 
-    spent = {"render": 0.0}
-    render = build_module._render
+    spent = dict.fromkeys(STAGES, 0.0)
 
-    def timed_render(*args, **kwargs):  # type: ignore[no-untyped-def]
-        start = time.perf_counter()
-        render(*args, **kwargs)
-        spent["render"] = time.perf_counter() - start
+    def timed(name: str):  # type: ignore[no-untyped-def]
+        stage = getattr(build_module, name)
 
-    build_module._render = timed_render
+        def run(*args, **kwargs):  # type: ignore[no-untyped-def]
+            start = time.perf_counter()
+            result = stage(*args, **kwargs)
+            spent[name] = time.perf_counter() - start
+            return result
+        return run
+
+    for name in STAGES:
+        setattr(build_module, name, timed(name))
     if kind == "local":
         with Local(workers) as executor:
             executor.map(abs, [0, 1])  # workers started first, as a cluster's would be
@@ -103,17 +118,24 @@ def measure(recipe: Path, out: Path, kind: str, workers: int) -> dict[str, float
             stimset = build_module.build(read_recipe(recipe), out, executor)
             total = time.perf_counter() - start
     else:
-        with cluster(workers) as address, Dask(address) as executor:
+        with cluster(workers, preload=kind == "dask-preload") as address, \
+                Dask(address) as executor:
             start = time.perf_counter()
             stimset = build_module.build(read_recipe(recipe), out, executor)
             total = time.perf_counter() - start
-    return {"total": total, "render": spent["render"], "images": len(stimset.stimuli)}
+    size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
+    return {"total": total, "exemplars": spent["_exemplars"], "render": spent["_render"],
+            "rest": total - spent["_exemplars"] - spent["_render"],
+            "images": len(stimset.stimuli), "megabytes": size / 1e6}
 
 
 def main() -> None:
     here = Path(__file__).resolve().parents[1]
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--recipe", type=Path, default=here / "stimuli/recipes/demo.toml")
+    parser.add_argument("--only", nargs="+", choices=tuple(CONFIGS), metavar="CONFIG",
+                        help="measure only these configurations (of: "
+                             f"{', '.join(CONFIGS)}); the ratios need '2 workers'")
     parser.add_argument("--one", nargs=3, metavar=("KIND", "WORKERS", "OUT"),
                         help=argparse.SUPPRESS)  # one configuration, in a child process
     args = parser.parse_args()
@@ -124,6 +146,8 @@ def main() -> None:
     results, digests = {}, set()
     with tempfile.TemporaryDirectory() as tmp:
         for i, (name, (kind, workers, env)) in enumerate(CONFIGS.items()):
+            if args.only and name not in args.only:
+                continue
             out = Path(tmp) / str(i)
             child = subprocess.run(
                 [sys.executable, __file__, "--recipe", str(args.recipe), "--one", kind,
@@ -131,18 +155,27 @@ def main() -> None:
                 text=True, check=True)
             results[name] = json.loads(child.stdout.strip().splitlines()[-1])
             digests.add(digest(out))
-    n = results["1 worker"]["images"]
+    n = next(iter(results.values()))["images"]
     print(f"recipe {args.recipe.name}: {n} images, {os.cpu_count()} CPUs")
-    print(f"{'executor':<18} {'build s':>8} {'images/s':>9} {'render s':>9} {'render img/s':>13}")
+    print(f"set: {next(iter(results.values()))['megabytes']:.1f} MB")
+    print(f"{'executor':<18} {'build s':>8} {'images/s':>9} {'lineage s':>10} {'render s':>9} "
+          f"{'render img/s':>13} {'the rest s':>11}")
     for name, r in results.items():
-        print(f"{name:<18} {r['total']:8.2f} {n / r['total']:9.1f} {r['render']:9.2f} "
-              f"{n / r['render']:13.1f}")
-    one, core, two, dask = (results[k] for k in CONFIGS)
-    for label, base in (("1 worker", one), ("1 worker, 1 core", core)):
-        print(f"speed-up {label} -> 2 workers: whole build {base['total'] / two['total']:.2f}x,"
-              f" rendering {base['render'] / two['render']:.2f}x (goal >= 1.8)")
-    print(f"Dask / local (2 workers): whole build {dask['total'] / two['total']:.2f}, "
-          f"rendering {dask['render'] / two['render']:.2f} (goal <= 1.10)")
+        print(f"{name:<18} {r['total']:8.2f} {n / r['total']:9.1f} {r['exemplars']:10.2f} "
+              f"{r['render']:9.2f} {n / r['render']:13.1f} {r['rest']:11.2f}")
+    two = results.get("2 workers")
+    for label in ("1 worker", "1 worker, 1 core"):
+        if two and label in results:
+            base = results[label]
+            print(f"speed-up {label} -> 2 workers: whole build "
+                  f"{base['total'] / two['total']:.2f}x, rendering "
+                  f"{base['render'] / two['render']:.2f}x (goal >= 1.8)")
+    for label in ("Dask, 2 workers", "Dask + preload"):
+        if two and label in results:
+            r = results[label]
+            print(f"{label} / local (2 workers): whole build {r['total'] / two['total']:.2f}, "
+                  f"lineage {r['exemplars'] / two['exemplars']:.2f}, "
+                  f"rendering {r['render'] / two['render']:.2f} (goal <= 1.10)")
     print(f"identical sets: {len(digests) == 1}")
 
 

@@ -91,6 +91,24 @@ def test_same_set_with_two_workers_and_on_dask(reference, tmp_path):
     assert snapshot(tmp_path / "dask") == files
 
 
+def _profiling(dask_worker):  # runs on the worker
+    from toolkit.stimset.daskworker import glibc_thresholds
+
+    return sorted(k for k in dask_worker.periodic_callbacks if "profile" in k), glibc_thresholds()
+
+
+def test_the_worker_preload_stops_the_profiler_and_sets_the_trim_threshold():
+    from distributed import Client, LocalCluster
+
+    for preload, expected in (([], ["profile", "profile-cycle"]), (["toolkit.stimset.daskworker"],
+                                                                   [])):
+        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, preload=preload,
+                          dashboard_address=None) as cluster, Client(cluster) as client:
+            (callbacks, trimmed), = client.run(_profiling).values()
+        assert callbacks == expected
+        assert trimmed  # glibc took the settings
+
+
 def test_rebuild_of_a_finished_set_changes_nothing(reference, tmp_path):
     recipe, files = reference
     out = tmp_path / "set"
@@ -125,7 +143,7 @@ def test_build_killed_halfway_ends_identical(reference, tmp_path):
     recipe, files = reference
     out = tmp_path / "set"
     command = [sys.executable, "-m", "toolkit.cli.main", "build", str(recipe), "--out",
-               str(out), "--workers", "1"]
+               str(out), "--workers", "1", "--no-observer"]
     process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL)
     done = out / ".build" / "done"
@@ -140,7 +158,8 @@ def test_build_killed_halfway_ends_identical(reference, tmp_path):
     assert not (out / "manifest.json").exists()
     finished = len(list(done.glob("*.json")))
     assert 2 <= finished < 8
-    result = run_embryo("build", str(recipe), "--out", str(out), "--workers", "2")
+    result = run_embryo("build", str(recipe), "--out", str(out), "--workers", "2",
+                        "--no-observer")
     assert result.returncode == 0, result.stderr
     assert snapshot(out) == files
 
@@ -311,6 +330,16 @@ def test_the_demo_recipe_is_valid():
     assert all(c.train < c.exemplars for c in source.recipe.categories)
 
 
+def test_every_committed_set_recipe_and_its_lineage_read():
+    from toolkit.params import read_toml
+
+    folder = Path(__file__).parents[2] / "stimuli" / "recipes"
+    sets = [p for p in sorted(folder.glob("*.toml")) if "lineage" in read_toml(p, "recipe")]
+    assert len(sets) >= 5
+    for path in sets:
+        assert read_recipe(path).record["lineage"], path
+
+
 def test_a_malformed_manifest_is_one_clear_line(reference, tmp_path):
     _, files = reference
     out = tmp_path / "set"
@@ -364,9 +393,16 @@ def test_a_refused_build_leaves_nothing_and_the_corrected_recipe_builds(tmp_path
     assert cli("build", str(recipe), "--out", str(tmp_path / "out"), "--workers", "1")[0] == 2
     assert list((tmp_path / "out").iterdir()) == []
     corrected = write_tiny(tmp_path)
-    status, _, err = cli("build", str(corrected), "--out", str(tmp_path / "out"),
-                         "--workers", "1")
+    status, out, err = cli("build", str(corrected), "--out", str(tmp_path / "out"),
+                           "--workers", "1")
     assert status == 0, err
+    # The set's own page shows the fragment ideal observer, and the manifest hashes it.
+    observer, = [line for line in out.splitlines() if line.startswith("ideal observer: ")]
+    assert " of the test images (exact p(F|C): " in observer
+    stimset = load_set(tmp_path / "out")
+    assert "report/ideal-observer.csv" in stimset.files
+    page = (tmp_path / "out" / "report" / "index.html").read_text()
+    assert "The fragment ideal observer, with 8 fragments" in page
 
 
 def test_a_second_build_into_a_locked_folder_gets_one_clear_line(reference, tmp_path, cli):

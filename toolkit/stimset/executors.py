@@ -24,8 +24,10 @@ R = TypeVar("R")
 PROBE_TIMEOUT = 2.0
 """Seconds to wait for a scheduler's address to accept a connection (:func:`probe`)."""
 
-CHUNKS_PER_WORKER = 4
-"""Dask tasks per worker for one map: enough to balance the load, few enough to be cheap."""
+CHUNKS_PER_WORKER = 16
+"""Dask tasks per worker for one map: enough to balance the load, few enough to be cheap.
+A task's data lives on the worker it was scattered to, so the share of each is fixed before
+any runs: at 4 per worker, the demo's renders took 1.22 times as long as on local workers."""
 
 
 class Local:
@@ -110,8 +112,9 @@ class Dask:
     def imap(self, fn: Callable[[T], R], items: Sequence[T], label: str) -> Iterator[R]:
         """``fn`` over ``items`` on the cluster, yielding each result (in order) when ready.
 
-        Items travel in chunks, a few per worker, so that Dask's cost per task (scheduling,
-        transfers: about 10 ms) is paid a few times per worker rather than once per item.
+        Items travel in chunks, up to :data:`CHUNKS_PER_WORKER` per worker, so that Dask's
+        cost per task (scheduling, transfers: about 10 ms) is paid that many times per worker
+        rather than once per item.
         """
         threads = max(1, default_jobs() // self.workers)
         size = max(1, -(-len(items) // (CHUNKS_PER_WORKER * self.workers)))
