@@ -1,21 +1,26 @@
 """The difficulty dial: how far apart the founders grow sets how learnable the categories are.
 
-Usage: ``.venv/bin/python scripts/difficulty_sweep.py [--dial founders|descendants]
-[--levels ...] [--apart 0.6] [--seeds 1,2,3] [--azimuth 0,90] [--out DIR] [--replot CSV]``
+Usage: ``.venv/bin/python scripts/difficulty_sweep.py [--dial founders|sources|descendants]
+[--levels ...] [--apart 0.6] [--seeds 1,2,3] [--recipe SET.toml] [--out DIR] [--replot CSV]``
 
-Issue 15 asks for one recipe setting that acts as a difficulty dial. Two are measured here,
-each on a Figure-3 lineage recipe whose later generations grow as ``stimuli/recipes/
-figure3.toml``'s do (10 cycles each): ``--dial founders`` turns the founders' mutation (the
-``mutation`` factor of generation G1: how much the genotypes of the K and L founders differ
-before each grows on alone), the descendants mutating at figure3.toml's 0.3;
-``--dial descendants`` turns the descendants' mutation strength (the recipe's
-``[mutation] strength``, source directions turning 1.5 radians per unit as there), G1's
-factor holding the founders ``--apart`` (0.6, figure3.toml's) at every level.
+Issue 15 asks for one recipe setting that acts as a difficulty dial. The dial is G1's
+``mutation`` in ``stimuli/recipes/difficulty-lineage.toml`` (the lineage of the set recipe
+``stimuli/recipes/difficulty.toml``): how much the genotypes of the K and L founders differ
+before each grows on alone, the descendants mutating at that recipe's 0.15. The script
+measures it, and two other settings for comparison, on copies of those recipes:
 
-For each level and seed the script evolves the lineage, builds a two-category stimulus set
-from it (24 exemplars per category: 16 for training, 8 novel ones for test, 256-pixel images,
-the views' azimuths drawn from ``--azimuth``), selects the 8 most informative fragments from
-the training images and measures the fragment ideal observer on the test images
+- ``--dial founders`` sets G1's mutation factor (the founders are ``factor x 0.15`` apart);
+- ``--dial sources`` does the same with only the founders' sources mutating (a
+  :class:`~toolkit.phylogenesis.lineage.Generation`'s ``genes``), their growth genes equal;
+- ``--dial descendants`` sets the descendants' mutation strength (the lineage's ``[mutation]
+  strength``, source directions turning 1.5 radians per unit), G1's factor holding the
+  founders ``--apart`` at every level;
+- ``--descendants`` holds the descendants' strength at another value under the first two.
+
+For each level and seed the script evolves the lineage and builds the set (24 exemplars per
+category: 16 for training, 8 novel ones for test, 256-pixel images from views within a
+quarter turn), selects the 8 most informative fragments from the training images and
+measures the fragment ideal observer on the test images
 (:func:`toolkit.inference.study.expected_accuracy`): p(F|C) counted over every training image
 with one pseudo-count (add-one smoothing, so that a fragment never seen in a category does not
 rule it out; the seed's exact fractions are reported beside), flat priors, the maximum a
@@ -25,21 +30,22 @@ them. It also reports each category's mean nearest-sibling Procrustes distance (
 within-category variation at that level). It writes ``sweep.csv`` and ``difficulty.png``
 (accuracy, and nearest sibling, against the level) into ``--out`` (default
 ``difficulty-sweep/``) and prints one line per level and seed, then one per level;
-``--replot`` draws the figure again from a ``sweep.csv``.
+``--replot`` draws the figure again from a ``sweep.csv`` (or several, joined).
 
-A sweep takes one to two minutes per level and seed on two cores; it is a script, not a test.
-Measured on 2026-12-20 (96 novel test images per level):
+A sweep takes about a minute per level and seed on two cores; it is a script, not a test.
+Measured on 2026-12-20 (96 novel test images per level, seeds 1, 2, 3):
 
-- founders 0, 0.5, 1, 2, 4, 6: accuracy 0.615, 0.875, 0.833, 0.906, 0.917, 0.844; nearest
-  sibling 0.053, 0.057, 0.057, 0.083, 0.117, 0.154. From near chance to 0.9, not monotone:
-  mutating the founders further also puts their genotypes where the descendants' mutations
-  change more (faster growth), so the categories widen as they part.
-- descendants 0.05, 0.1, 0.2, 0.3, 0.6, 1.2: accuracy 1.000, 0.979, 0.948, 0.906, 0.750,
-  0.781; nearest sibling 0.026, 0.044, 0.068, 0.083, 0.129, 0.195. Monotone from 1.0 down to
-  0.75 over the first five levels; the founders' own difference keeps it there however much
-  the descendants vary.
-
-Neither reaches both of the issue's ends (0.95 and 0.65) on its own.
+- founders 0, 1, 2, 3, 4 (the dial; descendants 0.15), seeds 1 to 6: 0.573, 0.833, 0.870,
+  0.901, 0.948 (``docs/data/difficulty-sweep.csv``); level 6, seeds 1 to 3: 0.885.
+- sources 0, 0.25, 0.5, 1, 2, 6 with descendants at 0.3: 0.615, 0.792, 0.750, 0.802, 0.844,
+  0.917. Founders whose sources alone differ still give categories that widen as they part
+  (nearest sibling 0.053 to 0.138): stronger sources grow more, and so vary more.
+- founders 0, 0.5, 1, 2, 4, 6 with descendants at 0.3 (figure3.toml's): 0.615, 0.875, 0.833,
+  0.906, 0.917, 0.844, nearest sibling 0.053 to 0.154; mutating the founders further also
+  puts their genotypes where the descendants' mutations change more (faster growth).
+- descendants 0.05, 0.1, 0.2, 0.3, 0.6, 1.2 (founders 0.6 apart): 1.000, 0.979, 0.948, 0.906,
+  0.750, 0.781; nearest sibling 0.026 to 0.195. The founders' own difference keeps it above
+  0.75 however much the descendants vary.
 """
 
 from __future__ import annotations
@@ -47,96 +53,57 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+RECIPE = ROOT / "stimuli" / "recipes" / "difficulty.toml"
 
-LINEAGE = """\
-seed = {seed}
-division_until = 1
-[ancestor]
-kind = "icosahedron"
-[[generations]]
-children = 2
-cycles = 40
-differentiate = 10
-mutation = {founders}
-[[generations]]
-children = 6
-cycles = 10
-[[generations]]
-children = 5
-cycles = 10
-[mutation]
-strength = {strength}
-turn = {turn}
-"""
-
-STRENGTH, FOUNDERS = 0.3, 2.0
-"""figure3.toml's mutation strength and its founders' factor: founders 0.6 apart."""
-
-DIALS = {"founders": ("0,0.5,1,2,4,6", "founder mutation (G1 mutation, times 0.3)"),
+DIALS = {"founders": ("0,1,2,3,4", "founders' mutation (G1 mutation, times 0.15)"),
+         "sources": ("0,1,2,3,4", "founders' source mutation (G1 mutation, times 0.15)"),
          "descendants": ("1.2,0.6,0.3,0.2,0.1,0.05", "descendants' mutation strength")}
 """Each dial's default levels and what its levels are."""
 
+SOURCES = ("sources.strength", "sources.direction")
 
-def lineage_recipe(dial: str, level: float, seed: int, apart: float = STRENGTH * FOUNDERS
-                   ) -> str:
-    """The lineage of one level: ``founders`` sets G1's mutation factor; ``descendants`` sets
-    the recipe's mutation strength, with G1's factor holding the founders' at ``apart``
-    (figure3.toml's 0.6 by default). Source directions turn 1.5 radians per unit of
-    strength, as there."""
-    if dial == "founders":
-        founders, strength = level, STRENGTH
+
+def lineage_recipe(base: Any, dial: str, level: float, seed: int, apart: float = 0.6,
+                   descendants: float | None = None) -> Any:
+    """The lineage recipe ``base`` at one level of ``dial`` and seed ``seed``."""
+    first, *rest = base.generations
+    mutation = base.mutation
+    if descendants is not None and dial != "descendants":
+        mutation = replace(mutation, strength=descendants, turn=round(1.5 * descendants, 4))
+    if dial == "descendants":
+        mutation = replace(mutation, strength=level, turn=round(1.5 * level, 4))
+        first = replace(first, mutation=round(apart / level, 4))
     else:
-        founders, strength = round(apart / level, 4), level
-    return LINEAGE.format(seed=seed, founders=founders, strength=strength,
-                          turn=round(1.5 * strength, 4))
-
-SET = """\
-name = "difficulty"
-seed = {seed}
-lineage = "lineage.toml"
-[[categories]]
-name = "K"
-exemplars = 24
-train = 16
-[[categories]]
-name = "L"
-exemplars = 24
-train = 16
-[rendering]
-views_train = 3
-views_test = 2
-[rendering.scene]
-width = 256
-height = 256
-[rendering.vary]
-azimuth = [{azimuth}]
-elevation = [-15.0, 30.0]
-fill = [0.6, 0.75]
-texture_seed = false
-"""
+        first = replace(first, mutation=level, genes=SOURCES if dial == "sources" else ())
+    return replace(base, seed=seed, generations=(first, *rest), mutation=mutation)
 
 
-def level_result(level: float, seed: int, folder: Path, workers: int, azimuth: str = "0.0, 360.0",
-                 dial: str = "founders", apart: float = STRENGTH * FOUNDERS
+def level_result(source: Any, lineage: Any, seed: int, folder: Path, workers: int
                  ) -> dict[str, float]:
-    """Build the set of one level and measure its fragment ideal observer."""
+    """Build the set ``source`` with lineage recipe ``lineage`` and seed ``seed`` in
+    ``folder`` and measure its fragment ideal observer."""
     from toolkit.inference.study import FragmentSettings, expected_accuracy
     from toolkit.io import read_mesh
+    from toolkit.params import toml_text, tomllib
     from toolkit.phylogenesis.similarity import distance_matrix
     from toolkit.stimset.build import build
     from toolkit.stimset.executors import Local
-    from toolkit.stimset.recipe import read_recipe
+    from toolkit.stimset.recipe import RecipeFile
 
-    (folder / "lineage.toml").write_text(lineage_recipe(dial, level, seed, apart))
-    (folder / "set.toml").write_text(SET.format(seed=seed, azimuth=azimuth))
+    text = toml_text(lineage.to_dict())
+    (folder / "lineage.toml").write_text(text)
+    recipe = replace(source.recipe, seed=seed, lineage=str(folder / "lineage.toml"))
+    record = {**source.record, "set": {**source.record["set"], "seed": seed},
+              "lineage": tomllib.loads(text)}
     with Local(workers) as executor:
-        stimset = build(read_recipe(folder / "set.toml"), folder / "set", executor)
+        stimset = build(RecipeFile(recipe, source.base, record), folder / "set", executor)
     observer = expected_accuracy(stimset, FragmentSettings(
         k=8, sizes=(24, 32, 48), candidates=400, controls=False, seed=seed))
     nearest = {}
@@ -145,7 +112,7 @@ def level_result(level: float, seed: int, folder: Path, workers: int, azimuth: s
         d = distance_matrix([read_mesh(stimset.path(e.mesh)) for e in members])
         np.fill_diagonal(d, np.inf)
         nearest[category] = float(d.min(axis=1).mean())
-    return {"level": level, "seed": seed, "accuracy": observer["accuracy"],
+    return {"seed": seed, "accuracy": observer["accuracy"],
             "accuracy_exact": observer["accuracy_exact"],
             "test_images": observer["test_images"], "mi_bits": observer["mi_bits"],
             "nearest_sibling_K": nearest["K"], "nearest_sibling_L": nearest["L"]}
@@ -154,47 +121,57 @@ def level_result(level: float, seed: int, folder: Path, workers: int, azimuth: s
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dial", choices=tuple(DIALS), default="founders",
-                        help="what the levels set: the founders' mutation (G1's factor) or "
-                             "the descendants' mutation strength (default: founders)")
+                        help="what the levels set: the founders' mutation (G1's factor; "
+                             "sources: of their sources alone) or the descendants' mutation "
+                             "strength (default: founders, the recipe's dial)")
     parser.add_argument("--levels",
-                        help="the dial's levels, comma-separated (founders: "
+                        help="the dial's levels, comma-separated (founders and sources: "
                              f"{DIALS['founders'][0]}; descendants: {DIALS['descendants'][0]})")
-    parser.add_argument("--apart", type=float, default=STRENGTH * FOUNDERS,
+    parser.add_argument("--apart", type=float, default=0.6,
                         help="descendants dial: the founders' own mutation strength, held at "
-                             "every level (default 0.6, figure3.toml's)")
+                             "every level (default 0.6)")
+    parser.add_argument("--descendants", type=float,
+                        help="founders and sources dials: the descendants' mutation strength, "
+                             "held at every level (default: the lineage recipe's, 0.15)")
     parser.add_argument("--seeds", default="1,2,3",
                         help="lineage and set seeds, comma-separated: each level is measured "
                              "on a lineage of each, and the accuracies pooled")
-    parser.add_argument("--azimuth", default="0,90",
-                        help="the range the views' azimuths are drawn from, degrees (0,90)")
+    parser.add_argument("--recipe", type=Path, default=RECIPE,
+                        help="the set recipe whose lineage the dial turns (default: "
+                             "stimuli/recipes/difficulty.toml)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("difficulty-sweep"))
-    parser.add_argument("--replot", type=Path, metavar="CSV",
-                        help="draw the figure and summary from an earlier run's sweep.csv "
-                             "instead of sweeping")
+    parser.add_argument("--replot", type=Path, nargs="+", metavar="CSV",
+                        help="draw the figure and summary from earlier runs' sweep.csv files "
+                             "(joined) instead of sweeping")
     args = parser.parse_args(argv)
     import pandas as pd
 
     from toolkit.io import write_text
+    from toolkit.phylogenesis.lineage import Recipe
+    from toolkit.stimset.recipe import read_recipe
 
     if args.replot:
-        table = pd.read_csv(args.replot)
-        dial = str(table["dial"].iloc[0]) if "dial" in table else "founders"
+        table = pd.concat([pd.read_csv(p) for p in args.replot], ignore_index=True)
+        dial = str(table["dial"].iloc[0])
     else:
         dial = args.dial
         levels = [float(v) for v in (args.levels or DIALS[dial][0]).split(",")]
         if dial == "descendants" and min(levels) <= 0:
             parser.error("--levels: the descendants' mutation strengths must be above 0")
         seeds = [int(v) for v in args.seeds.split(",")]
-        azimuth = ", ".join(f"{float(v):.1f}" for v in args.azimuth.split(","))
+        source = read_recipe(args.recipe)
+        base = Recipe.from_toml(source.resolve(source.recipe.lineage))
         rows = []
         with tempfile.TemporaryDirectory() as scratch:
             for level in levels:
                 for seed in seeds:
                     folder = Path(scratch) / f"level-{level:g}-seed-{seed}"
                     folder.mkdir()
-                    row = {"dial": dial, **level_result(level, seed, folder, args.workers,
-                                                        azimuth, dial, args.apart)}
+                    lineage = lineage_recipe(base, dial, level, seed, args.apart,
+                                             args.descendants)
+                    row = {"dial": dial, "level": level,
+                           **level_result(source, lineage, seed, folder, args.workers)}
                     rows.append(row)
                     print(f"{dial} {level:g}, seed {seed}: ideal-observer accuracy on novel "
                           f"exemplars {row['accuracy']:.3f} (exact fractions: "
@@ -213,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{int(row['test_images'])} novel test images ({lineages} lineages); nearest "
               f"sibling {row['nearest']:.3f}")
     figure(summary, DIALS[dial][1], args.out / "difficulty.png")
-    print(f"{args.out / 'sweep.csv'}, {args.out / 'difficulty.png'}")
+    print(args.out / "difficulty.png" if args.replot else
+          f"{args.out / 'sweep.csv'}, {args.out / 'difficulty.png'}")
     return 0
 
 
