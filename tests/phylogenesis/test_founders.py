@@ -139,6 +139,6 @@ def test_a_generation_can_name_the_genes_that_mutate_in_it():
         assert child.genotype.sources != founder.sources
     assert any(g.genotype.growth != lineage[g.parent].genotype.growth
                for g in lineage.generation(3))
-    with pytest.raises(RecipeError, match=r"setting 'genes' of a generation: unknown gene "
+    with pytest.raises(RecipeError, match=r"setting 'genes': unknown gene "
                                           r"'growth\.speed'"):
         Generation(genes=("growth.speed",))

@@ -122,7 +122,7 @@ class Generation(_Settings):
             try:
                 Mutation(genes=self.genes)
             except InputError as error:
-                raise RecipeError(f"setting 'genes' of a generation: {error}") from None
+                raise RecipeError(f"setting 'genes': {error}") from None
 
 
 @dataclass(frozen=True)
