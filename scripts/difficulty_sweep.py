@@ -35,8 +35,8 @@ within-category variation at that level). It writes ``sweep.csv`` and ``difficul
 A sweep takes about a minute per level and seed on two cores; it is a script, not a test.
 Measured on 2026-12-20 (96 novel test images per level, seeds 1, 2, 3):
 
-- founders 0, 1, 2, 3, 4 (the dial; descendants 0.15), seeds 1 to 6: 0.573, 0.833, 0.870,
-  0.901, 0.948 (``docs/data/difficulty-sweep.csv``); level 6, seeds 1 to 3: 0.885.
+- founders 0, 1, 2, 3, 4, 5 (the dial; descendants 0.15), seeds 1 to 6: 0.573, 0.833, 0.870,
+  0.901, 0.948, 0.964 (``docs/data/difficulty-sweep.csv``); level 6, seeds 1 to 3: 0.885.
 - sources 0, 0.25, 0.5, 1, 2, 6 with descendants at 0.3: 0.615, 0.792, 0.750, 0.802, 0.844,
   0.917. Founders whose sources alone differ still give categories that widen as they part
   (nearest sibling 0.053 to 0.138): stronger sources grow more, and so vary more.
@@ -62,8 +62,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 RECIPE = ROOT / "stimuli" / "recipes" / "difficulty.toml"
 
-DIALS = {"founders": ("0,1,2,3,4", "founders' mutation (G1 mutation, times 0.15)"),
-         "sources": ("0,1,2,3,4", "founders' source mutation (G1 mutation, times 0.15)"),
+DIALS = {"founders": ("0,1,2,3,4,5", "founders' mutation (G1 mutation, times 0.15)"),
+         "sources": ("0,1,2,3,4,5", "founders' source mutation (G1 mutation, times 0.15)"),
          "descendants": ("1.2,0.6,0.3,0.2,0.1,0.05", "descendants' mutation strength")}
 """Each dial's default levels and what its levels are."""
 

@@ -50,7 +50,7 @@ SKIPPED = {
     ".venv/bin/embryo build stimuli/recipes/bimodal-size.toml": "120 images of the Figure-3 "
         "lineage, minutes: tests/stimset/test_sizes.py builds the same kind of targets on a "
         "small recipe and checks them on the masks",
-    ".venv/bin/python scripts/difficulty_sweep.py": "18 to 30 stimulus sets built and "
+    ".venv/bin/python scripts/difficulty_sweep.py": "18 to 36 stimulus sets built and "
         "measured, half an hour: tests/stimset parses its recipes, tests/inference/"
         "test_expected_accuracy.py checks the ideal observer it measures with",
     ".venv/bin/embryo build stimuli/recipes/luminance.toml": "80 relit images of the "
