@@ -18,7 +18,8 @@ rasterizes on every core. So "1 worker" is shown twice: as a user gets it, and h
 core (``LP_NUM_THREADS=1``, the share each of 2 workers gets on 2 cores), which is the
 baseline of per-worker scaling.
 
-Run: ``.venv/bin/python benchmarks/bench_build.py [--recipe PATH]``
+Run: ``.venv/bin/python benchmarks/bench_build.py [--recipe PATH] [--only CONFIG ...]
+[--repeat N]``
 """
 
 from __future__ import annotations
@@ -27,13 +28,16 @@ import argparse
 import hashlib
 import json
 import os
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 CONFIGS = {
     "1 worker": ("local", 1, {}),
@@ -99,10 +103,10 @@ def measure(recipe: Path, out: Path, kind: str, workers: int) -> dict[str, float
 
     spent = dict.fromkeys(STAGES, 0.0)
 
-    def timed(name: str):  # type: ignore[no-untyped-def]
+    def timed(name: str) -> Callable[..., Any]:
         stage = getattr(build_module, name)
 
-        def run(*args, **kwargs):  # type: ignore[no-untyped-def]
+        def run(*args: Any, **kwargs: Any) -> Any:
             start = time.perf_counter()
             result = stage(*args, **kwargs)
             spent[name] = time.perf_counter() - start
@@ -111,6 +115,7 @@ def measure(recipe: Path, out: Path, kind: str, workers: int) -> dict[str, float
 
     for name in STAGES:
         setattr(build_module, name, timed(name))
+    executor: Local | Dask
     if kind == "local":
         with Local(workers) as executor:
             executor.map(abs, [0, 1])  # workers started first, as a cluster's would be
@@ -136,6 +141,9 @@ def main() -> None:
     parser.add_argument("--only", nargs="+", choices=tuple(CONFIGS), metavar="CONFIG",
                         help="measure only these configurations (of: "
                              f"{', '.join(CONFIGS)}); the ratios need '2 workers'")
+    parser.add_argument("--repeat", type=int, default=1, metavar="N",
+                        help="build each configuration N times, in interleaved rounds so "
+                             "that a machine's drift hits all alike, and show the medians")
     parser.add_argument("--one", nargs=3, metavar=("KIND", "WORKERS", "OUT"),
                         help=argparse.SUPPRESS)  # one configuration, in a child process
     args = parser.parse_args()
@@ -143,18 +151,27 @@ def main() -> None:
         kind, workers, out = args.one
         print(json.dumps(measure(args.recipe, Path(out), kind, int(workers))))
         return
-    results, digests = {}, set()
+    chosen = [name for name in CONFIGS if not args.only or name in args.only]
+    runs: dict[str, list[dict[str, float]]] = {name: [] for name in chosen}
+    digests = set()
     with tempfile.TemporaryDirectory() as tmp:
-        for i, (name, (kind, workers, env)) in enumerate(CONFIGS.items()):
-            if args.only and name not in args.only:
-                continue
-            out = Path(tmp) / str(i)
-            child = subprocess.run(
-                [sys.executable, __file__, "--recipe", str(args.recipe), "--one", kind,
-                 str(workers), str(out)], env={**os.environ, **env}, capture_output=True,
-                text=True, check=True)
-            results[name] = json.loads(child.stdout.strip().splitlines()[-1])
-            digests.add(digest(out))
+        for round_ in range(args.repeat):
+            for name in chosen:
+                kind, workers, env = CONFIGS[name]
+                out = Path(tmp) / f"{list(CONFIGS).index(name)}-{round_}"
+                child = subprocess.run(
+                    [sys.executable, __file__, "--recipe", str(args.recipe), "--one", kind,
+                     str(workers), str(out)], env={**os.environ, **env}, capture_output=True,
+                    text=True, check=True)
+                runs[name].append(json.loads(child.stdout.strip().splitlines()[-1]))
+                digests.add(digest(out))
+                shutil.rmtree(out)
+    results = {name: {k: statistics.median(r[k] for r in rs) for k in rs[0]}
+               for name, rs in runs.items()}
+    if args.repeat > 1:
+        print(f"medians of {args.repeat} builds per configuration, in interleaved rounds")
+        for name, rs in runs.items():
+            print(f"  {name}: " + ", ".join(f"{r['total']:.1f}" for r in rs) + " s")
     n = next(iter(results.values()))["images"]
     print(f"recipe {args.recipe.name}: {n} images, {os.cpu_count()} CPUs")
     print(f"set: {next(iter(results.values()))['megabytes']:.1f} MB")
