@@ -180,19 +180,19 @@ def main() -> None:
     for name, r in results.items():
         print(f"{name:<18} {r['total']:8.2f} {n / r['total']:9.1f} {r['exemplars']:10.2f} "
               f"{r['render']:9.2f} {n / r['render']:13.1f} {r['rest']:11.2f}")
-    two = results.get("2 workers")
+    def ratio(text: str, num: str, den: str, stages: dict[str, str], goal: str) -> None:
+        if num in results and den in results:  # both measured (see --only)
+            a, b = results[num], results[den]
+            print(f"{text}: " + ", ".join(f"{stage} {a[k] / b[k]:.2f}"
+                                          for stage, k in stages.items()) + f" ({goal})")
+
     for label in ("1 worker", "1 worker, 1 core"):
-        if two and label in results:
-            base = results[label]
-            print(f"speed-up {label} -> 2 workers: whole build "
-                  f"{base['total'] / two['total']:.2f}x, rendering "
-                  f"{base['render'] / two['render']:.2f}x (goal >= 1.8)")
+        ratio(f"speed-up {label} -> 2 workers", label, "2 workers",
+              {"whole build": "total", "rendering": "render"}, "goal >= 1.8")
     for label in ("Dask, 2 workers", "Dask + preload"):
-        if two and label in results:
-            r = results[label]
-            print(f"{label} / local (2 workers): whole build {r['total'] / two['total']:.2f}, "
-                  f"lineage {r['exemplars'] / two['exemplars']:.2f}, "
-                  f"rendering {r['render'] / two['render']:.2f} (goal <= 1.10)")
+        ratio(f"{label} / local (2 workers)", label, "2 workers",
+              {"whole build": "total", "lineage": "exemplars", "rendering": "render"},
+              "goal <= 1.10")
     print(f"identical sets: {len(digests) == 1}")
 
 
