@@ -61,3 +61,38 @@ def test_a_target_beyond_the_pool_steers_the_lineage_toward_it(lineage):
     assert new and max(s.generation for s in new) > max(s.generation for s in
                                                         lineage.specimens)
     assert all(s.mesh.corresponds(new[0].mesh) for s in new)
+
+
+def test_distinct_members_are_no_closer_than_asked(lineage):
+    from toolkit.phylogenesis.distribution import distinct_members
+    from toolkit.phylogenesis.similarity import distance_matrix
+
+    pool = sorted(lineage.generation(3), key=lambda s: s.id)
+    d = distance_matrix([s.mesh for s in pool])
+    np.fill_diagonal(d, np.inf)
+    # A least distance that some of the pool's nearest pairs fall below.
+    least = float(np.median(d.min(axis=1)))
+    chosen = distinct_members(lineage, "K", 6, least, pool=[s.id for s in pool
+                                                             if s.id in
+                                                             lineage.categories["K"]])
+    assert len(chosen.members) == 6 and chosen.grown == 0
+    got = distance_matrix([chosen.lineage[m].mesh for m in chosen.members])
+    np.fill_diagonal(got, np.inf)
+    assert got.min() >= least
+    np.testing.assert_allclose(chosen.nearest, got.min(axis=1))
+
+
+def test_too_few_distinct_members_grow_more_then_stop_short(lineage):
+    from toolkit.phylogenesis.distribution import distinct_members
+
+    members = lineage.categories["L"]
+    a = distinct_members(lineage, "L", len(members) + 4, 0.0)
+    assert a.grown > 0 and len(a.members) == len(members) + 4
+    assert a.members[:len(members)] == tuple(members)
+    b = distinct_members(lineage, "L", len(members) + 4, 0.0)
+    assert a.members == b.members
+    far = distinct_members(lineage, "L", 3, 1e9, max_rounds=1)
+    # Only the first candidate is that far from every other chosen one (there is none).
+    assert far.members == (members[0],) and far.grown > 0 and far.considered > len(members)
+    with pytest.raises(InputError, match="category 'Z' is not in the lineage"):
+        distinct_members(lineage, "Z", 3, 0.1)

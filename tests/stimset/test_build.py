@@ -267,6 +267,9 @@ def test_a_continuum_morphs_test_exemplars_into_each_other(tmp_path):
     ("[[categories]]\nname = \"Q\"\nsource = \"meshes\"\npaths = [\"nope.obj\"]\n"
      "exemplars = 1\ntrain = 1\n", "mesh file not found"),
     ("[[categories]]\nname = \"Q\"\nexemplars = 3\ntrain = 4\n", "train = 4 exceeds"),
+    ("[[categories]]\nname = \"Q\"\nfeature = \"size\"\ndistinct = 0.1\n",
+     "category 'Q': 'distinct' chooses lineage members by shape; it needs source 'lineage' "
+     "without 'feature'"),
     ("[continuum]\nbetween = [\"K\", \"Q\"]\n", "'continuum.between' names category 'Q'"),
     ("[continuum]\nbetween = [\"K\", \"K\"]\n", "expected two different categories"),
     ("[continuum]\nbetween = [\"K\", \"L\"]\nlevels = 5\npairs = 1\n",
@@ -295,6 +298,16 @@ def test_an_impossible_distribution_target_is_refused(tmp_path):
     line, = result.stderr.strip().splitlines()
     assert "no 4 members reach the normal target for 'size': KS distance 1.000" in line
     assert "the pool spanning" in line and "the target 99.98 to 100" in line
+    assert not (tmp_path / "out").exists()
+
+
+def test_exemplars_that_cannot_be_made_distinct_are_refused(tmp_path):
+    recipe = write_tiny(tmp_path, body=Path(write_tiny(tmp_path)).read_text().replace(
+        'name = "L"\n', 'name = "L"\ndistinct = 9.0\n'))
+    result = run_embryo("build", str(recipe), "--out", str(tmp_path / "out"), "--workers", "1")
+    assert result.returncode == 1, result.stderr
+    line, = result.stderr.strip().splitlines()
+    assert "category 'L': only 1 of " in line and "are at least 9.0 apart" in line
     assert not (tmp_path / "out").exists()
 
 

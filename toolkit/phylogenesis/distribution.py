@@ -9,6 +9,10 @@ while the pool spans the values the target asks for; once the target asks for va
 the pool's range, the lineage is steered instead: the members nearest those values become
 parents of a further generation (grown as the last one was), so each round reaches further
 out, as breeders select parents by a trait.
+
+Members can also be chosen to be distinct (:func:`distinct_members`): no two closer in shape
+than a least distance, so that every exemplar differs from its nearest sibling by at least
+that much; more candidates are grown, as above, while the category has too few.
 """
 
 from __future__ import annotations
@@ -114,6 +118,101 @@ def select_members(lineage: Lineage, category: str, feature: str, target: Target
         raise InputError(f"category '{category}' has {len(pool)} members after growing more; "
                          f"expected at least {count}")
     return Chosen(lineage, tuple(pool), array, select(array, count, target), grown)
+
+
+@dataclass(frozen=True)
+class Distinct:
+    """The result of :func:`distinct_members`.
+
+    Attributes
+    ----------
+    lineage : Lineage
+        The lineage, with any candidates grown to fill the pool.
+    members : tuple of str
+        The chosen members, in the order they were taken.
+    nearest : (count,) float64
+        Each chosen member's shape distance to its nearest chosen sibling.
+    considered : int
+        Candidates looked at (the category's members and those grown).
+    grown : int
+        Candidates grown because the pool held too few distinct ones.
+    """
+
+    lineage: Lineage
+    members: tuple[str, ...]
+    nearest: np.ndarray
+    considered: int
+    grown: int
+
+
+def distinct_members(lineage: Lineage, category: str, count: int, least: float,
+                     pool: list[str] | None = None, max_rounds: int = 6,
+                     mapper: Mapper | None = None) -> Distinct:
+    """Choose ``count`` members of ``category``, no two closer in shape than ``least``.
+
+    Candidates are taken greedily in ``pool`` order: each joins the chosen ones when its
+    Procrustes distance (:func:`~toolkit.phylogenesis.similarity.procrustes_distance`, which
+    needs meshes that correspond vertex for vertex) to every member already chosen is at
+    least ``least``. While fewer than ``count`` are chosen, more candidates are grown
+    (further children of the last generation's parents, continuing their seeds), at most
+    ``max_rounds`` times.
+
+    Parameters
+    ----------
+    lineage : Lineage
+    category : str
+    count : int
+        How many members to choose.
+    least : float
+        Least Procrustes distance between any two chosen members (0: any members).
+    pool : list of str, optional
+        The candidates in the order to consider them; by default the category's members.
+    max_rounds : int
+        At most this many rounds of growing more candidates.
+    mapper : callable, optional
+        ``mapper(fn, items, label) -> list`` for growing candidates (one local process when
+        omitted).
+
+    Returns
+    -------
+    Distinct
+        Fewer than ``count`` members when even the grown pool holds no more distinct ones;
+        the caller decides whether that is an error.
+    """
+    from toolkit.parallel import mapper_for
+    from toolkit.phylogenesis.similarity import procrustes_distance
+
+    if category not in lineage.categories:
+        raise InputError(f"category '{category}' is not in the lineage; expected one of "
+                         f"{', '.join(lineage.categories)}")
+    if count < 1:
+        raise InputError(f"count {count}; expected at least 1 member")
+    candidates = list(lineage.categories[category] if pool is None else pool)
+    chosen: list[str] = []
+    rows: list[list[float]] = []  # distances from each chosen member to those before it
+    seen = grown = 0
+    for round_ in range(max_rounds + 1):
+        for m in candidates[seen:]:
+            if len(chosen) == count:
+                break
+            mesh = lineage[m].mesh
+            d = [procrustes_distance(mesh, lineage[c].mesh) for c in chosen]
+            if all(x >= least for x in d):
+                chosen.append(m)
+                rows.append(d)
+        seen = len(candidates)
+        if len(chosen) == count or round_ == max_rounds:
+            break
+        births = _more_candidates(lineage, candidates, max(count // 2, 8))
+        new = (mapper or mapper_for(1))(give_birth, births, "more distinct candidates")
+        lineage = _with(lineage, new, category)
+        candidates += [s.id for s in new]
+        grown += len(new)
+    matrix = np.full((len(chosen), len(chosen)), np.inf)
+    for i, d in enumerate(rows):
+        matrix[i, :i] = matrix[:i, i] = d
+    nearest = matrix.min(axis=1) if len(chosen) > 1 else np.full(len(chosen), np.inf)
+    return Distinct(lineage, tuple(chosen), nearest, len(candidates), grown)
 
 
 def _more_candidates(lineage: Lineage, pool: list[str], k: int) -> list[Birth]:

@@ -380,6 +380,19 @@ def _category_meshes(source: RecipeFile, ci: int, category: Source, lineage: Any
                               f"members; expected at least exemplars = {n} (grow more "
                               "children, or select by a feature to grow more candidates)")
         members = pool[:n]
+        if category.distinct:
+            from toolkit.errors import ShortfallError
+            from toolkit.phylogenesis.distribution import distinct_members
+
+            spaced = distinct_members(lineage, name, n, category.distinct, pool=pool,
+                                      mapper=executor.map)
+            if len(spaced.members) < n:
+                raise ShortfallError(
+                    f"{where}: only {len(spaced.members)} of {spaced.considered} members "
+                    f"(after growing {spaced.grown} more) are at least {category.distinct} "
+                    f"apart (Procrustes); expected exemplars = {n} (lower 'distinct', or "
+                    "let the lineage's descendants mutate more)")
+            lineage, members = spaced.lineage, list(spaced.members)
     return [(lineage[m].mesh, {"specimen": m, "generation": lineage[m].generation,
                                "lineage": "lineage/lineage.json"})
             for m in members], lineage

@@ -118,6 +118,7 @@ class Source(_Settings):
     feature: str = ""
     target: Target = field(default_factory=Target)
     tolerance: float = number(0.15, 0.0, 1.0, "largest KS distance to the target")
+    distinct: float = number(0.0, 0.0, 10.0, "least Procrustes distance between exemplars")
     image_size: Target = field(default_factory=Target)
     luminance: Target = field(default_factory=Target)
     contrast: Target = field(default_factory=Target)
@@ -138,6 +139,9 @@ class Source(_Settings):
         if self.feature and self.source != "lineage":
             raise RecipeError(f"{where}: 'feature' selection needs source 'lineage'; got "
                               f"{self.source!r}")
+        if self.distinct and (self.source != "lineage" or self.feature):
+            raise RecipeError(f"{where}: 'distinct' chooses lineage members by shape; it needs "
+                              "source 'lineage' without 'feature'")
         _check_span(f"categories.{self.name}.t", self.t, 0.0, 1.0)
         if self.feature:
             from toolkit.phylogenesis.features import FEATURES
