@@ -96,3 +96,15 @@ def test_too_few_distinct_members_grow_more_then_stop_short(lineage):
     assert far.members == (members[0],) and far.grown > 0 and far.considered > len(members)
     with pytest.raises(InputError, match="category 'Z' is not in the lineage"):
         distinct_members(lineage, "Z", 3, 0.1)
+
+
+def test_a_candidate_alike_to_many_does_not_shut_them_out():
+    from toolkit.phylogenesis.distribution import _spread
+
+    # Candidate 0 is too alike to 1, 2 and 3, which differ from each other: taking the
+    # first candidate first would give one member, not three.
+    close = np.zeros((4, 4), dtype=bool)
+    close[0, 1:] = close[1:, 0] = True
+    assert _spread(close, 3) == [1, 2, 3]
+    assert _spread(close, 2) == [1, 2]
+    assert _spread(np.ones((4, 4), dtype=bool), 3) == [0]

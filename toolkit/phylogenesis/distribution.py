@@ -129,7 +129,7 @@ class Distinct:
     lineage : Lineage
         The lineage, with any candidates grown to fill the pool.
     members : tuple of str
-        The chosen members, in the order they were taken.
+        The chosen members, in pool order.
     nearest : (count,) float64
         Each chosen member's shape distance to its nearest chosen sibling.
     considered : int
@@ -150,12 +150,13 @@ def distinct_members(lineage: Lineage, category: str, count: int, least: float,
                      mapper: Mapper | None = None) -> Distinct:
     """Choose ``count`` members of ``category``, no two closer in shape than ``least``.
 
-    Candidates are taken greedily in ``pool`` order: each joins the chosen ones when its
-    Procrustes distance (:func:`~toolkit.phylogenesis.similarity.procrustes_distance`, which
-    needs meshes that correspond vertex for vertex) to every member already chosen is at
-    least ``least``. While fewer than ``count`` are chosen, more candidates are grown
-    (further children of the last generation's parents, continuing their seeds), at most
-    ``max_rounds`` times.
+    Two candidates are too alike when their Procrustes distance
+    (:func:`~toolkit.phylogenesis.similarity.procrustes_distance`, which needs meshes that
+    correspond vertex for vertex) is below ``least``. Members are taken one at a time, each
+    the candidate too alike to the fewest of those still eligible (ties: the first in
+    ``pool`` order), and the others too alike to it are no longer eligible. While fewer than
+    ``count`` are chosen, more candidates are grown (further children of the last
+    generation's parents, continuing their seeds), at most ``max_rounds`` times.
 
     Parameters
     ----------
@@ -188,19 +189,16 @@ def distinct_members(lineage: Lineage, category: str, count: int, least: float,
     if count < 1:
         raise InputError(f"count {count}; expected at least 1 member")
     candidates = list(lineage.categories[category] if pool is None else pool)
-    chosen: list[str] = []
-    rows: list[list[float]] = []  # distances from each chosen member to those before it
-    seen = grown = 0
+    # Shape distances between every two candidates, grown as candidates are.
+    distances = np.zeros((0, 0))
+    grown = 0
     for round_ in range(max_rounds + 1):
-        for m in candidates[seen:]:
-            if len(chosen) == count:
-                break
-            mesh = lineage[m].mesh
-            d = [procrustes_distance(mesh, lineage[c].mesh) for c in chosen]
-            if all(x >= least for x in d):
-                chosen.append(m)
-                rows.append(d)
-        seen = len(candidates)
+        known, meshes = len(distances), [lineage[m].mesh for m in candidates]
+        distances = np.pad(distances, (0, len(candidates) - known))
+        for i in range(known, len(candidates)):
+            for j in range(i):
+                distances[i, j] = distances[j, i] = procrustes_distance(meshes[i], meshes[j])
+        chosen = _spread(distances < least, count)
         if len(chosen) == count or round_ == max_rounds:
             break
         births = _more_candidates(lineage, candidates, max(count // 2, 8))
@@ -208,11 +206,27 @@ def distinct_members(lineage: Lineage, category: str, count: int, least: float,
         lineage = _with(lineage, new, category)
         candidates += [s.id for s in new]
         grown += len(new)
-    matrix = np.full((len(chosen), len(chosen)), np.inf)
-    for i, d in enumerate(rows):
-        matrix[i, :i] = matrix[:i, i] = d
-    nearest = matrix.min(axis=1) if len(chosen) > 1 else np.full(len(chosen), np.inf)
-    return Distinct(lineage, tuple(chosen), nearest, len(candidates), grown)
+    among = distances[np.ix_(chosen, chosen)] + np.diag(np.full(len(chosen), np.inf))
+    nearest = among.min(axis=1) if len(chosen) > 1 else np.full(len(chosen), np.inf)
+    return Distinct(lineage, tuple(candidates[i] for i in chosen), nearest, len(candidates),
+                    grown)
+
+
+def _spread(close: np.ndarray, count: int) -> list[int]:
+    """At most ``count`` candidates no two of which are ``close`` (a (k, k) bool matrix), in
+    candidate order: each in turn the one close to the fewest still eligible (the first of
+    those in candidate order), so that a candidate close to many does not shut them all out;
+    the usual greedy rule for a large independent set."""
+    close = close & ~np.eye(len(close), dtype=bool)
+    eligible = np.ones(len(close), dtype=bool)
+    chosen: list[int] = []
+    while eligible.any() and len(chosen) < count:
+        crowding = np.where(eligible, (close & eligible).sum(axis=1), len(close) + 1)
+        i = int(np.argmin(crowding))
+        chosen.append(i)
+        eligible[i] = False
+        eligible[close[i]] = False
+    return sorted(chosen)
 
 
 def _more_candidates(lineage: Lineage, pool: list[str], k: int) -> list[Birth]:
