@@ -108,3 +108,16 @@ def test_a_candidate_alike_to_many_does_not_shut_them_out():
     assert _spread(close, 3) == [1, 2, 3]
     assert _spread(close, 2) == [1, 2]
     assert _spread(np.ones((4, 4), dtype=bool), 3) == [0]
+
+
+def test_distinct_members_need_members_that_correspond():
+    from toolkit.phylogenesis.distribution import distinct_members
+
+    # Cells divide up to G3, where each G2 parent's trunk divides its own way: cousins differ.
+    dividing = evolve(Recipe(seed=2, division_until=3, generations=(
+        Generation(children=2, cycles=6, differentiate=2, mutation=6.0),
+        Generation(children=2, cycles=3, mutation=2.0),
+        Generation(children=2, cycles=4, mutation=2.0))), jobs=1)
+    pool = [m for m in dividing.categories["K"] if dividing[m].generation == 3]
+    with pytest.raises(InputError, match=r"does not correspond to .* divided apart"):
+        distinct_members(dividing, "K", 2, 0.01, pool=pool)

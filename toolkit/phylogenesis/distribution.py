@@ -189,6 +189,13 @@ def distinct_members(lineage: Lineage, category: str, count: int, least: float,
     if count < 1:
         raise InputError(f"count {count}; expected at least 1 member")
     candidates = list(lineage.categories[category] if pool is None else pool)
+    first = lineage[candidates[0]].mesh
+    apart = next((m for m in candidates[1:] if not lineage[m].mesh.corresponds(first)), None)
+    if apart is not None:
+        raise InputError(f"category '{category}': distinct members are compared vertex for "
+                         f"vertex, but {apart} does not correspond to {candidates[0]} (its "
+                         "cells divided apart); expected members grown without division "
+                         "(the lineage's division_until before their generation)")
     # Shape distances between every two candidates, grown as candidates are.
     distances = np.zeros((0, 0))
     grown = 0
