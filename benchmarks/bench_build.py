@@ -5,9 +5,11 @@ lineage and 120 images of 512 x 512) from scratch into fresh folders, each confi
 a fresh process, one after the other in one run. The Dask cluster is started as a lab runs
 one: a ``dask scheduler`` process and a ``dask worker --nworkers 2 --nthreads 1`` process
 (tests/stimset uses an in-process ``LocalCluster``, whose scheduler shares the building
-process's interpreter), once as it comes and once with the toolkit's worker preload
-(``--preload toolkit.stimset.daskworker``: no stack-sampling profiler, glibc's usual malloc
-thresholds instead of the nanny's ``MALLOC_TRIM_THRESHOLD_=65536``). It prints the set's size
+process's interpreter), once as it comes and once with the toolkit's preload in the
+scheduler, the nannies and the workers (``--preload toolkit.stimset.daskworker``, and
+``--preload-nanny`` for the nannies: event loops woken every second instead of every 20 ms,
+no stack-sampling profiler, glibc's usual malloc thresholds instead of the nanny's
+``MALLOC_TRIM_THRESHOLD_=65536``). It prints the set's size
 on disk; each build's seconds, whole and per stage (evolving the lineage and writing its
 meshes, rendering, and the rest: contact sheets, report page, manifest); images per second;
 the speed-up from 1 to 2 workers (goal: at least 1.8); the Dask paths against the local one
@@ -46,8 +48,9 @@ CONFIGS = {
     "Dask, 2 workers": ("dask", 2, {}),
     "Dask + preload": ("dask-preload", 2, {}),
 }
-"""Each configuration: executor, workers, environment. ``dask-preload`` starts the workers
-with ``--preload toolkit.stimset.daskworker``, as the README's deployment note says."""
+"""Each configuration: executor, workers, environment. ``dask-preload`` starts the scheduler,
+nannies and workers with ``toolkit.stimset.daskworker``, as the README's deployment note
+says."""
 
 STAGES = ("_exemplars", "_render")
 """The build's stages timed apart (the rest: contact sheets, report page, manifest)."""
@@ -69,8 +72,9 @@ def cluster(workers: int, preload: bool = False) -> Iterator[str]:
     dask = str(Path(sys.executable).with_name("dask"))
     with tempfile.TemporaryDirectory() as tmp:
         file = Path(tmp) / "scheduler.json"
+        preloads = ["--preload", "toolkit.stimset.daskworker"] if preload else []
         scheduler = subprocess.Popen([dask, "scheduler", "--scheduler-file", str(file),
-                                      "--port", "0", "--dashboard-address", ":0"],
+                                      "--port", "0", "--dashboard-address", ":0", *preloads],
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         worker = None
         try:
@@ -79,7 +83,8 @@ def cluster(workers: int, preload: bool = False) -> Iterator[str]:
             worker = subprocess.Popen([dask, "worker", "--scheduler-file", str(file),
                                        "--nworkers", str(workers), "--nthreads", "1",
                                        "--no-dashboard",
-                                       *(["--preload", "toolkit.stimset.daskworker"]
+                                       *preloads,
+                                       *(["--preload-nanny", "toolkit.stimset.daskworker"]
                                          if preload else [])],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             from distributed import Client

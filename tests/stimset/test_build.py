@@ -94,18 +94,27 @@ def test_same_set_with_two_workers_and_on_dask(reference, tmp_path):
 def _profiling(dask_worker):  # runs on the worker
     from toolkit.stimset.daskworker import glibc_thresholds
 
-    return sorted(k for k in dask_worker.periodic_callbacks if "profile" in k), glibc_thresholds()
+    return (sorted(k for k in dask_worker.periodic_callbacks if "profile" in k),
+            dask_worker.periodic_callbacks["tick"].callback_time, glibc_thresholds())
 
 
-def test_the_worker_preload_stops_the_profiler_and_sets_the_trim_threshold():
+def test_the_preload_quiets_every_server_stops_the_profiler_and_sets_the_trim_threshold():
     from distributed import Client, LocalCluster
 
-    for preload, expected in (([], ["profile", "profile-cycle"]), (["toolkit.stimset.daskworker"],
-                                                                   [])):
+    for preload, profilers, tick in (([], ["profile", "profile-cycle"], 20.0),
+                                     (["toolkit.stimset.daskworker"], [], 1000.0)):
         with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, preload=preload,
-                          dashboard_address=None) as cluster, Client(cluster) as client:
-            (callbacks, trimmed), = client.run(_profiling).values()
-        assert callbacks == expected
+                          preload_nanny=preload,
+                          scheduler_kwargs={"preload": preload}, dashboard_address=None
+                          ) as cluster, Client(cluster) as client:
+            (callbacks, worker_tick, trimmed), = client.run(_profiling).values()
+            nanny, = cluster.workers.values()
+            servers = {"scheduler": cluster.scheduler, "nanny": nanny}
+            ticks = {name: s.periodic_callbacks["tick"].callback_time
+                     for name, s in servers.items()}
+        assert callbacks == profilers
+        assert {"worker": worker_tick, **ticks} == dict.fromkeys(
+            ("worker", "scheduler", "nanny"), tick)
         assert trimmed  # glibc took the settings
 
 
