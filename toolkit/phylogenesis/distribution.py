@@ -189,8 +189,9 @@ def distinct_members(lineage: Lineage, category: str, count: int, least: float,
     if count < 1:
         raise InputError(f"count {count}; expected at least 1 member")
     candidates = list(lineage.categories[category] if pool is None else pool)
-    first = lineage[candidates[0]].mesh
-    apart = next((m for m in candidates[1:] if not lineage[m].mesh.corresponds(first)), None)
+    reference = lineage[candidates[0]].mesh
+    apart = next((m for m in candidates[1:] if not lineage[m].mesh.corresponds(reference)),
+                 None)
     if apart is not None:
         raise InputError(f"category '{category}': distinct members are compared vertex for "
                          f"vertex, but {apart} does not correspond to {candidates[0]} (its "
@@ -208,7 +209,14 @@ def distinct_members(lineage: Lineage, category: str, count: int, least: float,
         chosen = _spread(distances < least, count)
         if len(chosen) == count or round_ == max_rounds:
             break
-        births = _more_candidates(lineage, candidates, max(count // 2, 8))
+        # Children of the distinct members: each a mutation further from its cousins.
+        first = max(lineage.recipe.division_until, lineage.recipe.first_generation)
+        able = [lineage[candidates[i]] for i in chosen
+                if lineage[candidates[i]].generation >= first]
+        k = max(count // 2, 8)
+        births = (_children(lineage, [able[j % len(able)] for j in range(k)],
+                            max(lineage[m].generation for m in candidates)) if able
+                  else _more_candidates(lineage, candidates, k))
         new = (mapper or mapper_for(1))(give_birth, births, "more distinct candidates")
         lineage = _with(lineage, new, category)
         candidates += [s.id for s in new]
@@ -282,16 +290,24 @@ def _steered(lineage: Lineage, pool: list[str], values: np.ndarray, count: int,
     able = [i for i, m in enumerate(pool) if lineage[m].generation >= first]
     if len(order) == 0 or not able:
         return []
-    last = max(lineage[m].generation for m in pool)
-    plan = _plan(recipe, last)
+    parents = []
+    for j in range(k):
+        w = wanted[order[j % len(order)]]
+        parents.append(lineage[pool[able[int(np.argmin(np.abs(values[able] - w)))]]])
+    return _children(lineage, parents, max(lineage[m].generation for m in pool))
+
+
+def _children(lineage: Lineage, parents: list[Specimen], last: int) -> list[Birth]:
+    """A child of each of ``parents``, in the generation after its parent's, grown with the
+    settings of generation ``last`` (the pool's last), each with the next free index of its
+    generation."""
+    plan = _plan(lineage.recipe, last)
     taken: dict[int, int] = {}
     for s in lineage.specimens:
         if SPECIMEN_ID.fullmatch(s.id):
             taken[s.generation] = max(taken.get(s.generation, -1), int(s.id.split("-")[1]))
     births = []
-    for j in range(k):
-        w = wanted[order[j % len(order)]]
-        parent = lineage[pool[able[int(np.argmin(np.abs(values[able] - w)))]]]
+    for parent in parents:
         generation = parent.generation + 1
         index = taken.get(generation, -1) + 1
         taken[generation] = index
