@@ -1,7 +1,8 @@
 """The difficulty dial: how far apart the founders grow sets how learnable the categories are.
 
 Usage: ``.venv/bin/python scripts/difficulty_sweep.py [--dial founders|sources|descendants]
-[--levels ...] [--apart 0.6] [--seeds 1,2,3] [--recipe SET.toml] [--out DIR] [--replot CSV]``
+[--levels ...] [--apart 0.6] [--seeds 1,2,3] [--distinct D] [--recipe SET.toml] [--out DIR]
+[--replot CSV]``
 
 Issue 15 asks for one recipe setting that acts as a difficulty dial. The dial is G1's
 ``mutation`` in ``stimuli/recipes/difficulty-lineage.toml`` (the lineage of the set recipe
@@ -27,7 +28,11 @@ rule it out; the seed's exact fractions are reported beside), flat priors, the m
 posteriori category (ties split evenly). Each level's accuracy is pooled over the seeds'
 lineages: a single pair of founders is one draw of how far apart a mutation strength takes
 them. It also reports each category's mean nearest-sibling Procrustes distance (the
-within-category variation at that level). It writes ``sweep.csv`` and ``difficulty.png``
+within-category variation at that level) and the least of any exemplar. The set recipe's
+categories take ``distinct`` members (no two closer than 0.05); a lineage whose category
+holds too few such members, even after growing more, is reported as falling short and left
+out of its level's pool; ``--distinct 0`` takes the lineage's first members instead, as the
+sweeps before ``distinct`` did. It writes ``sweep.csv`` and ``difficulty.png``
 (accuracy, and nearest sibling, against the level) into ``--out`` (default
 ``difficulty-sweep/``) and prints one line per level and seed, then one per level;
 ``--replot`` draws the figure again from a ``sweep.csv`` (or several, joined).
@@ -35,8 +40,12 @@ within-category variation at that level). It writes ``sweep.csv`` and ``difficul
 A sweep takes about a minute per level and seed on two cores; it is a script, not a test.
 Measured on 2026-12-20 (96 novel test images per level, seeds 1, 2, 3):
 
-- founders 0, 1, 2, 3, 4, 5 (the dial; descendants 0.15), seeds 1 to 6: 0.573, 0.833, 0.870,
-  0.901, 0.948, 0.964 (``docs/data/difficulty-sweep.csv``); level 6, seeds 1 to 3: 0.885.
+- founders 0, 1, 2, 3, 4, 5 (the dial; descendants 0.15), seeds 1 to 6, ``--distinct 0``:
+  0.573, 0.833, 0.870, 0.901, 0.948, 0.964 (``docs/data/difficulty-sweep.csv``); level 6,
+  seeds 1 to 3: 0.885.
+- founders 5 as the recipe is (``distinct`` 0.05), seeds 1 to 6: 0.969 over 192 images, every
+  lineage reaching 24 distinct members per category, nearest sibling 0.085 on average, least
+  0.050 (``docs/data/difficulty-default-distinct.csv``).
 - sources 0, 0.25, 0.5, 1, 2, 6 with descendants at 0.3: 0.615, 0.792, 0.750, 0.802, 0.844,
   0.917. Founders whose sources alone differ still give categories that widen as they part
   (nearest sibling 0.053 to 0.138): stronger sources grow more, and so vary more.
@@ -85,6 +94,16 @@ def lineage_recipe(base: Any, dial: str, level: float, seed: int, apart: float =
     return replace(base, seed=seed, generations=(first, *rest), mutation=mutation)
 
 
+def with_distinct(source: Any, distinct: float) -> Any:
+    """The set recipe ``source`` with every category's ``distinct`` set to ``distinct``."""
+    categories = tuple(replace(c, distinct=distinct) for c in source.recipe.categories)
+    table = source.record["set"]
+    record = {**source.record, "set": {**table, "categories": [
+        {**c, "distinct": distinct} for c in table["categories"]]}}
+    return replace(source, recipe=replace(source.recipe, categories=categories),
+                   record=record)
+
+
 def level_result(source: Any, lineage: Any, seed: int, folder: Path, workers: int
                  ) -> dict[str, float]:
     """Build the set ``source`` with lineage recipe ``lineage`` and seed ``seed`` in
@@ -111,11 +130,12 @@ def level_result(source: Any, lineage: Any, seed: int, folder: Path, workers: in
         members = [e for e in stimset.exemplars if e.category == category]
         d = distance_matrix([read_mesh(stimset.path(e.mesh)) for e in members])
         np.fill_diagonal(d, np.inf)
-        nearest[category] = float(d.min(axis=1).mean())
+        nearest[category] = d.min(axis=1)
     return {"seed": seed, "accuracy": observer["accuracy"],
             "accuracy_exact": observer["accuracy_exact"],
             "test_images": observer["test_images"], "mi_bits": observer["mi_bits"],
-            "nearest_sibling_K": nearest["K"], "nearest_sibling_L": nearest["L"]}
+            **{f"nearest_sibling_{c}": float(d.mean()) for c, d in nearest.items()},
+            **{f"nearest_least_{c}": float(d.min()) for c, d in nearest.items()}}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -139,6 +159,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--recipe", type=Path, default=RECIPE,
                         help="the set recipe whose lineage the dial turns (default: "
                              "stimuli/recipes/difficulty.toml)")
+    parser.add_argument("--distinct", type=float,
+                        help="every category's least Procrustes distance between exemplars "
+                             "(default: the set recipe's, 0.05; 0 takes the lineage's first "
+                             "members, as the sweeps before it did)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("difficulty-sweep"))
     parser.add_argument("--replot", type=Path, nargs="+", metavar="CSV",
@@ -147,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     import pandas as pd
 
+    from toolkit.errors import ShortfallError
     from toolkit.io import write_text
     from toolkit.phylogenesis.lineage import Recipe
     from toolkit.stimset.recipe import read_recipe
@@ -161,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.error("--levels: the descendants' mutation strengths must be above 0")
         seeds = [int(v) for v in args.seeds.split(",")]
         source = read_recipe(args.recipe)
+        if args.distinct is not None:
+            source = with_distinct(source, args.distinct)
         base = Recipe.from_toml(source.resolve(source.recipe.lineage))
         rows = []
         with tempfile.TemporaryDirectory() as scratch:
@@ -170,14 +197,22 @@ def main(argv: list[str] | None = None) -> int:
                     folder.mkdir()
                     lineage = lineage_recipe(base, dial, level, seed, args.apart,
                                              args.descendants)
-                    row = {"dial": dial, "level": level,
-                           **level_result(source, lineage, seed, folder, args.workers)}
+                    try:
+                        row = {"dial": dial, "level": level,
+                               **level_result(source, lineage, seed, folder, args.workers)}
+                    except ShortfallError as error:
+                        # One lineage whose members are too alike is a result, not a crash.
+                        rows.append({"dial": dial, "level": level, "seed": seed,
+                                     "shortfall": str(error)})
+                        print(f"{dial} {level:g}, seed {seed}: {error}", flush=True)
+                        continue
                     rows.append(row)
                     print(f"{dial} {level:g}, seed {seed}: ideal-observer accuracy on novel "
                           f"exemplars {row['accuracy']:.3f} (exact fractions: "
                           f"{row['accuracy_exact']:.3f}), fragments' MI {row['mi_bits']:.2f} "
                           f"bits, nearest sibling (Procrustes) K "
-                          f"{row['nearest_sibling_K']:.4f}, L {row['nearest_sibling_L']:.4f}",
+                          f"{row['nearest_sibling_K']:.4f}, L {row['nearest_sibling_L']:.4f} "
+                          f"(least {row['nearest_least_K']:.4f}, {row['nearest_least_L']:.4f})",
                           flush=True)
         table = pd.DataFrame(rows)
         args.out.mkdir(parents=True, exist_ok=True)
@@ -188,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     for level, row in summary.iterrows():
         print(f"{dial} {level:g}: accuracy {row['accuracy']:.3f} over "
               f"{int(row['test_images'])} novel test images ({lineages} lineages); nearest "
-              f"sibling {row['nearest']:.3f}")
+              f"sibling {row['nearest']:.3f} (least {row['least']:.3f})")
     figure(summary, DIALS[dial][1], args.out / "difficulty.png")
     print(args.out / "difficulty.png" if args.replot else
           f"{args.out / 'sweep.csv'}, {args.out / 'difficulty.png'}")
@@ -197,11 +232,19 @@ def main(argv: list[str] | None = None) -> int:
 
 def summarise(table: Any) -> Any:
     """Per level: the accuracy pooled over the seeds' test images (each seed's set has as
-    many), their number, and the mean nearest-sibling distance of the two categories."""
+    many), their number, the mean nearest-sibling distance of the two categories and the
+    least of any exemplar (runs that fell short of the recipe's ``distinct`` are left out)."""
+    table = table[table["accuracy"].notna()] if "shortfall" in table else table
     table = table.assign(nearest=(table["nearest_sibling_K"] + table["nearest_sibling_L"]) / 2)
+    if "nearest_least_K" in table:  # sweeps before 'distinct' did not record it
+        table = table.assign(least=np.minimum(table["nearest_least_K"],
+                                              table["nearest_least_L"]))
+    else:
+        table = table.assign(least=np.nan)
     return table.groupby("level", sort=True).agg(accuracy=("accuracy", "mean"),
                                                  test_images=("test_images", "sum"),
-                                                 nearest=("nearest", "mean"))
+                                                 nearest=("nearest", "mean"),
+                                                 least=("least", "min"))
 
 
 def figure(summary: Any, label: str, path: Path) -> None:
@@ -218,7 +261,11 @@ def figure(summary: Any, label: str, path: Path) -> None:
     ax.set_xlabel(label)
     ax.set_ylabel("ideal observer, novel exemplars")
     ax.set_ylim(0.4, 1.02)
-    near.plot(summary.index, summary["nearest"], "o-", color="tab:orange")
+    near.plot(summary.index, summary["nearest"], "o-", color="tab:orange", label="mean")
+    if summary["least"].notna().any():
+        near.plot(summary.index, summary["least"], "v--", color="tab:red",
+                  label="least exemplar")
+        near.legend(frameon=False, fontsize=8)
     near.axhline(0.05, color="0.6", lw=0.8, ls=":")
     near.set_xlabel(label)
     near.set_ylabel("nearest sibling, Procrustes distance")
