@@ -37,15 +37,16 @@ sweeps before ``distinct`` did. It writes ``sweep.csv`` and ``difficulty.png``
 ``difficulty-sweep/``) and prints one line per level and seed, then one per level;
 ``--replot`` draws the figure again from a ``sweep.csv`` (or several, joined).
 
-A sweep takes about a minute per level and seed on two cores; it is a script, not a test.
+A sweep takes about a minute and a half per level and seed on two cores; it is a script, not
+a test.
 Measured on 2026-12-20 (96 novel test images per level, seeds 1, 2, 3):
 
 - founders 0, 1, 2, 3, 4, 5 (the dial; descendants 0.15), seeds 1 to 6, ``--distinct 0``:
   0.573, 0.833, 0.870, 0.901, 0.948, 0.964 (``docs/data/difficulty-sweep.csv``); level 6,
   seeds 1 to 3: 0.885.
-- founders 5 as the recipe is (``distinct`` 0.05), seeds 1 to 6: 0.969 over 192 images, every
-  lineage reaching 24 distinct members per category, nearest sibling 0.085 on average, least
-  0.050 (``docs/data/difficulty-default-distinct.csv``).
+- founders 0 to 5 as the recipe is (``distinct`` 0.05), seeds 1 to 6: 0.568, 0.786, 0.870,
+  0.922, 0.922, 0.969, every lineage reaching 24 distinct members per category, nearest
+  sibling 0.083 to 0.110 on average, least 0.050 (``docs/data/difficulty-sweep-distinct.csv``).
 - sources 0, 0.25, 0.5, 1, 2, 6 with descendants at 0.3: 0.615, 0.792, 0.750, 0.802, 0.844,
   0.917. Founders whose sources alone differ still give categories that widen as they part
   (nearest sibling 0.053 to 0.138): stronger sources grow more, and so vary more.
