@@ -7,7 +7,8 @@ cd "$(dirname "$0")/.."
 
 # Debian packages: headless OpenGL (EGL/llvmpipe), a virtual X screen with real key events for
 # PsychoPy, the audio libraries without which psychtoolbox's keyboard silently returns no keys,
-# Chromium, in which the tests open the analysis report (scripts/check_report.py), R, with
+# Chromium, in which the tests open the analysis report (scripts/check_report.py) and run the
+# online session (Playwright drives it), R, with
 # which they read the data files back as R users do, and the X libraries of Qt's xcb plugin
 # (PsychoPy's start-up dialog; without them Qt cannot open a window at all).
 DEBS=(xvfb xauth xdotool libgl1 libgl1-mesa-dri libglu1-mesa libegl1 libegl-mesa0
@@ -15,6 +16,8 @@ DEBS=(xvfb xauth xdotool libgl1 libgl1-mesa-dri libglu1-mesa libegl1 libegl-mesa
       libxcb-cursor0 libxcb-icccm4 libxcb-image0 libxcb-keysyms1 libxcb-randr0
       libxcb-render-util0 libxcb-shape0 libxcb-xkb1 libxkbcommon-x11-0 libfontconfig1
       libdbus-1-3)
+# Node.js and npm install the pinned jsPsych of `embryo web` (package-lock.json).
+command -v npm >/dev/null || DEBS+=(nodejs npm)
 
 missing=()
 for p in "${DEBS[@]}"; do
@@ -42,7 +45,15 @@ fi
 stamp=.venv/.embryo-installed
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
-  .venv/bin/python -m pip install -q -e ".[render,experiment,cluster,dev]"
+  .venv/bin/python -m pip install -q -e ".[render,experiment,cluster,online,dev]"
   echo "$want" > "$stamp"
+fi
+# jsPsych for `embryo web`: exactly the versions package-lock.json pins, from the npm registry.
+js_stamp=node_modules/.embryo-installed
+js_want=$(sha256sum package-lock.json | cut -d' ' -f1)
+if [ "$(cat "$js_stamp" 2>/dev/null)" != "$js_want" ]; then
+  npm ci --no-audit --no-fund --loglevel=error >/dev/null \
+    || { echo "setup.sh: npm ci failed (jsPsych for embryo web)" >&2; exit 2; }
+  echo "$js_want" > "$js_stamp"
 fi
 echo "setup.sh: ready (.venv/bin/embryo $(.venv/bin/python -c 'import toolkit; print(toolkit.__version__)'))"

@@ -109,6 +109,8 @@ def cases() -> list[tuple[str, list[str]]]:
             "--config", f"{{c}}/{t}", "--data", "{o}")
         add(f"demo --recipe {t}", "demo", "--recipe", f"{{c}}/{t}", "--out", "{o}")
         add(f"demo --config {t}", "demo", "--config", f"{{c}}/{t}", "--out", "{o}")
+        add(f"web --config {t}", "web", "{c}/set-empty", "--config", f"{{c}}/{t}", "--out",
+            "{o}")
     for s in SETS:
         add(f"verify {s}", "verify", f"{{c}}/{s}")
         add(f"report {s}", "report", f"{{c}}/{s}", "--out", "{o}")
@@ -118,6 +120,14 @@ def cases() -> list[tuple[str, list[str]]]:
         add(f"fragments select {s}", "fragments", "select", f"{{c}}/{s}", "--out", "{o}")
         add(f"analyze --stimuli {s}", "analyze", "--data", "{c}", "--stimuli", f"{{c}}/{s}",
             "--fragments", "{c}/malformed.json", "--out", "{o}")
+        add(f"web {s}", "web", f"{{c}}/{s}", "--out", "{o}")
+        add(f"serve {s}", "serve", f"{{c}}/{s}", "--data", "{o}")
+    for site in ("site-malformed", "site-list", "site-bare"):
+        add(f"serve {site}", "serve", f"{{c}}/{site}", "--data", "{o}")
+    for v in INTEGERS:
+        add(f"web --slots {v}", "web", "{c}/set-empty", "--slots", v, "--out", "{o}")
+        add(f"serve --port {v}", "serve", "{c}/site-bare", "--port", v, "--data", "{o}")
+    add("serve --port 70000", "serve", "{c}/site-bare", "--port", "70000", "--data", "{o}")
     for texture in ("binary.png", "empty.json", "folder.obj", MISSING):
         add(f"render --texture {texture}", "render", good_mesh, "--texture",
             f"{{c}}/{texture}", "--out", "{o}", "--jobs", "1")
@@ -240,6 +250,10 @@ def corpus(tmp_path_factory: pytest.TempPathFactory) -> Path:
         (root / name).mkdir()
         (root / name / "manifest.json").write_bytes(manifest)
     (root / "ünïcødé-€").mkdir()
+    for name, record in (("site-malformed", b"{\"format\": "), ("site-list", b"[1]"),
+                         ("site-bare", b"{\"format\": \"embryo-site/1\", \"files\": {}}")):
+        (root / name).mkdir()
+        (root / name / "study.json").write_bytes(record)
     ico = icosahedron()
     (root / "good.obj").write_text(_mesh_text())
     (root / "good.toml").write_text("seed = 1\n[[generations]]\nchildren = 2\ncycles = 2\n")

@@ -33,8 +33,8 @@ PARSERS = {"": parser(), **subparsers(parser())}
 def test_every_command_is_walked():
     top = set(PARSERS) - {""}
     assert {"grow", "evolve", "build", "run", "fragments select", "pca fit",
-            "pca sample", "export bids"} <= top
-    assert len([n for n in top if " " not in n]) == 18
+            "pca sample", "export bids", "web", "serve"} <= top
+    assert len([n for n in top if " " not in n]) == 20
 
 
 @pytest.mark.parametrize("words", sorted(PARSERS), ids=lambda w: w or "embryo")

@@ -39,8 +39,10 @@ from toolkit.cli import (
     report,
     run,
     select,
+    serve,
     similarity,
     verify,
+    web,
 )
 from toolkit.cli import print as print_
 from toolkit.cli.usage import Parser, examples
@@ -48,7 +50,7 @@ from toolkit.errors import ShortfallError, ToolkitError, UnsoundOutputError
 from toolkit.progress import ENV, QUIET, VERBOSE, detail, set_verbosity
 
 COMMANDS = (demo, grow, evolve, select, similarity, morph, pca, print_, render, check, build,
-            verify, report, assign, run, fragments, analyze, export)
+            verify, report, assign, run, web, serve, fragments, analyze, export)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -69,6 +69,22 @@ COLUMNS: tuple[str, ...] = (
 )
 """The data file's columns: the trial, its outcome, then PsychoPy's per-row session facts."""
 
+BROWSER_COLUMNS: tuple[str, ...] = (
+    "browser",         # browser name and version
+    "os",              # operating system the browser reports
+    "screen",          # screen size, CSS pixels (WIDTHxHEIGHT)
+    "window",          # the page's viewport, CSS pixels (WIDTHxHEIGHT)
+    "pixel_ratio",     # device pixels per CSS pixel
+    "fullscreen",      # 1 / 0
+    "frame_sd_ms",     # spread of the frame intervals while the image was up, ms
+)
+"""What a session in a browser (``embryo web``) adds after :data:`COLUMNS`; there
+``psychopyVersion`` holds jsPsych's version, and the timing columns are measured by
+``requestAnimationFrame``."""
+
+WEB_COLUMNS: tuple[str, ...] = COLUMNS + BROWSER_COLUMNS
+"""The columns of a browser session's data file."""
+
 KEY_COLUMNS: tuple[str, ...] = (
     "participant",     # participant id
     "session",         # session number
@@ -256,7 +272,8 @@ def _complete_lines(path: Path, data: bytes, repair: bool) -> bytes:
 
 def read_rows(path: str | Path, participant: str, session: int,
               repair: bool = False) -> list[dict[str, str]]:
-    """The rows of a data file, checked: its header, and each row's participant and session.
+    """The rows of a data file, checked: its header (:data:`COLUMNS`, or :data:`WEB_COLUMNS`
+    from a browser), and each row's participant and session.
 
     A last line without its line end is a trial a kill interrupted while it was written;
     with ``repair`` it is cut off the file, otherwise it is ignored.
@@ -282,14 +299,15 @@ def read_rows(path: str | Path, participant: str, session: int,
                 fh.flush()
                 os.fsync(fh.fileno())
         return []
-    if tuple(header) != COLUMNS:
-        raise DataError(f"{path} has columns {header}; expected {list(COLUMNS)}")
+    if tuple(header) not in (COLUMNS, WEB_COLUMNS):
+        raise DataError(f"{path} has columns {header}; expected {list(COLUMNS)} (and, from a "
+                        f"browser, {list(BROWSER_COLUMNS)})")
     rows = []
     for n, values in enumerate(reader, start=2):
-        if len(values) != len(COLUMNS):
+        if len(values) != len(header):
             raise DataError(f"{path} line {n} has {len(values)} fields; expected "
-                            f"{len(COLUMNS)}")
-        row = dict(zip(COLUMNS, values, strict=True))
+                            f"{len(header)}")
+        row = dict(zip(header, values, strict=True))
         if row["participant"] != participant or row["session"] != str(session):
             raise DataError(f"{path} line {n} belongs to participant {row['participant']!r} "
                             f"session {row['session']}; expected {participant!r} session "

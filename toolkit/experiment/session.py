@@ -104,8 +104,9 @@ def _displayable(img: Any) -> Any:
     return img.convert(mode)
 
 
-def _fragments(cfg: Config, stimset: StimulusSet) -> tuple[Path | None,
-                                                           tuple[design.Fragment, ...]]:
+def fragments_of(cfg: Config, stimset: StimulusSet) -> tuple[Path | None,
+                                                             tuple[design.Fragment, ...]]:
+    """The fragment folder and its images when ``cfg.fragments.enabled`` (else none)."""
     if not cfg.fragments.enabled:
         return None, ()
     folder = Path(cfg.fragments.folder)
@@ -305,7 +306,7 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
                              f"longer matches {json_path} "
                              f"('{_first_difference(chosen.to_dict(), record['assignment'])}')")
         design.check_assignment(stimset, chosen, cfg)
-        fragment_root, fragments = _fragments(cfg, stimset)
+        fragment_root, fragments = fragments_of(cfg, stimset)
         display = check_display(cfg, stimset, fragments)
         recorded = (record.get("fragments") or {}).get("files", {})
         if {f.image: f.sha256 for f in fragments} != recorded:
@@ -326,7 +327,7 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
             raise
         part = len(record["parts"]) + 1
     else:
-        date = _date()
+        date = session_date()
         csv_path, json_path, log_path = datafile.paths(folder, datafile.stem(
             cfg.experiment.data_file, participant, session, cfg.experiment.name, date))
         for path in (existing, csv_path, json_path, datafile.keys_path(csv_path)):
@@ -335,7 +336,7 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
                     f"data for participant '{participant}' session {session} already exist "
                     f"({path}); expected a new participant id, or --resume to continue")
         seed = _fresh_seed() if seed is None else seed
-        fragment_root, fragments = _fragments(cfg, stimset)
+        fragment_root, fragments = fragments_of(cfg, stimset)
         display = check_display(cfg, stimset, fragments)
         responder = responder or _responder(simulate, stimset, seed, cfg)
         chosen = _slot(stimset, participant, session, cfg, stranded)
@@ -343,7 +344,7 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
         trials = design.schedule(stimset, chosen, cfg, seed, fragments)
         point = design.Resume(trials, 0)
         part = 1
-        record = _new_record(participant, session, date, stimset, chosen, cfg, config, seed,
+        record = new_record(participant, session, date, stimset, chosen, cfg, config, seed,
                              trials, fragment_root, fragments, csv_path, log_path)
         record["info"] = dict(info or {})
         datafile.write_sidecar(json_path, record)  # first: with it, --resume always works
@@ -410,7 +411,7 @@ def _responder(simulate: str | None, stimset: StimulusSet, seed: int, cfg: Confi
     return make_observer(simulate, stimset, seed, cfg.simulate)
 
 
-def _date() -> str:
+def session_date() -> str:
     """The session's start as PsychoPy's ``data.getDateStr()`` writes it (to the ms), made
     here so that nothing imports PsychoPy before the checks are done."""
     import datetime
@@ -421,11 +422,13 @@ def _date() -> str:
     return now.strftime(DATE_FORMAT.replace("%f", f"{now.microsecond // 1000:03d}"))
 
 
-def _new_record(participant: str, session: int, date: str, stimset: StimulusSet,
-                chosen: Assignment, cfg: Config, config: Any, seed: int,
-                trials: list[design.Trial], fragment_root: Path | None,
-                fragments: Sequence[design.Fragment], csv_path: Path, log_path: Path
-                ) -> dict[str, Any]:
+def new_record(participant: str, session: int, date: str, stimset: StimulusSet,
+               chosen: Assignment, cfg: Config, config: Any, seed: int,
+               trials: list[design.Trial], fragment_root: Path | None,
+               fragments: Sequence[design.Fragment], csv_path: Path, log_path: Path
+               ) -> dict[str, Any]:
+    """A new session's record (the sidecar, ``completed: false``, no parts yet); the
+    browser's sessions (:mod:`toolkit.online`) start theirs with it too."""
     from toolkit import __version__
 
     n_training = len({t["block"] for t in trials if t["phase"] == "training"})

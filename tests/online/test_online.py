@@ -1,0 +1,395 @@
+"""The session in a real browser: Debian's Chromium, real key events, a real study server.
+
+A browser session must save what a PsychoPy session of the same slot saves, trial for
+trial, when the same answers are given; eight browsers at once must each get their own slot
+and lose or double no row; a server killed with SIGKILL mid-session must lose no finished
+trial and let the session go on; bad input must stop with one line and write nothing.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import httpx
+import pandas as pd
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiment"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from experiment_helpers import embryo_run, run, stimulus_set, write_config
+from online_helpers import (
+    Participant,
+    Server,
+    chromium,
+    run_all,
+    server,
+    static_host,
+    wait_for,
+)
+
+from conftest import run_embryo
+from toolkit.experiment import datafile
+from toolkit.online.site import build_site
+
+TIMING = ("rt", "onset", "duration", "frames", "dropped_frames", "date", "psychopyVersion",
+          "frameRate")
+"""Columns measured by each system for itself; every other column must be equal."""
+
+
+def csv_rows(path: Path) -> list[dict[str, str]]:
+    with open(path, encoding="utf-8", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def session_files(data: Path) -> list[tuple[Path, dict]]:
+    return datafile.sidecars(data)
+
+
+@pytest.fixture
+def study(tmp_path, tmp_path_factory):
+    """A fresh set, its session config and its site."""
+    stimuli = stimulus_set(tmp_path_factory, tmp_path / "set")
+    config = write_config(tmp_path / "config.toml")
+    site = build_site(stimuli, tmp_path / "site", config=config)
+    return stimuli, config, site
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()} if folder.exists() else {}
+
+
+def test_a_browser_session_saves_what_a_psychopy_session_saves(tmp_path, tmp_path_factory):
+    lab = stimulus_set(tmp_path_factory, tmp_path / "lab")
+    web = stimulus_set(tmp_path_factory, tmp_path / "web")
+    config = write_config(tmp_path / "config.toml")
+    status, _, err = run(embryo_run("--participant", "S01", "--stimuli", str(lab), "--config",
+                                    str(config), "--data", str(tmp_path / "lab-data"),
+                                    "--simulate", "bayes", "--seed", "11"),
+                         tmp_path / "psychopy")
+    assert status == 0, err
+    (lab_csv,) = (tmp_path / "lab-data").glob("*_session1.csv")
+    lab_rows = csv_rows(lab_csv)
+    assert {r["key"] for r in lab_rows} >= {"f", "j"}  # the observer answered both ways
+
+    site = build_site(web, tmp_path / "site", config=config)
+    with server(site, tmp_path / "web-data") as srv, chromium() as browser:
+        person = Participant(browser, srv.url + "?participant=S01",
+                             choose=lambda i: lab_rows[i]["key"])
+        assert person.run().get("completed") is True
+    (web_csv,) = (tmp_path / "web-data").glob("*_session1.csv")
+    with open(web_csv, encoding="utf-8") as fh:
+        assert fh.readline().rstrip("\n").split(",") == list(datafile.WEB_COLUMNS)
+    web_rows = datafile.read_rows(web_csv, "S01", 1)
+    assert len(web_rows) == len(lab_rows) == 12
+    for lab_row, web_row in zip(lab_rows, web_rows, strict=True):
+        for column in datafile.COLUMNS:
+            if column not in TIMING:
+                assert web_row[column] == lab_row[column], (column, lab_row, web_row)
+        assert float(web_row["frameRate"]) > 20 and int(web_row["frames"]) >= 1
+        assert float(web_row["duration"]) > 0 and web_row["browser"].strip()
+        assert web_row["psychopyVersion"] == "jspsych-8.3.0"
+        # rt from the onset frame to the key press, as the key file has it
+        assert (float(web_row["rt"]) > 0) == bool(web_row["key"])
+    record = json.loads(web_csv.with_suffix(".json").read_text())
+    assert record["completed"] and record["slot"] == 0 and record["trials_on_disk"] == 12
+    assert record["parts"][0]["timing"]["measured_by"] == "requestAnimationFrame"
+    presses = csv_rows(datafile.keys_path(web_csv))
+    used = [p for p in presses if p["used"] == "1" and p["during"] in ("image", "blank")]
+    assert [p["key"] for p in used] == [r["key"] for r in web_rows if r["key"]]
+
+    # The analysis of both data folders gives the same numbers (response times aside: those
+    # are each system's own measurements).
+    fragments = tmp_path / "fragments"
+    picked = run_embryo("fragments", "select", str(lab), "--out", str(fragments), "--sizes",
+                        "24,32", "--k", "4", "--no-controls")
+    assert picked.returncode == 0, picked.stderr
+    reports = {}
+    for name, stimuli in (("lab", lab), ("web", web)):
+        done = run_embryo("analyze", "--data", str(tmp_path / f"{name}-data"), "--stimuli",
+                          str(stimuli), "--fragments", str(fragments), "--out",
+                          str(tmp_path / f"{name}-report"))
+        assert done.returncode == 0, done.stderr
+        reports[name] = tmp_path / f"{name}-report"
+    for table in ("likelihoods", "test-trials", "learning", "confusion", "items", "models"):
+        lab_table = pd.read_csv(reports["lab"] / f"{table}.csv")
+        web_table = pd.read_csv(reports["web"] / f"{table}.csv")
+        keep = [c for c in lab_table.columns if "rt" not in c.split("_") and c not in TIMING]
+        pd.testing.assert_frame_equal(lab_table[keep], web_table[keep])
+    lab_subjects = pd.read_csv(reports["lab"] / "subjects.csv")
+    web_subjects = pd.read_csv(reports["web"] / "subjects.csv")
+    for column in ("accuracy", "model_accuracy", "agreement", "kappa", "beta", "lapse"):
+        if column in lab_subjects:
+            pd.testing.assert_series_equal(lab_subjects[column], web_subjects[column])
+
+
+def test_eight_browsers_at_once_get_eight_slots_and_lose_no_row(study, tmp_path):
+    _, _, site = study
+    data = tmp_path / "data"
+    with server(site, data) as srv, chromium() as browser:
+        people = [Participant(browser, f"{srv.url}?PROLIFIC_PID=W{n}",
+                              choose=lambda i, n=n: "fj"[(i + n) % 2]) for n in range(8)]
+        run_all(people)
+        assert all(p.state.get("completed") for p in people)
+    records = session_files(data)
+    assert len(records) == 8
+    assert sorted(r["slot"] for _, r in records) == list(range(8))
+    registry = json.loads((site.parent / "set" / "assignments" / "registry.json").read_text())
+    assert sorted(registry["participants"].values()) == list(range(8))
+    for sidecar, record in records:
+        rows = datafile.read_rows(sidecar.with_name(record["data_file"]),
+                                  record["participant"], 1)
+        assert [int(r["session_trial"]) for r in rows] == list(range(1, 13))
+        assert record["completed"] and record["trials_on_disk"] == 12
+
+
+def test_a_killed_server_loses_no_finished_trial_and_the_session_goes_on(study, tmp_path):
+    _, _, site = study
+    data = tmp_path / "data"
+    srv = Server(site, data)
+    try:
+        with chromium() as browser:
+            person = Participant(browser, srv.url + "?participant=K01")
+            person.run(until=lambda s: s.get("saved", 0) >= 5)
+            (csv_path,) = [p for p in data.glob("K01*.csv") if not p.name.endswith("_keys.csv")]
+            wait_for(lambda: len(csv_rows(csv_path)) >= 5, 10, "five rows on disk")
+            srv.kill()
+            on_disk = csv_rows(csv_path)  # every trial the server took is there
+            assert len(on_disk) >= 5
+            # The participant goes on while the server is down; the page keeps the rows.
+            person.run(until=lambda s: s.get("saved", 0) >= 8)
+            assert len(csv_rows(csv_path)) == len(on_disk)
+            srv = Server(site, data, port=srv.port)
+            assert person.run().get("completed") is True
+    finally:
+        srv.stop()
+    rows = datafile.read_rows(csv_path, "K01", 1)
+    assert [int(r["session_trial"]) for r in rows] == list(range(1, 13))
+    record = json.loads(csv_path.with_suffix(".json").read_text())
+    assert record["completed"] and len(record["parts"]) == 1
+
+
+def test_a_closed_tab_resumes_where_it_stopped(study, tmp_path):
+    _, _, site = study
+    data = tmp_path / "data"
+    with server(site, data) as srv, chromium() as browser:
+        first = Participant(browser, srv.url + "?participant=R01")
+        first.run(until=lambda s: s.get("saved", 0) >= 6)
+        (csv_path,) = [p for p in data.glob("R01*.csv") if not p.name.endswith("_keys.csv")]
+        wait_for(lambda: len(csv_rows(csv_path)) >= 6, 10, "six rows on disk")
+        first.close()
+        done = len(csv_rows(csv_path))
+        again = Participant(browser, srv.url + "?participant=R01")
+        state = again.run()
+        assert state.get("completed") is True and state["part"] == 2
+        assert state["position"] == done
+    rows = datafile.read_rows(csv_path, "R01", 1)
+    assert [int(r["session_trial"]) for r in rows] == list(range(1, 13))
+    assert [r["part"] for r in rows] == ["1"] * done + ["2"] * (12 - done)
+    record = json.loads(csv_path.with_suffix(".json").read_text())
+    assert record["completed"] and [p["first_trial"] for p in record["parts"]] == [1, done + 1]
+
+
+def test_bad_input_in_the_browser_stops_with_a_message_and_writes_nothing(study, tmp_path):
+    stimuli, _, site = study
+    data = tmp_path / "data"
+    with server(site, data) as srv, chromium() as browser:
+        done = Participant(browser, srv.url + "?participant=U01").run()
+        assert done.get("completed")
+        before = snapshot(data), snapshot(stimuli / "assignments")
+        # a reused id
+        reused = Participant(browser, srv.url + "?participant=U01")
+        state = reused.run()
+        assert "has completed session 1" in state["stopped"]
+        assert "has completed session 1" in reused.message()
+        # no id, or a malformed one
+        for query, words in (("", "No participant id"), ("?participant=a%20b", "expected "
+                                                         "letters")):
+            page = Participant(browser, srv.url + query)
+            assert words in page.run()["stopped"]
+        assert (snapshot(data), snapshot(stimuli / "assignments")) == before
+        # a tampered image: refused before anything is claimed or written
+        image = next((site / "stimuli" / "images").glob("*.png"))
+        image.write_bytes(image.read_bytes() + b"\0")
+        tampered = Participant(browser, srv.url + "?participant=U02")
+        message = tampered.run()["stopped"]
+        assert "has been changed" in message and image.name in message
+        assert (snapshot(data), snapshot(stimuli / "assignments")) == before
+        shot = tmp_path / "tampered.png"
+        tampered.page.screenshot(path=str(shot))
+
+
+def test_malformed_posts_get_a_4xx_line_and_change_nothing(study, tmp_path):
+    stimuli, _, site = study
+    data = tmp_path / "data"
+    with server(site, data) as srv, chromium() as browser:
+        person = Participant(browser, srv.url + "?participant=M01")
+        person.run(until=lambda s: s.get("saved", 0) >= 2)
+        (csv_path,) = [p for p in data.glob("M01*.csv") if not p.name.endswith("_keys.csv")]
+        wait_for(lambda: len(csv_rows(csv_path)) >= 2, 10, "two rows on disk")
+        person.close()
+        before = snapshot(data), snapshot(stimuli / "assignments")
+        good = {"participant": "M01", "session": 1, "part": 1, "session_trial": 3}
+        cases = [
+            (b"{not json", 400, "not JSON"),
+            (b"[1, 2]", 400, "not a JSON object"),
+            ({**good, "participant": "nobody"}, 404, "no session 1 of participant 'nobody'"),
+            ({**good, "session_trial": 9}, 409, "expected trial 3"),
+            ({**good, "part": 7}, 409, "part 7"),
+            ({**good, "participant": "../etc"}, 400, "participant id"),
+            ({**good, "stimulus": "K-00-v0", "block": 1, "phase": "training", "trial": 3,
+              "image": "x.png", "image_sha256": "0" * 64}, 409, "the schedule has"),
+        ]
+        with httpx.Client(base_url=srv.url, timeout=10) as client:
+            for body, status, words in cases:
+                content = body if isinstance(body, bytes) else json.dumps(body).encode()
+                answer = client.post("api/trial", content=content,
+                                     headers={"Content-Type": "application/json"})
+                assert answer.status_code == status, (body, answer.text)
+                error = answer.json()["error"]
+                assert words in error and "\n" not in error
+            start = client.post("api/start", json={"participant": "Z9", "session": 1})
+            assert start.status_code == 400 and "browser" in start.json()["error"]
+            huge = client.post("api/trial", content=b"x" * (300 * 1024))
+            assert huge.status_code == 413
+        assert (snapshot(data), snapshot(stimuli / "assignments")) == before
+
+
+def test_a_participant_of_the_lab_task_cannot_take_a_second_slot_online(study, tmp_path):
+    stimuli, config, site = study
+    status, _, err = run(embryo_run("--participant", "L01", "--stimuli", str(stimuli),
+                                    "--config", str(config), "--data", str(tmp_path / "lab"),
+                                    "--simulate", "random", "--seed", "2"), tmp_path / "p")
+    assert status == 0, err
+    with server(site, tmp_path / "data") as srv, chromium() as browser:
+        state = Participant(browser, srv.url + "?participant=L01").run()
+        assert "already has slot 0" in state["stopped"]
+        # and the next new id gets the next slot, after the lab's
+        Participant(browser, srv.url + "?participant=L02").run()
+    ((_, record),) = session_files(tmp_path / "data")
+    assert record["participant"] == "L02" and record["slot"] == 1
+
+
+def test_standalone_the_page_offers_the_data_files_analyze_reads(study, tmp_path):
+    stimuli, _, site = study
+    with static_host(site) as url, chromium() as browser:
+        served = Participant(browser, url + "?participant=A1")  # no &standalone: says so
+        assert "No study server answers" in served.run()["stopped"]
+        missing = Participant(browser, url + "?participant=A1&standalone")
+        assert "needs the URL parameter slot" in missing.run()["stopped"]
+        beyond = Participant(browser, url + "?participant=A1&slot=99&standalone")
+        assert "Slot 99 is not in this site" in beyond.run()["stopped"]
+        local = Participant(browser, (site / "index.html").as_uri() + "?participant=A1")
+        assert "must be served over HTTP" in local.run()["stopped"]
+        person = Participant(browser, url + "?participant=A1&slot=2&standalone")
+        assert person.run().get("completed") is True
+        links = person.page.eval_on_selector_all(
+            "a[download]", "els => els.map(a => [a.download, a.href])")
+        data = tmp_path / "data"
+        data.mkdir()
+        for name, href in links:
+            text = person.page.evaluate("u => fetch(u).then(r => r.text())", href)
+            (data / name).write_text(text, encoding="utf-8")
+    assert sorted(p.name for p in data.iterdir()) == ["A1_session1.csv", "A1_session1.json",
+                                                      "A1_session1_keys.csv"]
+    from toolkit.inference.study import read_data
+    from toolkit.stimset.manifest import load_set
+
+    table = read_data(data, load_set(stimuli))
+    assert len(table) == 12 and set(table["participant"]) == {"A1"}
+    slot = json.loads((site / "slots" / "slot-002.json").read_text())
+    assert table["stimulus"].tolist() == [t["stimulus"] for t in slot["trials"]]
+    record = json.loads((data / "A1_session1.json").read_text())
+    assert record["slot"] == 2 and record["completed"]
+
+
+FAKE_JATOS = """
+window.jatosCalls = [];
+window.jatos = {
+  urlQueryParameters: {}, _batch: {registry: {taken: 0}},
+  batchSession: {
+    get(name) { return window.jatos._batch[name]; },
+    add(path, value) { const [, a, b] = path.split('/'); window.jatos._batch[a][b] = value;
+                       window.jatosCalls.push(['batch', path, value]); return Promise.resolve(); }},
+  appendResultData(text) { window.jatosCalls.push(['append', text]); return Promise.resolve(); },
+  uploadResultFile(text, name) { window.jatosCalls.push(['upload', name, text]);
+                                 return Promise.resolve(); },
+  endStudy(ok, message) { window.jatosCalls.push(['end', ok, message]);
+                          return Promise.resolve(); },
+  onLoad(callback) { callback(); }
+};
+"""
+"""jatos.js's calls as JATOS documents them, recorded (no JATOS server runs here)."""
+
+
+def test_in_jatos_slots_come_from_the_batch_session_and_rows_go_to_the_result_data(study):
+    _, _, site = study
+    with static_host(site) as url, chromium() as browser:
+        person = Participant(browser, url + "?PROLIFIC_PID=J7", init_script=FAKE_JATOS)
+        assert person.run().get("completed") is True
+        calls = person.page.evaluate("window.jatosCalls")
+    assert calls[0] == ["batch", "/registry/J7", 1]  # one id was taken before
+    appended = "".join(c[1] for c in calls if c[0] == "append")
+    lines = appended.splitlines()
+    assert lines[0].split(",") == list(datafile.WEB_COLUMNS) and len(lines) == 13
+    uploads = {c[1]: c[2] for c in calls if c[0] == "upload"}
+    record = json.loads(uploads[next(n for n in uploads if n.endswith(".json"))])
+    assert record["slot"] == 1 and record["completed"] and record["participant"] == "J7"
+    assert calls[-1] == ["end", True, "completed"]
+
+
+def test_embryo_web_refuses_what_a_browser_cannot_honour(tmp_path, tmp_path_factory):
+    stimuli = stimulus_set(tmp_path_factory, tmp_path / "set")
+    before = snapshot(tmp_path)
+    cases = [
+        (write_config(tmp_path / "deg.toml", stimulus={"units": "deg", "size": 5.0}),
+         "stimulus.units"),
+        (write_config(tmp_path / "lin.toml", monitor={"linearize": True}), "linearize"),
+    ]
+    for config, words in cases:
+        result = run_embryo("web", str(stimuli), "--out", str(tmp_path / "site"), "--config",
+                            str(config))
+        assert result.returncode == 2 and words in result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
+    for args, words in ((["--id-param", "a b"], "--id-param"), (["--slots", "0"], "--slots"),
+                        (["--completion-url", "ftp://x"], "--completion-url")):
+        result = run_embryo("web", str(stimuli), "--out", str(tmp_path / "site"), *args)
+        assert result.returncode == 2 and words in result.stderr
+    result = run_embryo("web", str(tmp_path / "nothing"), "--out", str(tmp_path / "site"))
+    assert result.returncode == 2
+    assert not (tmp_path / "site").exists()
+    # a changed image of the set is refused too
+    image = next((stimuli / "images").glob("*.png"))
+    image.write_bytes(image.read_bytes() + b"\0")
+    result = run_embryo("web", str(stimuli), "--out", str(tmp_path / "site"))
+    assert result.returncode == 2 and not (tmp_path / "site").exists()
+    after = {k: v for k, v in snapshot(tmp_path).items() if not k.endswith(".toml")}
+    assert after == {k: v for k, v in before.items() if not k.endswith(".toml")} | {
+        str(image.relative_to(tmp_path)): image.read_bytes()}
+
+
+def test_the_site_is_byte_identical_for_the_same_inputs_and_holds_pinned_jspsych(study,
+                                                                                 tmp_path):
+    stimuli, config, site = study
+    again = build_site(stimuli, tmp_path / "again", config=config)
+    assert snapshot(again) == {k: v for k, v in snapshot(site).items()}
+    assert build_site(stimuli, site, config=config) == site  # the same site: nothing to do
+    result = run_embryo("web", str(stimuli), "--out", str(site), "--seed", "2")
+    assert result.returncode == 2 and "not empty" in result.stderr
+    record = json.loads((site / "study.json").read_text())
+    for relative, sha in record["files"].items():
+        assert hashlib.sha256((site / relative).read_bytes()).hexdigest() == sha
+    assert record["jspsych"] == "8.3.0"
+    assert "jsPsych" in (site / "jspsych" / "jspsych.js").read_text()[:5000] or (
+        site / "jspsych" / "LICENSE-jspsych").is_file()
+
+
+def test_embryo_serve_refuses_a_folder_that_is_no_site(tmp_path):
+    result = run_embryo("serve", str(tmp_path), "--data", str(tmp_path / "data"))
+    assert result.returncode == 2 and "study.json not found" in result.stderr
+    assert not (tmp_path / "data").exists()
