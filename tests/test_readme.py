@@ -41,6 +41,8 @@ SKIPPED = {
                                 "tests/stimset/test_build.py builds a set on a Dask "
                                 "LocalCluster, tests/cli/test_cli_build.py refuses an "
                                 "address where no scheduler listens",
+    ".venv/bin/embryo serve": "a server that runs until stopped: tests/online/test_online.py "
+                              "runs it and drives whole sessions in Chromium against it",
     ".venv/bin/dask worker": "a server on each worker machine (see dask scheduler)",
     ".venv/bin/embryo select lineage/ --category K --feature size": "grows the pool until 30 "
         "members reach a bimodal size, a minute and a half: tests/cli/test_cli_evolve.py::"

@@ -21,7 +21,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiment"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from experiment_helpers import embryo_run, run, stimulus_set, write_config
+from experiment_helpers import add_fragments, embryo_run, run, stimulus_set, write_config
 from online_helpers import (
     Participant,
     Server,
@@ -126,6 +126,49 @@ def test_a_browser_session_saves_what_a_psychopy_session_saves(tmp_path, tmp_pat
     for column in ("accuracy", "model_accuracy", "agreement", "kappa", "beta", "lapse"):
         if column in lab_subjects:
             pd.testing.assert_series_equal(lab_subjects[column], web_subjects[column])
+
+
+def correct(state: dict) -> str:
+    """The right key for what the page shows (a fragment of no category: the first key)."""
+    stimulus = state["stimulus"].removeprefix("fragment:")
+    category = stimulus.split("/")[0].split("-")[0]
+    keys = state["keys"]
+    return keys.get(category, next(iter(keys.values())))
+
+
+def test_the_criterion_ends_training_and_fragments_follow_as_in_the_lab_task(
+        tmp_path, tmp_path_factory):
+    from toolkit.experiment import design
+    from toolkit.experiment.config import load_config
+    from toolkit.stimset import counterbalance
+    from toolkit.stimset.manifest import load_set
+
+    stimuli = stimulus_set(tmp_path_factory, tmp_path / "set")
+    add_fragments(stimuli)
+    config = write_config(tmp_path / "config.toml",
+                          training={"criterion": 0.75, "max_blocks": 4},
+                          fragments={"enabled": True}, text={"examples": True})
+    site = build_site(stimuli, tmp_path / "site", config=config)
+    data = tmp_path / "data"
+    with server(site, data) as srv, chromium() as browser:
+        person = Participant(browser, srv.url + "?participant=C01")
+        person.choose = lambda index: correct(person.state)
+        assert person.run().get("completed") is True
+    ((sidecar, record),) = session_files(data)
+    rows = datafile.read_rows(sidecar.with_name(record["data_file"]), "C01", 1)
+    stimset = load_set(stimuli)
+    trials = design.schedule(stimset, counterbalance.assigned(stimset, "C01"),
+                             load_config(config), int(record["seeds"]["session"]),
+                             design.load_fragments(stimuli / "fragments", ("K", "L")))
+    expected = design.truncate_training(trials, 1)  # block 1 all correct: criterion reached
+    assert [design.identity(r) for r in rows] == [design.identity(t) for t in expected]
+    assert [r["phase"] for r in rows] == ["training"] * 4 + ["test"] * 4 + ["fragment"] * 3
+    assert all(r["correct"] == "1" for r in rows if r["category"])
+    assert record["training"]["reached_at_block"] == 1
+    assert [e["shown"] for e in record["parts"][0]["examples"]] == [1, 1]
+    fragment = next(r for r in rows if r["phase"] == "fragment")
+    assert fragment["image_sha256"] == hashlib.sha256(
+        (stimuli / "fragments" / fragment["image"]).read_bytes()).hexdigest()
 
 
 def test_eight_browsers_at_once_get_eight_slots_and_lose_no_row(study, tmp_path):
@@ -261,11 +304,12 @@ def test_malformed_posts_get_a_4xx_line_and_change_nothing(study, tmp_path):
 
 
 def test_a_participant_of_the_lab_task_cannot_take_a_second_slot_online(study, tmp_path):
-    stimuli, config, site = study
-    status, _, err = run(embryo_run("--participant", "L01", "--stimuli", str(stimuli),
-                                    "--config", str(config), "--data", str(tmp_path / "lab"),
-                                    "--simulate", "random", "--seed", "2"), tmp_path / "p")
-    assert status == 0, err
+    from toolkit.stimset import counterbalance
+    from toolkit.stimset.manifest import load_set
+
+    stimuli, _, site = study
+    # What `embryo run` does first for a new id: claim the next slot under the set's lock.
+    assert counterbalance.claim(load_set(stimuli), "L01").slot == 0
     with server(site, tmp_path / "data") as srv, chromium() as browser:
         state = Participant(browser, srv.url + "?participant=L01").run()
         assert "already has slot 0" in state["stopped"]
@@ -393,3 +437,19 @@ def test_embryo_serve_refuses_a_folder_that_is_no_site(tmp_path):
     result = run_embryo("serve", str(tmp_path), "--data", str(tmp_path / "data"))
     assert result.returncode == 2 and "study.json not found" in result.stderr
     assert not (tmp_path / "data").exists()
+
+
+def test_embryo_serve_refuses_data_it_would_serve_and_another_set(study, tmp_path,
+                                                                  tmp_path_factory):
+    _, _, site = study
+    inside = run_embryo("serve", str(site), "--data", str(site / "data"))
+    assert inside.returncode == 2 and "inside the site" in inside.stderr
+    other = stimulus_set(tmp_path_factory, tmp_path / "other")
+    (other / "manifest.json").write_text(
+        (other / "manifest.json").read_text().replace('"blobs"', '"other"'))
+    before = snapshot(tmp_path)
+    changed = run_embryo("serve", str(site), "--data", str(tmp_path / "data"), "--stimuli",
+                         str(other))
+    assert changed.returncode == 2 and "has changed since the site was built" in changed.stderr
+    assert len(changed.stderr.strip().splitlines()) == 1
+    assert snapshot(tmp_path) == before

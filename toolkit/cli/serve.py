@@ -25,6 +25,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("site", type=Path, metavar="SITE", help="a site written by embryo web")
     p.add_argument("--data", type=Path, required=True, metavar="DIR",
                    help="data folder (made if missing)")
+    p.add_argument("--stimuli", type=Path, metavar="DIR",
+                   help="the site's stimulus set on this machine (default: the folder the "
+                        "site was built from)")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to listen on (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=int, default=8000, help="port (default 8000; 0: any free)")
@@ -38,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         raise InputError(f"--port {args.port}; expected 0..65535")
     try:
-        serve(args.site, args.data, args.host, args.port,
+        serve(args.site, args.data, args.host, args.port, stimuli=args.stimuli,
               ready=lambda url: say(f"serving {args.site} at {url}?participant=ID "
                                     f"(data in {args.data}); Ctrl-C stops"))
     except OSError as exc:

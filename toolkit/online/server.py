@@ -29,15 +29,21 @@ MAX_BODY = 256 * 1024
 """Largest request body accepted, bytes."""
 
 
-def make_app(site: str | os.PathLike[str], data: str | os.PathLike[str]) -> Any:
-    """The aiohttp application serving ``site`` with its data in ``data``."""
+def make_app(site: str | os.PathLike[str], data: str | os.PathLike[str],
+             stimuli: str | os.PathLike[str] | None = None) -> Any:
+    """The aiohttp application serving ``site`` with its data in ``data`` (the stimulus
+    set: ``stimuli``, default the one the site was built from)."""
     from aiohttp import web
 
     from toolkit.online.sessions import Rejected, Study
     from toolkit.online.site import load_site
 
     root = Path(site).resolve()
-    study = Study(load_site(root), data)
+    record = load_site(root)
+    if Path(data).resolve().is_relative_to(root):
+        raise InputError(f"--data {data} is inside the site {site}, whose files are served "
+                         "to anyone; expected a data folder outside it")
+    study = Study(record, data, stimuli)
 
     def call(method: Callable[[Mapping[str, Any]], dict[str, Any]]
              ) -> Callable[[Any], Awaitable[Any]]:
@@ -80,11 +86,12 @@ def make_app(site: str | os.PathLike[str], data: str | os.PathLike[str]) -> Any:
 
 
 def serve(site: str | os.PathLike[str], data: str | os.PathLike[str], host: str = "127.0.0.1",
-          port: int = 8000, ready: Callable[[str], None] | None = None) -> None:
+          port: int = 8000, ready: Callable[[str], None] | None = None,
+          stimuli: str | os.PathLike[str] | None = None) -> None:
     """Serve ``site`` until interrupted; ``ready`` is told the address once it listens."""
     from aiohttp import web
 
-    app = make_app(site, data)
+    app = make_app(site, data, stimuli)
 
     async def main() -> None:
         runner = web.AppRunner(app, access_log=None)

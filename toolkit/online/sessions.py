@@ -91,13 +91,17 @@ class Study:
     data : path
         The data folder (made if missing): the sessions' files, as ``embryo run`` writes
         them, which ``embryo analyze --data`` reads as they are.
+    stimuli : path, optional
+        The stimulus set, where it is on this machine; default the folder the site was
+        built from. Its slots are the ones claimed.
     """
 
-    def __init__(self, site: Mapping[str, Any], data: str | os.PathLike[str]) -> None:
+    def __init__(self, site: Mapping[str, Any], data: str | os.PathLike[str],
+                 stimuli: str | os.PathLike[str] | None = None) -> None:
         from toolkit.experiment.session import fragments_of
 
         self.site = dict(site)
-        root = Path(site["stimulus_set"]["root"])
+        root = Path(stimuli) if stimuli is not None else Path(site["stimulus_set"]["root"])
         self.stimset: StimulusSet = load_set(root)
         if self.stimset.sha256 != site["stimulus_set"]["sha256"]:
             raise InputError(f"stimulus set {root} has changed since the site was built "
@@ -210,6 +214,16 @@ class Study:
         from toolkit import __version__
 
         part = len(record["parts"]) + 1
+        examples = []
+        if self.cfg.text.examples:  # shown on the instructions, as embryo run shows them
+            keys = Assignment.from_dict(record["assignment"]).keys
+            for category in keys:
+                first = next((t for t in point.trials if t["phase"] == "training"
+                              and t["category"] == category), None)
+                if first is not None:
+                    examples.append({"category": category, "stimulus": first["stimulus"],
+                                     "image": first["image"],
+                                     "image_sha256": first["image_sha256"], "shown": 0})
         record["parts"].append({
             "part": part, "started": _iso(), "ended": None, "ended_by": None,
             "first_trial": point.position + 1, "trials": 0,
@@ -219,7 +233,7 @@ class Study:
             "screen": {"screen": facts["screen"], "window": facts["window"],
                        "pixel_ratio": facts["pixel_ratio"], "os": facts["os"],
                        "refresh_hz": facts["refresh_hz"]},
-            "display": None, "timing": None})
+            "display": None, "timing": None, "examples": examples})
         return part
 
     def _session(self, json_path: Path, record: Mapping[str, Any]
@@ -285,6 +299,7 @@ class Study:
             with datafile.DataFile.append_to(csv_path, datafile.WEB_COLUMNS) as out:
                 out.append(row)
             self._presses(csv_path, participant, session, part, body)
+            self._examples_shown(record, body)
             rows.append(row)
             self._update(record, rows, trial, trials)
             datafile.write_sidecar(json_path, record)
@@ -345,6 +360,12 @@ class Study:
             "fullscreen": bool(body.get("fullscreen")),
             "frame_sd_ms": float(_number(body, "frame_sd_ms", 0.0, 1e6) or 0.0)}
         return datafile.format_row(row, datafile.WEB_COLUMNS)
+
+    def _examples_shown(self, record: dict[str, Any], body: Mapping[str, Any]) -> None:
+        """Count the instruction screens with the example images since the last post."""
+        shown = _number(body, "examples_shown", 0, 1000, optional=True, whole=True) or 0
+        for example in record["parts"][-1].get("examples", []):
+            example["shown"] += shown
 
     def _presses(self, csv_path: Path, participant: str, session: int, part: Any,
                  body: Mapping[str, Any]) -> None:
@@ -408,6 +429,7 @@ class Study:
                                f"{len(missing)} trials are not on disk", 409)
             self._presses(json_path.with_name(record["data_file"]), participant, session,
                           part, body)
+            self._examples_shown(record, body)
             record["parts"][-1].update(ended=_iso(), ended_by=ended_by, timing=timing)
             record["completed"] = ended_by == "completed"
             datafile.write_sidecar(json_path, record)

@@ -330,7 +330,10 @@
           seeds: { session: plan.seed, streams: { schedule: [plan.seed, 0], observer: [plan.seed, 1] } },
           schedule: { trials: plan.trials.length, training_blocks: training.size, sha256: plan.schedule_sha256 },
           training: { criterion: cfg.training.criterion, reached_at_block: null, blocks_run: 0 },
-          fragments: null, trials_on_disk: 0, parts: [], info: body.info,
+          fragments: cfg.fragments.enabled ? { folder: "fragments", files: Object.fromEntries(
+            Object.entries(this.study.files).filter(([name]) => name.startsWith("fragments/"))
+              .map(([name, sha]) => [name.slice("fragments/".length), sha])) } : null,
+          trials_on_disk: 0, parts: [], info: body.info,
           site: { format: this.study.format, seed: this.study.seed } } };
       }
       const { plan, rows, record } = this.state;
@@ -355,7 +358,11 @@
           browser: body.browser.browser, user_agent: body.browser.user_agent },
         screen: { screen: body.browser.screen, window: body.browser.window,
           pixel_ratio: body.browser.pixel_ratio, os: body.browser.os, refresh_hz: body.browser.refresh_hz },
-        display: null, timing: null });
+        display: null, timing: null, examples: this.study.config.text.examples ?
+          Object.keys(plan.assignment.keys).map((category) => trials.find((t) =>
+            t.phase === "training" && t.category === category)).filter(Boolean).map((t) =>
+            ({ category: t.category, stimulus: t.stimulus, image: t.image,
+              image_sha256: t.image_sha256, shown: 0 })) : [] });
       this.persist();
       if (this.jatos && record.parts.length === 1) {
         await this.jatos.appendResultData(csvLine(this.study.columns));
@@ -372,7 +379,9 @@
       this.state.presses.push(...body.presses);
       const record = this.state.record;
       record.trials_on_disk = this.state.rows.length;
-      record.parts[record.parts.length - 1].trials += 1;
+      const part = record.parts[record.parts.length - 1];
+      part.trials += 1;
+      for (const e of part.examples) e.shown += body.examples_shown;
       this.persist();
       if (this.jatos) this.jatos.appendResultData(csvLine(this.study.columns.map((c) => row[c])));
     }
@@ -385,6 +394,7 @@
         { ended: new Date().toISOString(), ended_by: body.ended_by, timing: body.timing });
       record.completed = body.ended_by === "completed";
       record.training.reached_at_block = body.reached_at_block;
+      for (const e of record.parts[record.parts.length - 1].examples) e.shown += body.examples_shown;
       this.state.presses.push(...body.presses);
       this.persist();
       const data = csvLine(this.study.columns) +
@@ -491,6 +501,7 @@
       let response = null;
       setDuring(ctx, "fixation");
       ctx.current = { trial: t, onset: null };
+      window.embryoState.stimulus = t.stimulus;
       ctx.onResponse = (event, press) => {
         if (response || (phase !== "image" && phase !== "blank")) return;
         const name = keyName(event);
@@ -683,6 +694,7 @@
       if (ctx.during.startsWith("screen:") && name === cfg.keys.advance) press.used = true;
     }, true);
 
+    let examplesShown = 0;
     const done = {};
     for (const r of plan.done) done[`${r.block}/${r.trial}`] = r;
     let reachedAt = null;
@@ -696,7 +708,8 @@
     // The state machine the timeline loops over: before each trial, maybe a screen.
     const state = { index: plan.position, shownPhase: null, screen: null, trial: null,
       breakAfter: null, ended: false };
-    window.embryoState = { mode, participant, part: plan.part, slot: plan.slot, trials: trials.length,
+    window.embryoState = { mode, participant, part: plan.part, slot: plan.slot, keys,
+      trials: trials.length,
       position: plan.position, index: plan.position, screen: null, saved: 0, done: false };
     function prepare() {
       state.screen = null;
@@ -725,10 +738,13 @@
       if (state.examples && name === "instructions") {
         html += '<div class="examples">' + examples.map(([t, caption]) => {
           const i = images[imagePath(t)];
-          return `<figure><img src="${i.url}" style="width:${i.width * setScale / pixelRatio}px"` +
+          const w = (i.width * setScale) / pixelRatio;
+          const h = (i.height * setScale) / pixelRatio;
+          return `<figure><img src="${i.url}" style="width:min(${w}px, 40vw, ${(33 * w) / h}vh)"` +
             `${cfg.stimulus.interpolate ? "" : ' class="pixelated"'}><figcaption>${escapeHtml(caption)}</figcaption></figure>`;
         }).join("") + "</div>";
         state.examples = false;
+        examplesShown += 1;
       }
       return html + "</div>";
     }
@@ -754,7 +770,8 @@
         image_sha256: t.image_sha256, key: outcome.key, rt: outcome.rt, onset: outcome.onset,
         duration: outcome.duration, frames: outcome.frames, dropped_frames: outcome.dropped_frames,
         frame_sd_ms: outcome.frame_sd_ms, window: row.window, fullscreen: row.fullscreen,
-        presses: sent, row: text });
+        presses: sent, examples_shown: examplesShown, row: text });
+      examplesShown = 0;
       done[`${t.block}/${t.trial}`] = { block: t.block, trial: t.trial, phase: t.phase, correct: text.correct };
       window.embryoState.saved += 1;
       const next = trials[state.index + 1];
@@ -821,7 +838,7 @@
     savingBox.hidden = false;
     savingBox.textContent = "Saving…";
     const answer = await store.end({ participant, session, part: plan.part, ended_by: endedBy,
-      timing, presses, reached_at_block: reachedAt });
+      timing, presses, examples_shown: examplesShown, reached_at_block: reachedAt });
     savingBox.hidden = true;
     window.embryoState.done = true;
     window.embryoState.completed = answer.completed;
