@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +12,40 @@ import numpy as np
 import pytest
 
 from toolkit.mesh import Mesh
+
+_SCREEN = pytest.StashKey[subprocess.Popen]()
+"""The test process's own X screen (Xvfb)."""
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """In each of several test processes (pytest-xdist), a virtual X screen and a home of
+    its own: the sessions' simulated key presses go to the focused window of their screen,
+    and PsychoPy writes its preferences under the home."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if not worker or not os.environ.get("DISPLAY") or shutil.which("Xvfb") is None:
+        return
+    home = Path(os.environ.get("HOME", "/tmp")) / f"embryo-{worker}"
+    home.mkdir(parents=True, exist_ok=True)
+    os.environ["HOME"] = str(home)
+    read, write = os.pipe()
+    screen = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", "1280x1024x24",
+                               "-nolisten", "tcp"], pass_fds=(write,),
+                              stderr=subprocess.DEVNULL)
+    os.close(write)
+    with os.fdopen(read) as told:
+        number = told.readline().strip()  # Xvfb writes its display number once it listens
+    if not number:
+        screen.kill()
+        raise pytest.UsageError(f"Xvfb for test process {worker} did not start")
+    os.environ["DISPLAY"] = f":{number}"
+    config.stash[_SCREEN] = screen
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    screen = config.stash.get(_SCREEN, None)
+    if screen is not None:
+        screen.terminate()
+        screen.wait(timeout=30)
 
 
 def run_embryo(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:

@@ -387,7 +387,7 @@ def test_in_jatos_slots_come_from_the_batch_session_and_rows_go_to_the_result_da
     assert calls[-1] == ["end", True, "completed"]
 
 
-def test_embryo_web_refuses_what_a_browser_cannot_honour(tmp_path, tmp_path_factory):
+def test_embryo_web_refuses_what_a_browser_cannot_honour(cli, tmp_path, tmp_path_factory):
     stimuli = stimulus_set(tmp_path_factory, tmp_path / "set")
     before = snapshot(tmp_path)
     cases = [
@@ -396,22 +396,22 @@ def test_embryo_web_refuses_what_a_browser_cannot_honour(tmp_path, tmp_path_fact
         (write_config(tmp_path / "lin.toml", monitor={"linearize": True}), "linearize"),
     ]
     for config, words in cases:
-        result = run_embryo("web", str(stimuli), "--out", str(tmp_path / "site"), "--config",
-                            str(config))
-        assert result.returncode == 2 and words in result.stderr
-        assert len(result.stderr.strip().splitlines()) == 1
+        status, _, err = cli("web", str(stimuli), "--out", str(tmp_path / "site"), "--config",
+                             str(config))
+        assert status == 2 and words in err
+        assert len(err.strip().splitlines()) == 1
     for args, words in ((["--id-param", "a b"], "--id-param"), (["--slots", "0"], "--slots"),
                         (["--completion-url", "ftp://x"], "--completion-url")):
-        result = run_embryo("web", str(stimuli), "--out", str(tmp_path / "site"), *args)
-        assert result.returncode == 2 and words in result.stderr
-    result = run_embryo("web", str(tmp_path / "nothing"), "--out", str(tmp_path / "site"))
-    assert result.returncode == 2
+        status, _, err = cli("web", str(stimuli), "--out", str(tmp_path / "site"), *args)
+        assert status == 2 and words in err
+    status, _, _ = cli("web", str(tmp_path / "nothing"), "--out", str(tmp_path / "site"))
+    assert status == 2
     assert not (tmp_path / "site").exists()
     # a changed image of the set is refused too
     image = next((stimuli / "images").glob("*.png"))
     image.write_bytes(image.read_bytes() + b"\0")
-    result = run_embryo("web", str(stimuli), "--out", str(tmp_path / "site"))
-    assert result.returncode == 2 and not (tmp_path / "site").exists()
+    status, _, err = cli("web", str(stimuli), "--out", str(tmp_path / "site"))
+    assert status == 2 and "changed" in err and not (tmp_path / "site").exists()
     after = {k: v for k, v in snapshot(tmp_path).items() if not k.endswith(".toml")}
     assert after == {k: v for k, v in before.items() if not k.endswith(".toml")} | {
         str(image.relative_to(tmp_path)): image.read_bytes()}

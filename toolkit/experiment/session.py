@@ -335,7 +335,7 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
                 raise datafile.DataError(
                     f"data for participant '{participant}' session {session} already exist "
                     f"({path}); expected a new participant id, or --resume to continue")
-        seed = _fresh_seed() if seed is None else seed
+        seed = fresh_seed() if seed is None else seed
         fragment_root, fragments = fragments_of(cfg, stimset)
         display = check_display(cfg, stimset, fragments)
         responder = responder or _responder(simulate, stimset, seed, cfg)
@@ -345,7 +345,7 @@ def run_session(participant: str, stimuli: str | os.PathLike[str], *,
         point = design.Resume(trials, 0)
         part = 1
         record = new_record(participant, session, date, stimset, chosen, cfg, config, seed,
-                             trials, fragment_root, fragments, csv_path, log_path)
+                            trials, fragment_root, fragments, csv_path, log_path)
         record["info"] = dict(info or {})
         datafile.write_sidecar(json_path, record)  # first: with it, --resume always works
         out = datafile.DataFile.create(csv_path)
@@ -398,7 +398,8 @@ def _examples(trials: Sequence[design.Trial], keys: Mapping[str, str]
     return out
 
 
-def _fresh_seed() -> int:
+def fresh_seed() -> int:
+    """A new session seed from the operating system's entropy (recorded in the sidecar)."""
     entropy = np.random.SeedSequence().entropy
     assert isinstance(entropy, int)
     return entropy

@@ -154,7 +154,7 @@ class Study:
              info: dict[str, str]) -> dict[str, Any]:
         from dataclasses import replace
 
-        from toolkit.experiment.session import _fresh_seed, new_record, session_date
+        from toolkit.experiment.session import fresh_seed, new_record, session_date
 
         cfg, stimset = self.cfg, self.stimset
         taken = counterbalance.registry(stimset)
@@ -177,7 +177,7 @@ class Study:
             design.check_assignment(stimset, would_be, cfg)
             chosen = counterbalance.claim(stimset, participant)
         design.check_assignment(stimset, chosen, cfg)
-        seed = _fresh_seed()
+        seed = fresh_seed()
         trials = design.schedule(stimset, chosen, cfg, seed, self.fragments)
         record = new_record(participant, session, date, stimset, chosen, cfg,
                             self.site.get("config_file"), seed, trials, self.fragment_root,

@@ -19,7 +19,14 @@
 
   class Stop extends Error {}
 
+  let running = null;  // the jsPsych instance, once the timeline runs
+
   function stop(message) {
+    if (running) {
+      const instance = running;
+      running = null;
+      instance.abortExperiment();  // no trial goes on behind the message
+    }
     taskBox.innerHTML = "";
     statusBox.textContent = message;
     statusBox.className = "status error";
@@ -41,7 +48,7 @@
   function keyName(event) {
     const named = TO_PSYCHOPY[event.key];
     if (named) return named;
-    return event.key.length === 1 ? event.key.toLowerCase() : event.key.toLowerCase();
+    return event.key.toLowerCase();
   }
 
   function browserKey(name) {
@@ -126,7 +133,7 @@
     return new Promise((resolve) => requestAnimationFrame(resolve));
   }
 
-  async function measureRefresh(count = 60) {
+  async function measureRefresh(count = 30) {
     const stamps = [];
     for (let i = 0; i <= count; i += 1) stamps.push(await frame());
     const gaps = stamps.slice(1).map((t, i) => t - stamps[i]).sort((a, b) => a - b);
@@ -240,7 +247,7 @@
     save(body) {
       this.queue.push(body);
       localStorage.setItem(this.key, JSON.stringify(this.queue));
-      if (!this.busy) this.busy = this.pump();
+      if (!this.busy) this.busy = this.pump().catch(() => {});  // a refusal is on screen
     }
 
     async pump() {
@@ -510,6 +517,7 @@
         response = { key: name, stamp: event.timeStamp };
       };
       function tick(stamp) {
+        if (window.embryoState.stopped) return;
         if (phase === "fixation") {
           if (count >= nFix) {
             phase = "image";
@@ -587,6 +595,10 @@
     if (location.protocol === "file:") {
       stop("This page must be served over HTTP: `embryo serve SITE --data DIR`, or any web " +
            "server with &standalone in the URL (a file:// page cannot load its images).");
+    }
+    if (!(window.crypto && crypto.subtle)) {
+      stop("This page must be opened over HTTPS (or on this machine, localhost): the " +
+           "browser checks the images with Web Crypto, which it offers only there.");
     }
     const study = await getJSON("study.json", "the study");
     const cfg = study.config;
@@ -822,7 +834,10 @@
         conditional_function: () => state.trial !== null && !quitting }],
       loop_function: () => !quitting && prepare() }];
     prepare();
+    running = jsPsych;
     await jsPsych.run(timeline);
+    if (window.embryoState.stopped) return;
+    running = null;
 
     const endedBy = quitting ? "escape" : "completed";
     const sorted = [...ctx.allGaps].sort((a, b) => a - b);
