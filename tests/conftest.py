@@ -17,6 +17,20 @@ _SCREEN = pytest.StashKey[subprocess.Popen]()
 """The test process's own X screen (Xvfb)."""
 
 
+SLOW_FIRST = ("tests/test_readme.py", "tests/morphogenesis/test_soundness.py",
+              "tests/phylogenesis/test_lineage.py", "tests/e2e/")
+"""Modules of minutes, run first: with two test processes, none is then left running alone
+at the end (test_readme.py, collected last, was six minutes on its own)."""
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    def rank(item: pytest.Item) -> int:
+        return next((i for i, start in enumerate(SLOW_FIRST) if item.nodeid.startswith(start)),
+                    len(SLOW_FIRST))
+
+    items.sort(key=rank)  # stable: the rest keep their order
+
+
 def pytest_configure(config: pytest.Config) -> None:
     """In each of several test processes (pytest-xdist), a virtual X screen and a home of
     its own: the sessions' simulated key presses go to the focused window of their screen,

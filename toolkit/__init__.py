@@ -11,6 +11,7 @@ The package tree is the architecture; data flows one way through it::
     Mesh + Scene --render--> Rendering (RGBA image + mask)      rendering/
     Recipe --build--> StimulusSet (manifest) --> assignments    stimset/
     StimulusSet + assignment --PsychoPy task--> data files      experiment/
+    StimulusSet + config --jsPsych site, study server--> data   online/
     data + images --fragments/bayes--> p(F|C) --> report        inference/
 
 Subpackages and modules
@@ -40,6 +41,9 @@ stimset
 experiment
     The PsychoPy category-learning task: trial schedules, crash-safe data files with exact
     exposure logs, resume, the keyboard and simulated observers.
+online
+    The same session in a browser: ``embryo web`` (a jsPsych site) and ``embryo serve`` (the
+    study server), writing the experiment's own data files.
 inference
     Informative fragments (NCC, mutual information, greedy selection), exact per-subject
     p(F|C) and Bayes-rule predictions, comparison with behaviour, the HTML report; ``study``
