@@ -59,6 +59,18 @@ def study(tmp_path, tmp_path_factory):
     return stimuli, config, site
 
 
+def part_way(browser, url: str, participant: str, data: Path, rows: int
+             ) -> tuple[Participant, Path]:
+    """A participant's page, answered until ``rows`` trials are on the server's disk; with
+    the data file."""
+    person = Participant(browser, f"{url}?participant={participant}")
+    person.run(until=lambda s: s.get("saved", 0) >= rows)
+    (csv_path,) = [p for p in data.glob(f"{participant}_*.csv")
+                   if not p.name.endswith("_keys.csv")]
+    wait_for(lambda: len(csv_rows(csv_path)) >= rows, 10, f"{rows} rows on disk")
+    return person, csv_path
+
+
 def snapshot(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
             if p.is_file()} if folder.exists() else {}
@@ -197,10 +209,7 @@ def test_a_killed_server_loses_no_finished_trial_and_the_session_goes_on(study, 
     srv = Server(site, data)
     try:
         with chromium() as browser:
-            person = Participant(browser, srv.url + "?participant=K01")
-            person.run(until=lambda s: s.get("saved", 0) >= 5)
-            (csv_path,) = [p for p in data.glob("K01*.csv") if not p.name.endswith("_keys.csv")]
-            wait_for(lambda: len(csv_rows(csv_path)) >= 5, 10, "five rows on disk")
+            person, csv_path = part_way(browser, srv.url, "K01", data, 5)
             srv.kill()
             on_disk = csv_rows(csv_path)  # every trial the server took is there
             assert len(on_disk) >= 5
@@ -221,10 +230,7 @@ def test_a_closed_tab_resumes_where_it_stopped(study, tmp_path):
     _, _, site = study
     data = tmp_path / "data"
     with server(site, data) as srv, chromium() as browser:
-        first = Participant(browser, srv.url + "?participant=R01")
-        first.run(until=lambda s: s.get("saved", 0) >= 6)
-        (csv_path,) = [p for p in data.glob("R01*.csv") if not p.name.endswith("_keys.csv")]
-        wait_for(lambda: len(csv_rows(csv_path)) >= 6, 10, "six rows on disk")
+        first, csv_path = part_way(browser, srv.url, "R01", data, 6)
         first.close()
         done = len(csv_rows(csv_path))
         again = Participant(browser, srv.url + "?participant=R01")
@@ -263,18 +269,13 @@ def test_bad_input_in_the_browser_stops_with_a_message_and_writes_nothing(study,
         message = tampered.run()["stopped"]
         assert "has been changed" in message and image.name in message
         assert (snapshot(data), snapshot(stimuli / "assignments")) == before
-        shot = tmp_path / "tampered.png"
-        tampered.page.screenshot(path=str(shot))
 
 
 def test_malformed_posts_get_a_4xx_line_and_change_nothing(study, tmp_path):
     stimuli, _, site = study
     data = tmp_path / "data"
     with server(site, data) as srv, chromium() as browser:
-        person = Participant(browser, srv.url + "?participant=M01")
-        person.run(until=lambda s: s.get("saved", 0) >= 2)
-        (csv_path,) = [p for p in data.glob("M01*.csv") if not p.name.endswith("_keys.csv")]
-        wait_for(lambda: len(csv_rows(csv_path)) >= 2, 10, "two rows on disk")
+        person, _ = part_way(browser, srv.url, "M01", data, 2)
         person.close()
         before = snapshot(data), snapshot(stimuli / "assignments")
         good = {"participant": "M01", "session": 1, "part": 1, "session_trial": 3}
@@ -453,3 +454,35 @@ def test_embryo_serve_refuses_data_it_would_serve_and_another_set(study, tmp_pat
     assert changed.returncode == 2 and "has changed since the site was built" in changed.stderr
     assert len(changed.stderr.strip().splitlines()) == 1
     assert snapshot(tmp_path) == before
+
+
+FACTS = {"browser": "test", "os": "test", "screen": "800x600", "window": "800x600",
+         "user_agent": "httpx", "pixel_ratio": 1, "refresh_hz": 60.0, "jspsych": "8.3.0"}
+"""The page's facts about itself, for a session driven through the API alone."""
+
+
+def test_a_session_whose_trials_are_all_on_disk_ends_when_the_page_comes_back(study,
+                                                                              tmp_path):
+    _, _, site = study
+    data = tmp_path / "data"
+    with server(site, data) as srv:
+        with httpx.Client(base_url=srv.url, timeout=10) as client:
+            plan = client.post("api/start", json={"participant": "E01", "session": 1,
+                                                  "browser": FACTS}).json()
+            for index, t in enumerate(plan["trials"], start=1):
+                body = {"participant": "E01", "session": 1, "part": 1,
+                        "session_trial": index, **{k: t[k] for k in (
+                            "block", "phase", "trial", "stimulus", "image", "image_sha256")},
+                        "key": "f", "rt": 0.5, "onset": 1.0e9, "duration": 0.5, "frames": 30,
+                        "dropped_frames": 0, "window": "800x600", "frame_sd_ms": 0.1}
+                answer = client.post("api/trial", json=body)
+                assert answer.status_code == 200 and answer.json()["saved"], answer.text
+                again = client.post("api/trial", json=body)  # a retry is not written twice
+                assert again.status_code == 200 and not again.json()["saved"]
+        # The tab closed before its end was posted: coming back shows the end, and ends it.
+        with chromium() as browser:
+            state = Participant(browser, srv.url + "?participant=E01").run()
+    assert state.get("completed") is True and state["part"] == 2 and state["position"] == 12
+    ((sidecar, record),) = session_files(data)
+    assert record["completed"] and [p["trials"] for p in record["parts"]] == [12, 0]
+    assert len(datafile.read_rows(sidecar.with_name(record["data_file"]), "E01", 1)) == 12

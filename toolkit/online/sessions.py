@@ -200,10 +200,9 @@ class Study:
             raise Rejected(f"participant '{participant}' has completed session {session}; "
                            "expected a new id", 409)
         chosen, trials, rows = self._session(json_path, record)
+        # Every trial on disk but not ended (the tab closed on the end screen): the new part
+        # shows the end screen alone, and its end completes the session.
         point = design.resume_point(trials, rows, self.cfg, str(json_path))
-        if point.position >= len(point.trials):
-            raise Rejected(f"session {session} of '{participant}' has every trial on disk "
-                           "but was not ended; expected the page to end it", 409)
         part = self._add_part(record, point, facts)
         datafile.write_sidecar(json_path, record)
         self._log(json_path, record, "start", part=part, first_trial=point.position + 1)
