@@ -356,11 +356,20 @@ def test_standalone_the_page_offers_the_data_files_analyze_reads(study, tmp_path
 FAKE_JATOS = """
 window.jatosCalls = [];
 window.jatos = {
-  urlQueryParameters: {}, _batch: {registry: {taken: 0}},
+  urlQueryParameters: {}, _batch: {}, _conflicts: 1,
   batchSession: {
     get(name) { return window.jatos._batch[name]; },
-    add(path, value) { const [, a, b] = path.split('/'); window.jatos._batch[a][b] = value;
-                       window.jatosCalls.push(['batch', path, value]); return Promise.resolve(); }},
+    add(path, value) {
+      if (window.jatos._conflicts-- > 0) {  // another participant claimed first
+        window.jatos._batch.registry = {O1: 0};
+        return Promise.reject(new Error('batch session conflict'));
+      }
+      const [, a, b] = path.split('/');
+      if (b === undefined) window.jatos._batch[a] = value;
+      else window.jatos._batch[a][b] = value;
+      window.jatosCalls.push(['batch', path, value]);
+      return Promise.resolve();
+    }},
   appendResultData(text) { window.jatosCalls.push(['append', text]); return Promise.resolve(); },
   uploadResultFile(text, name) { window.jatosCalls.push(['upload', name, text]);
                                  return Promise.resolve(); },
@@ -378,7 +387,7 @@ def test_in_jatos_slots_come_from_the_batch_session_and_rows_go_to_the_result_da
         person = Participant(browser, url + "?PROLIFIC_PID=J7", init_script=FAKE_JATOS)
         assert person.run().get("completed") is True
         calls = person.page.evaluate("window.jatosCalls")
-    assert calls[0] == ["batch", "/registry/J7", 1]  # one id was taken before
+    assert calls[0] == ["batch", "/registry/J7", 1]  # O1 claimed slot 0 first: the next
     appended = "".join(c[1] for c in calls if c[0] == "append")
     lines = appended.splitlines()
     assert lines[0].split(",") == list(datafile.WEB_COLUMNS) and len(lines) == 13

@@ -278,18 +278,28 @@
       this.key = key;
       this.jatos = jatos;
       this.state = JSON.parse(localStorage.getItem(key) || "null");
+      this.appended = Promise.resolve();  // JATOS result data, appended in order
+    }
+
+    append(text) {
+      this.appended = this.appended.then(() => this.jatos.appendResultData(text));
+      return this.appended;
     }
 
     persist() { localStorage.setItem(this.key, JSON.stringify(this.state)); }
 
     async claim(participant, params) {
       if (this.jatos) {
+        // The batch session's registry, as the set's registry.json: id -> slot. JATOS refuses
+        // a patch made against an older version of it (another participant claimed first):
+        // then read it again and take the next slot.
         for (let tries = 0; tries < 20; tries += 1) {
-          const taken = this.jatos.batchSession.get("registry") || {};
-          if (participant in taken) return taken[participant];
-          const slot = Object.keys(taken).length;
+          const taken = this.jatos.batchSession.get("registry");
+          if (taken && participant in taken) return taken[participant];
+          const slot = taken ? Object.keys(taken).length : 0;
           try {
-            await this.jatos.batchSession.add(`/registry/${participant}`, slot);
+            if (taken) await this.jatos.batchSession.add(`/registry/${participant}`, slot);
+            else await this.jatos.batchSession.add("/registry", { [participant]: slot });
             return slot;
           } catch (error) {
             await new Promise((resolve) => setTimeout(resolve, 200 + 300 * Math.random()));
@@ -372,7 +382,7 @@
               image_sha256: t.image_sha256, shown: 0 })) : [] });
       this.persist();
       if (this.jatos && record.parts.length === 1) {
-        await this.jatos.appendResultData(csvLine(this.study.columns));
+        await this.append(csvLine(this.study.columns));
       }
       return { participant: record.participant, session: record.session, part: record.parts.length,
         slot: record.slot, keys: plan.assignment.keys, date: record.date, expName: record.expName,
@@ -390,7 +400,7 @@
       part.trials += 1;
       for (const e of part.examples) e.shown += body.examples_shown;
       this.persist();
-      if (this.jatos) this.jatos.appendResultData(csvLine(this.study.columns.map((c) => row[c])));
+      if (this.jatos) this.append(csvLine(this.study.columns.map((c) => row[c])));
     }
 
     async flush() {}
@@ -411,6 +421,7 @@
           c === "session" ? record.session : c === "part" ? p.part : p[c])))).join("");
       const sidecar = JSON.stringify(record, null, 1) + "\n";
       if (this.jatos) {
+        await this.appended;
         await this.jatos.uploadResultFile(sidecar, record.data_file.replace(/\.csv$/, ".json"));
         await this.jatos.uploadResultFile(keys, record.keys_file);
         return { completed: record.completed };
