@@ -495,3 +495,26 @@ def test_a_session_whose_trials_are_all_on_disk_ends_when_the_page_comes_back(st
     ((sidecar, record),) = session_files(data)
     assert record["completed"] and [p["trials"] for p in record["parts"]] == [12, 0]
     assert len(datafile.read_rows(sidecar.with_name(record["data_file"]), "E01", 1)) == 12
+
+
+def test_a_claim_the_server_never_recorded_is_taken_up_again(study, tmp_path):
+    from toolkit.online.sessions import CLAIMS
+    from toolkit.stimset import counterbalance
+    from toolkit.stimset.manifest import load_set
+
+    stimuli, _, site = study
+    data = tmp_path / "data"
+    # As a server leaves it when stopped between the claim and the record: a journal entry
+    # and the claimed slot, no session files.
+    (data / CLAIMS).mkdir(parents=True)
+    (data / CLAIMS / "S7").touch()
+    assert counterbalance.claim(load_set(stimuli), "S7").slot == 0
+    with server(site, data) as srv, httpx.Client(base_url=srv.url, timeout=10) as client:
+        plan = client.post("api/start", json={"participant": "S7", "session": 1,
+                                              "browser": FACTS}).json()
+        assert plan["slot"] == 0 and plan["position"] == 0
+        again = client.post("api/start", json={"participant": "S7", "session": 1,
+                                               "browser": FACTS})
+        assert again.status_code == 200 and again.json()["part"] == 2  # now a resume
+    assert not (data / CLAIMS / "S7").exists()
+    assert len(session_files(data)) == 1

@@ -5,10 +5,11 @@ A :class:`Study` serves one site over one data folder. Its three calls are the p
 - :meth:`Study.start`: a new participant id claims the next counterbalanced slot under the
   set's assignment lock (the lock ``embryo run`` takes, so browser and lab sessions of one
   set never share a slot); the sidecar (``completed: false``) and the data file's header are
-  on disk before the page gets its schedule. An id whose session is incomplete (a closed
-  tab) resumes it as a new part, from the first trial not on disk (or its block,
-  ``session.resume_at``); an id whose session is complete, or that holds a slot from
-  elsewhere, is refused.
+  on disk before the page gets its schedule (a server stopped between the claim and the
+  record takes the claim up again, from its journal in ``DATA/.claims/``). An id whose
+  session is incomplete (a closed tab) resumes it as a new part, from the first trial not
+  on disk (or its block, ``session.resume_at``); an id whose session is complete, or that
+  holds a slot from elsewhere, is refused.
 - :meth:`Study.save_trial`: one finished trial. The row is made here from the schedule (the
   trial's identity, image and sha256; the response and correctness from the key and the
   participant's key mapping), with the page's timing, and appended and ``fsync``-ed before
@@ -76,6 +77,10 @@ def _participant(body: Mapping[str, Any]) -> tuple[str, int]:
     assert isinstance(session, int)
     return participant, session
 
+
+CLAIMS = ".claims"
+"""The data folder's journal of slots being claimed: an empty file per id, from just before
+its claim until its record is on disk."""
 
 BROWSER_FACTS = {"browser": 200, "os": 100, "screen": 20, "window": 20}
 """The page's facts about itself (text, with their longest length)."""
@@ -158,7 +163,10 @@ class Study:
 
         cfg, stimset = self.cfg, self.stimset
         taken = counterbalance.registry(stimset)
-        if participant in taken and session == 1:
+        # Claimed here, but the server stopped before the record was written: taken up again.
+        journal = self.data / CLAIMS / participant
+        stranded = participant in taken and journal.is_file()
+        if participant in taken and session == 1 and not stranded:
             raise Rejected(f"participant '{participant}' already has slot "
                            f"{taken[participant]} of this study; expected a new id", 409)
         date = session_date()
@@ -168,13 +176,15 @@ class Study:
             if path.exists():
                 raise Rejected(f"data file {path.name} already exists; expected a new "
                                "participant id", 409)
-        if participant in taken:  # a later session keeps the slot
+        if participant in taken:  # a later session (or a stranded claim) keeps the slot
             chosen = counterbalance.assigned(stimset, participant)
         else:
             plan = counterbalance.load_design(stimset) or counterbalance.recipe_design(stimset)
             would_be = replace(counterbalance.assignment(stimset, plan, len(taken)),
                                participant=participant)
             design.check_assignment(stimset, would_be, cfg)
+            journal.parent.mkdir(exist_ok=True)
+            journal.touch()
             chosen = counterbalance.claim(stimset, participant)
         design.check_assignment(stimset, chosen, cfg)
         seed = fresh_seed()
@@ -190,6 +200,7 @@ class Study:
         datafile.write_sidecar(json_path, record)  # first: with it, a resume always works
         datafile.DataFile.create(csv_path, datafile.WEB_COLUMNS).close()
         datafile.DataFile.create(datafile.keys_path(csv_path), datafile.KEY_COLUMNS).close()
+        journal.unlink(missing_ok=True)
         self._log(json_path, record, "start", part=1, first_trial=1)
         return self._plan(record, chosen, point, [])
 
