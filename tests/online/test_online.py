@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -347,6 +348,11 @@ def test_standalone_the_page_offers_the_data_files_analyze_reads(study, tmp_path
 
     table = read_data(data, load_set(stimuli))
     assert len(table) == 12 and set(table["participant"]) == {"A1"}
+    for row in datafile.read_rows(data / "A1_session1.csv", "A1", 1):  # as the server writes
+        for column in ("rt", "onset", "duration", "frameRate", "frame_sd_ms"):
+            assert re.fullmatch(r"\d+\.\d{6}", row[column]) or (
+                column == "rt" and row[column] == ""), (column, row[column])
+        assert row["correct"] in ("0", "1") and row["fullscreen"] == "0"
     slot = json.loads((site / "slots" / "slot-002.json").read_text())
     assert table["stimulus"].tolist() == [t["stimulus"] for t in slot["trials"]]
     record = json.loads((data / "A1_session1.json").read_text())

@@ -189,10 +189,17 @@
 
   /* ---------------------------------------------------------------- rows */
 
-  function cell(value) {
+  // Columns that the server writes as Python floats, to the microsecond, whole or not.
+  const FLOATS = new Set(["morph_level", "rt", "onset", "duration", "frameRate", "frame_sd_ms",
+    "t", "since_onset"]);
+
+  function cell(value, column) {
+    // As toolkit.experiment.datafile.format_row writes a value.
     if (value === null || value === undefined) return "";
     if (typeof value === "boolean") return value ? "1" : "0";
-    if (typeof value === "number" && !Number.isInteger(value)) return value.toFixed(6);
+    if (typeof value === "number" && (FLOATS.has(column) || !Number.isInteger(value))) {
+      return value.toFixed(6);
+    }
     return String(value);
   }
 
@@ -418,7 +425,7 @@
         this.state.rows.map((r) => csvLine(this.study.columns.map((c) => r[c]))).join("");
       const keys = csvLine(this.study.key_columns) + this.state.presses.map((p) =>
         csvLine(this.study.key_columns.map((c) => cell(c === "participant" ? record.participant :
-          c === "session" ? record.session : c === "part" ? p.part : p[c])))).join("");
+          c === "session" ? record.session : c === "part" ? p.part : p[c], c)))).join("");
       const sidecar = JSON.stringify(record, null, 1) + "\n";
       if (this.jatos) {
         await this.appended;
@@ -637,7 +644,7 @@
     const participant = idParam ? params.get(idParam) : null;
     if (!participant) {
       stop(`No participant id: expected the URL parameter ${study.id_params.join(" or ")} ` +
-           "(for example ?participant=P01).");
+           `(for example ?${study.id_params[study.id_params.length - 1]}=P01).`);
     }
     if (!/^[A-Za-z0-9_-]{1,64}$/.test(participant)) {
       stop(`Participant id ${JSON.stringify(participant)}: expected letters, digits, '-' or '_'.`);
@@ -682,9 +689,9 @@
       return units === "pix" ? size : units === "height" ? size * h : size * h / 2;
     };
     const setScale = cfg.stimulus.size > 0 ? toDevice(cfg.stimulus.size) / study.reference_px : 1;
-    const ctx = { cfg, keys, images, refresh, pixelRatio, setScale, toDevice, prompt: fill(cfg.text.prompt, { keys: keysText(keys) }),
-      during: "screen:instructions", current: null, onResponse: null, allGaps: [], audio: null,
-      diode: null };
+    const ctx = { cfg, keys, images, refresh, pixelRatio, setScale, toDevice,
+      prompt: fill(cfg.text.prompt, { keys: keysText(keys) }), during: "screen:instructions",
+      current: null, onResponse: null, allGaps: [], audio: null, diode: null };
     if (cfg.photodiode.enabled) {
       const diode = document.createElement("div");
       diode.className = "photodiode";
@@ -785,7 +792,7 @@
         browser: facts.browser, os: facts.os, screen: facts.screen,
         window: `${window.innerWidth}x${window.innerHeight}`, pixel_ratio: pixelRatio,
         fullscreen: Boolean(document.fullscreenElement), frame_sd_ms: outcome.frame_sd_ms };
-      const text = Object.fromEntries(study.columns.map((c) => [c, cell(row[c])]));
+      const text = Object.fromEntries(study.columns.map((c) => [c, cell(row[c], c)]));
       const sent = presses;
       presses = [];
       store.save({ participant, session, part: plan.part, session_trial: index, block: t.block,
