@@ -185,7 +185,11 @@ class Study:
             design.check_assignment(stimset, would_be, cfg)
             journal.parent.mkdir(exist_ok=True)
             journal.touch()
-            chosen = counterbalance.claim(stimset, participant)
+            try:
+                chosen = counterbalance.claim(stimset, participant)
+            except BaseException:  # not claimed (another process took the id first)
+                journal.unlink(missing_ok=True)
+                raise
         design.check_assignment(stimset, chosen, cfg)
         seed = fresh_seed()
         trials = design.schedule(stimset, chosen, cfg, seed, self.fragments)
