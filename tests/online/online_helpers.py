@@ -193,13 +193,3 @@ def run_all(participants: Sequence[Participant], timeout: float = 180.0) -> None
         time.sleep(0.005)
     if pending:
         raise AssertionError(f"{len(pending)} pages did not finish in {timeout} s")
-
-
-def wait_for(condition: Callable[[], Any], timeout: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")

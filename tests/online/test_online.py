@@ -8,7 +8,6 @@ trial and let the session go on; bad input must stop with one line and write not
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import re
@@ -22,7 +21,15 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiment"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from experiment_helpers import add_fragments, embryo_run, run, stimulus_set, write_config
+from experiment_helpers import (
+    add_fragments,
+    embryo_run,
+    run,
+    stimulus_set,
+    wait_for,
+    write_config,
+)
+from experiment_helpers import rows as csv_rows
 from online_helpers import (
     Participant,
     Server,
@@ -30,7 +37,6 @@ from online_helpers import (
     run_all,
     server,
     static_host,
-    wait_for,
 )
 
 from conftest import run_embryo
@@ -40,15 +46,6 @@ from toolkit.online.site import build_site
 TIMING = ("rt", "onset", "duration", "frames", "dropped_frames", "date", "psychopyVersion",
           "frameRate")
 """Columns measured by each system for itself; every other column must be equal."""
-
-
-def csv_rows(path: Path) -> list[dict[str, str]]:
-    with open(path, encoding="utf-8", newline="") as fh:
-        return list(csv.DictReader(fh))
-
-
-def session_files(data: Path) -> list[tuple[Path, dict]]:
-    return datafile.sidecars(data)
 
 
 @pytest.fixture
@@ -167,7 +164,7 @@ def test_the_criterion_ends_training_and_fragments_follow_as_in_the_lab_task(
         person = Participant(browser, srv.url + "?participant=C01")
         person.choose = lambda index: correct(person.state)
         assert person.run().get("completed") is True
-    ((sidecar, record),) = session_files(data)
+    ((sidecar, record),) = datafile.sidecars(data)
     rows = datafile.read_rows(sidecar.with_name(record["data_file"]), "C01", 1)
     stimset = load_set(stimuli)
     trials = design.schedule(stimset, counterbalance.assigned(stimset, "C01"),
@@ -192,7 +189,7 @@ def test_eight_browsers_at_once_get_eight_slots_and_lose_no_row(study, tmp_path)
                               choose=lambda i, n=n: "fj"[(i + n) % 2]) for n in range(8)]
         run_all(people)
         assert all(p.state.get("completed") for p in people)
-    records = session_files(data)
+    records = datafile.sidecars(data)
     assert len(records) == 8
     assert sorted(r["slot"] for _, r in records) == list(range(8))
     registry = json.loads((site.parent / "set" / "assignments" / "registry.json").read_text())
@@ -317,7 +314,7 @@ def test_a_participant_of_the_lab_task_cannot_take_a_second_slot_online(study, t
         assert "already has slot 0" in state["stopped"]
         # and the next new id gets the next slot, after the lab's
         Participant(browser, srv.url + "?participant=L02").run()
-    ((_, record),) = session_files(tmp_path / "data")
+    ((_, record),) = datafile.sidecars(tmp_path / "data")
     assert record["participant"] == "L02" and record["slot"] == 1
 
 
@@ -498,7 +495,7 @@ def test_a_session_whose_trials_are_all_on_disk_ends_when_the_page_comes_back(st
         with chromium() as browser:
             state = Participant(browser, srv.url + "?participant=E01").run()
     assert state.get("completed") is True and state["part"] == 2 and state["position"] == 12
-    ((sidecar, record),) = session_files(data)
+    ((sidecar, record),) = datafile.sidecars(data)
     assert record["completed"] and [p["trials"] for p in record["parts"]] == [12, 0]
     assert len(datafile.read_rows(sidecar.with_name(record["data_file"]), "E01", 1)) == 12
 
@@ -523,4 +520,4 @@ def test_a_claim_the_server_never_recorded_is_taken_up_again(study, tmp_path):
                                                "browser": FACTS})
         assert again.status_code == 200 and again.json()["part"] == 2  # now a resume
     assert not (data / CLAIMS / "S7").exists()
-    assert len(session_files(data)) == 1
+    assert len(datafile.sidecars(data)) == 1
