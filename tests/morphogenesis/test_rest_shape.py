@@ -38,3 +38,17 @@ def test_a_stretched_tip_does_not_pull_itself_out(request):
     grown = grow(_still(rate=0.0, basal=0.004), cycles=10, rng=0, start=gourd).mesh
     moved = np.linalg.norm(grown.vertices - gourd.vertices, axis=1)
     assert moved.max() < 2.5 * np.median(moved), (moved.max(), np.median(moved))
+
+
+@pytest.mark.parametrize("name", ["gourd", "diamond", "mask", "apple", "rock", "cactus"])
+def test_an_ancestor_whose_cells_do_not_grow_stays_as_it_is(request, name):
+    # Relaxation, bending and contact all act relative to the ancestor's own cells: where it
+    # sat among its neighbours, its sharpest corners, how close its walls were. Evening its
+    # cells out instead moved the apple and the rock by 2.6 % and 2.3 % of their extent in
+    # ten cycles of no growth at all, which ate half of a generation's 5 % budget.
+    ancestor = read_mesh(request.config.rootpath / ANCESTORS / f"{name}.obj")
+    still = _still(enabled=False)
+    still = replace(still, movement=replace(still.movement, enabled=False))
+    grown = grow(still, cycles=10, rng=0, start=ancestor).mesh
+    moved = np.linalg.norm(grown.vertices - ancestor.vertices, axis=1).max()
+    assert moved < 0.005 * measure(ancestor)["extent"], moved

@@ -19,7 +19,14 @@ from __future__ import annotations
 import numpy as np
 
 from toolkit.morphogenesis.genotype import Division
-from toolkit.morphogenesis.tissue import Tissue, cross, face_cross, norms, vertex_normals
+from toolkit.morphogenesis.tissue import (
+    Tissue,
+    cell_angles,
+    cross,
+    face_cross,
+    norms,
+    vertex_normals,
+)
 from toolkit.morphogenesis.topology import Topology
 
 
@@ -127,7 +134,7 @@ def tidy(tissue: Tissue, topology: Topology, divides: bool = True
     for _ in range(TIDY_ROUNDS):
         if divides:
             tissue, topology = extrude_squeezed(tissue, topology)
-        angles = _angles(tissue)
+        angles = cell_angles(tissue.vertices, tissue.faces)
         slivers = angles.min(axis=1) < SQUEEZED
         if not slivers.any():
             break
@@ -140,7 +147,7 @@ def tidy(tissue: Tissue, topology: Topology, divides: bool = True
             tissue, swapped = rearrange(tissue, topology, only=only)
             if swapped:
                 topology = Topology.of(tissue.faces, len(tissue.vertices))
-                slivers = _angles(tissue).min(axis=1) < SQUEEZED
+                slivers = cell_angles(tissue.vertices, tissue.faces).min(axis=1) < SQUEEZED
         corners = np.zeros(len(tissue.vertices))
         corners[tissue.faces[slivers].ravel()] = 1.0
         near = (topology.adjacency @ corners + corners) > 0  # and their neighbours
@@ -151,18 +158,6 @@ def tidy(tissue: Tissue, topology: Topology, divides: bool = True
         moved = v + 0.5 * slide * near[:, None]
         tissue = tissue.with_(vertices=uncrossed(v, moved, tissue.faces, topology))
     return tissue, topology
-
-
-def _angles(tissue: Tissue) -> np.ndarray:
-    """(m, 3) each cell's angle at each corner, degrees."""
-    v, f = tissue.vertices, tissue.faces
-    out = np.empty(f.shape)
-    for k in range(3):
-        x = v[f[:, (k + 1) % 3]] - v[f[:, k]]
-        y = v[f[:, (k + 2) % 3]] - v[f[:, k]]
-        cos = np.einsum("ij,ij->i", x, y) / (norms(x) * norms(y)).clip(1e-300)
-        out[:, k] = np.degrees(np.arccos(cos.clip(-1.0, 1.0)))
-    return out
 
 
 FLAT = 0.9

@@ -130,7 +130,8 @@ def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng:
     # Drawn only when used, so that other embryos' streams are as they were.
     weathering_seed = int(rng.integers(2**63)) if genotype.weathering.enabled else 0
     fixed = not (genotype.division.enabled or genotype.death.enabled)
-    frame = mechanics.RestFrame.of(tissue, topology) if fixed else None
+    frame = (mechanics.RestFrame.of(tissue, topology, genotype.mechanics.contact)
+             if fixed else None)
     smallest = SMALLEST * polarity.body(tissue)[1]
     for cycle in range(cycles):
         tissue, topology = develop(tissue, topology, genotype, rng, weathering_seed, frame)
@@ -143,7 +144,7 @@ def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng:
     tissue = mechanics.relax(tissue, topology, genotype.mechanics, FINAL_RELAXATION,
                              tangential=not genotype.plant.enabled, frame=frame)
     if genotype.mechanics.contact > 0:
-        tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact)
+        tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact, frame)
     tissue = tissue.with_(vertices=mechanics.within(before, tissue.vertices, clear, topology,
                                                    tissue.faces))
     tissue, topology = division.tidy(tissue, topology, divides=genotype.division.enabled)
@@ -207,7 +208,7 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
     if not genotype.division.enabled and genotype.mechanics.contact > 0:
         # Tissue that cannot divide cannot extrude squeezed cells either: keep its walls
         # apart every cycle, not only at the end.
-        tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact)
+        tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact, frame)
     tissue = tissue.with_(vertices=mechanics.within(start, tissue.vertices, clear, topology,
                                                    tissue.faces))
     if genotype.weathering.enabled:

@@ -19,6 +19,7 @@ from toolkit.morphogenesis.polarity import body
 from toolkit.morphogenesis.tissue import (
     Recent,
     Tissue,
+    cell_angles,
     cross,
     face_cross,
     face_to_vertex,
@@ -130,14 +131,70 @@ class RestFrame:
 
     scale: np.ndarray
     radius: float
+    offset: np.ndarray
+    """(n, 2) where each vertex sat, at the start, off the centroid of its neighbours along
+    the surface: in its own tangent frame (:func:`tangent_frame`), in cell sizes. An
+    ancestor's cells are not all alike (a stem's are narrow, a facet's wide): relaxation
+    keeps them as they were, instead of evening them out and wearing the form away."""
+    deepest: np.ndarray
+    """(n,) largest rest depth of each vertex, in cell sizes: :data:`DEEPEST`, or deeper
+    where the ancestor itself is (a diamond's corners, a rock's edges), so that its sharpest
+    features are kept too."""
+    apart: np.ndarray
+    """(n,) how far each vertex was, at the start, from a wall it faces, in cell sizes (``inf``
+    beyond the contact gap): contact keeps walls no closer than they were, so a thin shell
+    (a mask) is not pushed thicker."""
 
     @classmethod
-    def of(cls, tissue: Tissue, topology: Topology) -> RestFrame:
-        return cls(local_scale(tissue.vertices, topology), body(tissue)[1])
+    def of(cls, tissue: Tissue, topology: Topology, contact: float = 0.0) -> RestFrame:
+        """The frame of ``tissue`` now; ``contact`` is the gap (cell sizes) contact keeps."""
+        v = tissue.vertices
+        scale = local_scale(v, topology)
+        n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
+        lap = topology.adjacency @ v / topology.degree[:, None] - v
+        t1, t2 = tangent_frame(v, n, topology)
+        offset = np.stack([np.einsum("ij,ij->i", lap, t1), np.einsum("ij,ij->i", lap, t2)],
+                          axis=1) / scale[:, None]
+        deepest = np.maximum(DEEPEST, np.abs(tissue.rest) * scale)
+        apart = np.full(len(v), np.inf)
+        if contact > 0:
+            i, dist = wall_ahead(v, n, contact * scale, spacing=float(scale.mean()))
+            apart[i] = dist / scale[i]
+        return cls(scale, body(tissue)[1], offset, deepest, apart)
 
     def now(self, tissue: Tissue) -> np.ndarray:
         """(n,) each vertex's rest cell size, grown with the body since the start."""
         return self.scale * (body(tissue)[1] / self.radius)
+
+    def rest_offset(self, tissue: Tissue, normals: np.ndarray, topology: Topology,
+                    scale: np.ndarray) -> np.ndarray:
+        """(n, 3) each vertex's rest offset from its neighbours' centroid, in its tangent
+        plane now, at its cell size now; less, down to none, where a cell around it is
+        thinning toward a sliver (:data:`EVEN_OUT`): there it evens out, as dividing
+        tissue does, for growth stretches cells that cannot divide."""
+        t1, t2 = tangent_frame(tissue.vertices, normals, topology)
+        thinnest = cell_angles(tissue.vertices, tissue.faces).min(axis=1)
+        inc = topology.incidence
+        at_vertex = np.minimum.reduceat(thinnest[inc.indices], inc.indptr[:-1])
+        low, high = EVEN_OUT
+        keep = ((at_vertex - low) / (high - low)).clip(0.0, 1.0)
+        return (keep * scale)[:, None] * (self.offset[:, :1] * t1 + self.offset[:, 1:] * t2)
+
+
+EVEN_OUT = (15.0, 25.0)
+"""Smallest corner angles (degrees) of the cells around a vertex between which it goes from
+evening out (below) to keeping its rest place among its neighbours (above)."""
+
+
+def tangent_frame(vertices: np.ndarray, normals: np.ndarray, topology: Topology
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3) twice: unit tangents at each vertex, the first toward its first neighbour (in
+    the adjacency's order), the second across it, so the frame turns with the tissue."""
+    first = topology.adjacency.indices[topology.adjacency.indptr[:-1]]
+    toward = vertices[first] - vertices
+    t1 = toward - np.einsum("ij,ij->i", toward, normals)[:, None] * normals
+    t1 /= norms(t1)[:, None].clip(1e-300)
+    return t1, cross(normals, t1)
 
 
 def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
@@ -152,8 +209,9 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
     lobes grow side by side, the fold between them fills in instead of pinching shut.
     Vertices marked in ``dents`` (where cells are dying) keep plain bending: those
     indentations are meant. With ``tangential`` off (plants), cells do not slide past each
-    other. With a ``frame`` (fixed cells), rest depths are measured against its cell sizes
-    (:class:`RestFrame`).
+    other. With a ``frame`` (fixed cells), rest depths are measured against its cell sizes,
+    and cells slide back to where they sat among their neighbours instead of evening out
+    (:class:`RestFrame`): an ancestor whose cells do not grow stays as it is.
     """
     v = tissue.vertices
     inv_degree = 1.0 / topology.degree[:, None]
@@ -161,10 +219,15 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
     n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
     scale = local_scale(v, topology)
     # The rest depth scales with the square of the cell size (so it survives division); capped
-    # at DEEPEST cell sizes, a sharp tip cannot pull itself out without end.
+    # at DEEPEST cell sizes (or an ancestor's own depth), a sharp tip cannot pull itself out
+    # without end.
     rest_scale = scale if frame is None else frame.now(tissue)
-    rest_depth = -(tissue.rest * rest_scale**2).clip(-DEEPEST * scale, DEEPEST * scale)
+    deepest = DEEPEST * scale if frame is None else frame.deepest * scale
+    rest_depth = -(tissue.rest * rest_scale**2).clip(-deepest, deepest)
     slide = genes.relaxation if tangential else 0.0
+    # Fixed cells slide back to where they sat among their neighbours; dividing cells even out.
+    rest_offset = 0.0 if frame is None or slide == 0.0 else frame.rest_offset(
+        tissue, n, topology, scale)
     stiff, stiff_folds = min(genes.bending, STIFFEST), min(genes.bending * genes.folds, STIFFEST)
     for _ in range(genes.iterations if iterations is None else iterations):
         lap = topology.adjacency @ v * inv_degree - v
@@ -172,7 +235,7 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
         excess = depth - rest_depth
         fold = excess > 0 if dents is None else (excess > 0) & ~dents
         stiffness = np.where(fold, stiff_folds, stiff)
-        v = v + slide * (lap - depth[:, None] * n) + (stiffness * excess)[:, None] * n
+        v = v + slide * (lap - depth[:, None] * n - rest_offset) + (stiffness * excess)[:, None] * n
     return tissue.with_(vertices=v)
 
 
@@ -353,8 +416,10 @@ def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
                               BUCKETS * spacing)
 
 
-def keep_apart(tissue: Tissue, topology: Topology, gap: float) -> Tissue:
-    """Contact forces: push back walls that face another wall closer than ``gap`` cell sizes.
+def keep_apart(tissue: Tissue, topology: Topology, gap: float,
+               frame: RestFrame | None = None) -> Tissue:
+    """Contact forces: push back walls that face another wall closer than ``gap`` cell sizes
+    (or, with a ``frame``, closer than they were at the start, if that is less).
 
     Each such vertex is pushed back along its own normal by half the missing gap (the other
     wall gets the other half from its own side).
@@ -362,7 +427,7 @@ def keep_apart(tissue: Tissue, topology: Topology, gap: float) -> Tissue:
     v = tissue.vertices
     n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
     scale = local_scale(v, topology)
-    want = gap * scale
+    want = gap * scale if frame is None else np.minimum(gap, frame.apart) * scale
     i, dist = wall_ahead(v, n, want, spacing=float(scale.mean()))
     if len(i) == 0:
         return tissue

@@ -120,6 +120,17 @@ _FACE_CROSSES: Recent[np.ndarray] = Recent()
 _VERTEX_NORMALS: Recent[np.ndarray] = Recent()
 
 
+def cell_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(m, 3) each cell's angle at each corner, degrees."""
+    out = np.empty(faces.shape)
+    for k in range(3):
+        x = vertices[faces[:, (k + 1) % 3]] - vertices[faces[:, k]]
+        y = vertices[faces[:, (k + 2) % 3]] - vertices[faces[:, k]]
+        cos = np.einsum("ij,ij->i", x, y) / (norms(x) * norms(y)).clip(1e-300)
+        out[:, k] = np.degrees(np.arccos(cos.clip(-1.0, 1.0)))
+    return out
+
+
 def face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(m, 3): cross product of each face's two edges (twice the area times the normal).
 
