@@ -14,10 +14,13 @@ Writes (each a contact sheet of renders, labelled with the shape measures):
 
 - ``figure4.png``: the Figure-4 lineage, ``embryo evolve stimuli/recipes/figure4.toml``'s
   family tree: the six ancestors as G1, the rock's children (G2) and grandchildren (G3).
+- ``figure4-children.png``: one default generation (two children, ten cycles) from each of the
+  six ancestors: the ancestors in the top row, each one's children below it, labelled with
+  how far the child's furthest vertex moved (share of the parent's extent);
 - ``weathered-rock.png``: the mineral lineage of ``stimuli/recipes/weathered-rock.toml``.
 
 ``--only NAME`` draws one of them (``embryos``, ``cycles``, ``processes``, ``complexity``,
-``figure4``, ``weathered``).
+``figure4``, ``figure4-children``, ``weathered``).
 """
 
 from __future__ import annotations
@@ -143,6 +146,30 @@ def _figure4(args: argparse.Namespace) -> None:
             "no cell division", args.jobs)
 
 
+def _figure4_children(args: argparse.Namespace) -> None:
+    from toolkit.phylogenesis.lineage import Generation, Recipe, evolve
+
+    recipe = Recipe.from_toml(Path(__file__).resolve().parent.parent / "stimuli" / "recipes"
+                              / "figure4.toml")
+    lineage = evolve(replace(recipe, generations=(Generation(),)), jobs=args.jobs)
+    parents = lineage.generation(1)
+    names = [f.name for f in recipe.founders]
+    rows: list[list[tuple[Mesh, str]]] = [[(p.mesh, n) for p, n in zip(parents, names,
+                                                                        strict=True)]]
+    for k in range(Generation().children):
+        row = []
+        for parent in parents:
+            child = lineage.children(parent.id)[k]
+            moved = np.linalg.norm(child.mesh.vertices - parent.mesh.vertices, axis=1).max()
+            share = moved / measure(parent.mesh)["extent"]
+            row.append((child.mesh, f"{child.id}: moved {100 * share:.1f} %"))
+        rows.append(row)
+    cells = [cell for row in rows for cell in row]
+    _sheet([m for m, _ in cells], [label for _, label in cells],
+           "One default generation from each Figure-4 ancestor: siblings swell in different "
+           "places", args.out / "figure4-children.png", columns=len(parents))
+
+
 def _embryos(args: argparse.Namespace) -> None:
     gallery = map_processes(seeded_member, list(range(16)), args.jobs, label="gallery")
     _sheet(gallery, [_label(f"embryo-{i:03d}", m) for i, m in enumerate(gallery)],
@@ -197,7 +224,8 @@ def _weathered(args: argparse.Namespace) -> None:
 
 
 FIGURES = {"embryos": _embryos, "cycles": _cycles, "processes": _processes,
-           "complexity": _complexity, "figure4": _figure4, "weathered": _weathered}
+           "complexity": _complexity, "figure4": _figure4, "figure4-children": _figure4_children,
+           "weathered": _weathered}
 """Each figure's name and the function that draws it."""
 
 
