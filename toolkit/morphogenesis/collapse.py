@@ -13,16 +13,17 @@ import numpy as np
 from toolkit.morphogenesis.tissue import Tissue, norms
 
 
-def collapse_cells(tissue: Tissue, cells: np.ndarray) -> Tissue:
-    """Remove each of ``cells`` (in order) by collapsing its shortest edge into its midpoint
-    (or, where that would turn a surrounding cell over, into one of its ends).
+def collapse_cells(tissue: Tissue, cells: np.ndarray, edge: int = 0) -> Tissue:
+    """Remove each of ``cells`` (in order) by collapsing its shortest edge (``edge`` 1: its
+    middle one, 2: its longest) into its midpoint (or, where that would turn a surrounding
+    cell over, into one of its ends).
 
     The collapse also removes the neighbour across that edge. It is made only when it keeps
     the mesh a closed 2-manifold (the link condition: the two end vertices share exactly the
     two neighbours opposite the edge), turns no surrounding cell over, and puts no cell
     through another (a collapse in a tight fold can); otherwise the cell is left as it is.
     """
-    return _uncrossed(tissue, np.asarray(cells), _collapse_cells)
+    return _uncrossed(tissue, np.asarray(cells), lambda t, c: _collapse_cells(t, c, edge))
 
 
 def _uncrossed(tissue: Tissue, items: np.ndarray,
@@ -62,7 +63,8 @@ def _keys(faces: np.ndarray, n: int) -> np.ndarray:
     return (s[:, 0] * n + s[:, 1]) * n + s[:, 2]
 
 
-def _collapse_cells(tissue: Tissue, cells: np.ndarray) -> tuple[Tissue, np.ndarray]:
+def _collapse_cells(tissue: Tissue, cells: np.ndarray, edge: int = 0
+                    ) -> tuple[Tissue, np.ndarray]:
     """The collapses of :func:`collapse_cells`, crossings not considered; returns the
     tissue and the old index of each of its vertices."""
     v = tissue.vertices.copy()
@@ -79,7 +81,8 @@ def _collapse_cells(tissue: Tissue, cells: np.ndarray) -> tuple[Tissue, np.ndarr
             continue
         tri = faces[cell]
         lengths = [np.linalg.norm(v[tri[j]] - v[tri[(j + 1) % 3]]) for j in range(3)]
-        j = int(np.argmin(lengths))
+        j = int(np.argmin(lengths)) if edge == 0 else int(np.argsort(lengths,
+                                                                     kind="stable")[edge])
         a, b = int(tri[j]), int(tri[(j + 1) % 3])
         to = _collapse_point(a, b, v, faces, vertex_faces)
         if to is not None:

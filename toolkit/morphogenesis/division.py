@@ -116,7 +116,7 @@ def extrude_squeezed(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topolo
     return tissue, topology
 
 
-def tidy(tissue: Tissue, topology: Topology, divides: bool = True
+def tidy(tissue: Tissue, topology: Topology, divides: bool = True, last: bool = True
          ) -> tuple[Tissue, Topology]:
     """Rid the grown surface of slivers, for as long as that makes progress.
 
@@ -127,7 +127,8 @@ def tidy(tissue: Tissue, topology: Topology, divides: bool = True
     where they would cross a wall). Stops when no cell has an angle under :data:`SQUEEZED`
     degrees, or after :data:`TIDY_ROUNDS` rounds. A sliver-free tissue comes back as it was.
     Where cells do not divide (``divides`` false) the connectivity stays as it is: the corners
-    only slide.
+    only slide. Where they do, a sliver still left is collapsed by any edge that can go
+    (:func:`_last_resort`) and the rounds run again (``last`` false: without that step).
     """
     from toolkit.morphogenesis.crossings import uncrossed
 
@@ -157,6 +158,33 @@ def tidy(tissue: Tissue, topology: Topology, divides: bool = True
         slide = pull - np.einsum("ij,ij->i", pull, n)[:, None] * n
         moved = v + 0.5 * slide * near[:, None]
         tissue = tissue.with_(vertices=uncrossed(v, moved, tissue.faces, topology))
+    if divides and last:
+        before = len(tissue.faces)
+        tissue, topology = _last_resort(tissue, topology)
+        if len(tissue.faces) != before:
+            tissue, topology = tidy(tissue, topology, last=False)
+    return tissue, topology
+
+
+def _last_resort(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topology]:
+    """Collapse any sliver (:data:`~toolkit.meshcheck.SLIVER_ANGLE`) that :func:`tidy`'s
+    rounds left by whichever of its edges can go, shortest first: a flattened cell pressed
+    into a crease against another wall can neither swap nor slide, and losing its shortest
+    edge may put it through that wall. :func:`tidy` then tidies what the collapse left."""
+    from toolkit.meshcheck import SLIVER_ANGLE
+    from toolkit.morphogenesis.collapse import collapse_cells, remove_corners
+
+    for edge in range(3):
+        angles = cell_angles(tissue.vertices, tissue.faces).min(axis=1)
+        left = np.flatnonzero(angles < SLIVER_ANGLE)
+        if len(left) == 0:
+            return tissue, topology
+        tissue = collapse_cells(tissue, left[np.lexsort((left, angles[left]))], edge)
+        topology = Topology.of(tissue.faces, len(tissue.vertices))
+    corners = np.flatnonzero(topology.degree == 3)
+    if len(corners):
+        tissue = remove_corners(tissue, corners)
+        topology = Topology.of(tissue.faces, len(tissue.vertices))
     return tissue, topology
 
 
