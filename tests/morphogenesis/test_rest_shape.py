@@ -5,6 +5,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import trimesh
+from scipy.spatial import cKDTree
 
 from toolkit.io import read_mesh
 from toolkit.morphogenesis import Genotype, grow
@@ -52,3 +54,28 @@ def test_an_ancestor_whose_cells_do_not_grow_stays_as_it_is(request, name):
     grown = grow(still, cycles=10, rng=0, start=ancestor).mesh
     moved = np.linalg.norm(grown.vertices - ancestor.vertices, axis=1).max()
     assert moved < 0.005 * measure(ancestor)["extent"], moved
+
+
+@pytest.mark.parametrize("name", ["apple", "rock"])
+def test_determinate_growth_stops_at_its_share_of_the_extent(request, name):
+    # growth.most: fixed cells slow once they have grown half of it and stop at it. Growth
+    # everywhere (basal) for ten cycles would move the surface 10 % of the extent; with a
+    # limit of 3 % nearly all of it stays within 4.5 %. Relaxation can still carry a thin
+    # part a little further as its base swells (the apple's stem tip: 6 %).
+    ancestor = read_mesh(request.config.rootpath / ANCESTORS / f"{name}.obj")
+    extent = measure(ancestor)["extent"]
+    # The ancestor's surface, densely sampled (edges subdivided three times).
+    dense = trimesh.Trimesh(ancestor.vertices, ancestor.faces, process=False)
+    for _ in range(3):
+        dense = dense.subdivide()
+    surface = cKDTree(dense.vertices)
+
+    def away(**growth: float) -> np.ndarray:
+        genes = _still(rate=0.0, basal=0.02, **growth)
+        genes = replace(genes, movement=replace(genes.movement, enabled=False))
+        grown = grow(genes, cycles=10, rng=0, start=ancestor).mesh
+        return surface.query(grown.vertices)[0] / extent
+
+    free, limited = away(), away(most=0.03)
+    assert np.percentile(free, 99) > 0.09
+    assert np.percentile(limited, 99) < 0.045 and limited.max() < 0.07

@@ -103,6 +103,9 @@ class Growth(_Genes):
     rate: float = gene(0.1, 0.0, 0.5, "outward growth per cycle per unit concentration")
     basal: float = gene(0.004, 0.0, 0.05, "outward growth per cycle everywhere")
     threshold: float = gene(0.15, 0.0, 5.0, "concentration a cell needs before it grows")
+    most: float = gene(0.0, 0.0, 1.0, "how far a cell may move before it stops growing, "
+                                      "while cells are fixed (no division): a share of the "
+                                      "body's extent at the start (0: no limit)")
 
 
 @dataclass(frozen=True)

@@ -195,7 +195,7 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
         tissue = mechanics.move(tissue, topology, genotype.movement)
     if genotype.growth.enabled and vigour > 0:
         tissue = mechanics.grow(tissue, topology, genotype.growth, genotype.mechanics.contact,
-                                vigour)
+                                vigour, frame)
     if push is not None and vigour > 0:
         push = push * vigour
         tissue = tissue.with_(vertices=tissue.vertices

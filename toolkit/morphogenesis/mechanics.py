@@ -58,11 +58,16 @@ def capped(step: np.ndarray, scale: np.ndarray, most: float = MAX_STEP) -> np.nd
 
 
 def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0,
-         vigour: float = 1.0) -> Tissue:
+         vigour: float = 1.0, frame: RestFrame | None = None) -> Tissue:
     """Push each vertex outward by the growth of the cells around it, times ``vigour``.
 
     Growth is contact-inhibited: a vertex facing another wall of the embryo closer than
-    ``2 * gap`` cell sizes slows down, and stops at ``gap``, as pressed tissue does.
+    ``2 * gap`` cell sizes slows down, and stops at ``gap``, as pressed tissue does. With a
+    ``frame`` (fixed cells) and :attr:`~toolkit.morphogenesis.genotype.Growth.most` set,
+    growth is determinate: a vertex slows once it has moved half that share of the body's
+    extent from where it started, and stops growing at all of it, so a swelling reaches its
+    full height wherever it grows and no further (relaxation can still carry a thin part,
+    such as a stem on a swelling base, somewhat further).
     """
     twice_area_normal = face_cross(tissue.vertices, tissue.faces)
     areas = 0.5 * norms(twice_area_normal)
@@ -70,6 +75,10 @@ def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0,
     per_cell = genes.basal + genes.rate * excess.clip(0.0)
     speed = face_to_vertex(per_cell, areas, topology.incidence) * vigour
     normal = vertex_normals(twice_area_normal, topology.incidence)
+    if frame is not None and genes.most > 0:
+        limit = genes.most * frame.extent
+        grown = norms(tissue.vertices - frame.start)
+        speed = speed * ((limit - grown) / (0.5 * limit)).clip(0.0, 1.0)
     scale = local_scale(tissue.vertices, topology)
     if gap > 0 and speed.max() > 0:
         # Only vertices that really grow can run into a wall.
@@ -144,6 +153,10 @@ class RestFrame:
     """(n,) how far each vertex was, at the start, from a wall it faces, in cell sizes (``inf``
     beyond the contact gap): contact keeps walls no closer than they were, so a thin shell
     (a mask) is not pushed thicker."""
+    start: np.ndarray
+    """(n, 3) the vertices at the start."""
+    extent: float
+    """The body's extent at the start: its longest span along its principal axes."""
 
     @classmethod
     def of(cls, tissue: Tissue, topology: Topology, contact: float = 0.0) -> RestFrame:
@@ -160,7 +173,10 @@ class RestFrame:
         if contact > 0:
             i, dist = wall_ahead(v, n, contact * scale, spacing=float(scale.mean()))
             apart[i] = dist / scale[i]
-        return cls(scale, body(tissue)[1], offset, deepest, apart)
+        centred = v - v.mean(axis=0)
+        axes = np.linalg.eigh(centred.T @ centred)[1]
+        extent = float(np.ptp(centred @ axes, axis=0).max())
+        return cls(scale, body(tissue)[1], offset, deepest, apart, v.copy(), extent)
 
     def now(self, tissue: Tissue) -> np.ndarray:
         """(n,) each vertex's rest cell size, grown with the body since the start."""
@@ -222,7 +238,7 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
     # at DEEPEST cell sizes (or an ancestor's own depth), a sharp tip cannot pull itself out
     # without end.
     rest_scale = scale if frame is None else frame.now(tissue)
-    deepest = DEEPEST * scale if frame is None else frame.deepest * scale
+    deepest = DEEPEST * scale if frame is None else frame.deepest * rest_scale
     rest_depth = -(tissue.rest * rest_scale**2).clip(-deepest, deepest)
     slide = genes.relaxation if tangential else 0.0
     # Fixed cells slide back to where they sat among their neighbours; dividing cells even out.
