@@ -65,7 +65,7 @@ def test_figure4_descendants_are_sound(figure4):
 def test_one_default_generation_keeps_each_ancestor_yet_its_children_differ(request):
     # Figure 4's claim, in corresponding vertices (a vertex's move bounds the Hausdorff
     # distance from above): every child within 5 % of its parent's extent, and two siblings
-    # apart by at least 2 % somewhere (a knob that one grew and the other did not).
+    # apart by at least 3 % somewhere (a knob that one grew and the other did not).
     from dataclasses import replace
 
     from toolkit.phylogenesis.features import measure
@@ -79,7 +79,7 @@ def test_one_default_generation_keeps_each_ancestor_yet_its_children_differ(requ
             moved = np.linalg.norm(child.mesh.vertices - parent.mesh.vertices, axis=1).max()
             assert moved <= 0.05 * extent, (parent.id, child.id, moved / extent)
         apart = np.linalg.norm(a.mesh.vertices - b.mesh.vertices, axis=1).max()
-        assert apart >= 0.02 * extent, (parent.id, apart / extent)
+        assert apart >= 0.03 * extent, (parent.id, apart / extent)
 
 
 def test_figure4_lineage_file_and_family_tree(figure4, tmp_path):
