@@ -81,8 +81,7 @@ def _collapse_cells(tissue: Tissue, cells: np.ndarray, edge: int = 0
             continue
         tri = faces[cell]
         lengths = [np.linalg.norm(v[tri[j]] - v[tri[(j + 1) % 3]]) for j in range(3)]
-        j = int(np.argmin(lengths)) if edge == 0 else int(np.argsort(lengths,
-                                                                     kind="stable")[edge])
+        j = int(np.argsort(lengths, kind="stable")[edge])  # 0: the first shortest
         a, b = int(tri[j]), int(tri[(j + 1) % 3])
         to = _collapse_point(a, b, v, faces, vertex_faces)
         if to is not None:

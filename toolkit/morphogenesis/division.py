@@ -174,13 +174,17 @@ def _last_resort(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topology]:
     from toolkit.meshcheck import SLIVER_ANGLE
     from toolkit.morphogenesis.collapse import collapse_cells, remove_corners
 
+    cells = len(tissue.faces)
     for edge in range(3):
         angles = cell_angles(tissue.vertices, tissue.faces).min(axis=1)
         left = np.flatnonzero(angles < SLIVER_ANGLE)
         if len(left) == 0:
-            return tissue, topology
+            break
         tissue = collapse_cells(tissue, left[np.lexsort((left, angles[left]))], edge)
-        topology = Topology.of(tissue.faces, len(tissue.vertices))
+    if len(tissue.faces) == cells:
+        return tissue, topology
+    topology = Topology.of(tissue.faces, len(tissue.vertices))
+    # As after extrusion: a vertex left with three cells merges them into one.
     corners = np.flatnonzero(topology.degree == 3)
     if len(corners):
         tissue = remove_corners(tissue, corners)

@@ -2,9 +2,10 @@
 
 Growth pushes the surface outward where cells expand; movement slides cells along the surface
 up (or down) a morphogen gradient; relaxation then lets the tissue settle: a tangential part
-evens out cell shapes without changing the form, and a normal part (surface stiffness) keeps
-the surface smooth. Displacements are capped at a fraction of the local cell size, so a cell
-is never pushed through its neighbours in one step.
+evens out cell shapes without changing the form (fixed cells, which cannot divide, return to
+their own shapes instead), and a normal part (surface stiffness) keeps the surface smooth.
+Displacements are capped at a fraction of the local cell size, so a cell is never pushed
+through its neighbours in one step.
 """
 
 from __future__ import annotations
@@ -129,7 +130,9 @@ vertices lie 0.53 below theirs)."""
 
 @dataclass(frozen=True)
 class RestFrame:
-    """The cell sizes and body radius of a tissue whose cells are fixed, when growth began.
+    """What a tissue whose cells are fixed was like when growth began: its cell sizes, body
+    radius and extent, where each vertex sat among its neighbours, how deep its corners and
+    how close its walls were, and where its vertices were.
 
     A rest depth is a curvature times a squared cell size. While cells divide, that size is
     the cells' own; once they are fixed (no division or death: an ancestor, a lineage's
