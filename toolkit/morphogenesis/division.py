@@ -104,11 +104,17 @@ def extrude_squeezed(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topolo
     if len(squeezed) == 0:
         return tissue, topology
     order = squeezed[np.lexsort((squeezed, -cos_min[squeezed]))]
-    from toolkit.morphogenesis.collapse import collapse_cells, remove_corners
+    from toolkit.morphogenesis.collapse import collapse_cells
 
-    tissue = collapse_cells(tissue, order)
+    return _merged_corners(collapse_cells(tissue, order))
+
+
+def _merged_corners(tissue: Tissue) -> tuple[Tissue, Topology]:
+    """``tissue`` after collapses, with every vertex of only three cells merged into one cell
+    (a sliver there cannot be collapsed), and its topology."""
+    from toolkit.morphogenesis.collapse import remove_corners
+
     topology = Topology.of(tissue.faces, len(tissue.vertices))
-    # A sliver at a vertex of only three cells cannot be collapsed: merge the three instead.
     corners = np.flatnonzero(topology.degree == 3)
     if len(corners):
         tissue = remove_corners(tissue, corners)
@@ -172,7 +178,7 @@ def _last_resort(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topology]:
     into a crease against another wall can neither swap nor slide, and losing its shortest
     edge may put it through that wall. :func:`tidy` then tidies what the collapse left."""
     from toolkit.meshcheck import SLIVER_ANGLE
-    from toolkit.morphogenesis.collapse import collapse_cells, remove_corners
+    from toolkit.morphogenesis.collapse import collapse_cells
 
     cells = len(tissue.faces)
     for edge in range(3):
@@ -183,13 +189,7 @@ def _last_resort(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topology]:
         tissue = collapse_cells(tissue, left[np.lexsort((left, angles[left]))], edge)
     if len(tissue.faces) == cells:
         return tissue, topology
-    topology = Topology.of(tissue.faces, len(tissue.vertices))
-    # As after extrusion: a vertex left with three cells merges them into one.
-    corners = np.flatnonzero(topology.degree == 3)
-    if len(corners):
-        tissue = remove_corners(tissue, corners)
-        topology = Topology.of(tissue.faces, len(tissue.vertices))
-    return tissue, topology
+    return _merged_corners(tissue)
 
 
 FLAT = 0.9
