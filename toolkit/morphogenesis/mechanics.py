@@ -159,7 +159,7 @@ class RestFrame:
     start: np.ndarray
     """(n, 3) the vertices at the start."""
     extent: float
-    """The body's extent at the start: its longest span along its principal axes."""
+    """The body's extent at the start (:func:`toolkit.phylogenesis.features.extent`)."""
 
     @classmethod
     def of(cls, tissue: Tissue, topology: Topology, contact: float = 0.0) -> RestFrame:
@@ -176,10 +176,11 @@ class RestFrame:
         if contact > 0:
             i, dist = wall_ahead(v, n, contact * scale, spacing=float(scale.mean()))
             apart[i] = dist / scale[i]
-        centred = v - v.mean(axis=0)
-        axes = np.linalg.eigh(centred.T @ centred)[1]
-        extent = float(np.ptp(centred @ axes, axis=0).max())
-        return cls(scale, body(tissue)[1], offset, deepest, apart, v.copy(), extent)
+        # The extent the shape measures report (phylogenesis imports morphogenesis: import here).
+        from toolkit.phylogenesis.features import extent
+
+        return cls(scale, body(tissue)[1], offset, deepest, apart, v.copy(),
+                   extent(tissue.mesh()))
 
     def now(self, tissue: Tissue) -> np.ndarray:
         """(n,) each vertex's rest cell size, grown with the body since the start."""

@@ -109,7 +109,7 @@ def measure(mesh: Mesh) -> dict[str, float]:
     size = equivalent_diameter(volume)
     sds, axes = principal_axes(mesh)
     used = np.unique(mesh.faces)
-    extent = float(np.ptp(mesh.vertices[used] @ axes, axis=0).max())
+    extent = _extent(mesh, axes)
     curvature, weights = mean_curvature(mesh)
     stats = weighted_stats(curvature * (size / 2.0), weights)
     centred = mesh.vertices[used] - mesh.vertices[used].mean(axis=0)
@@ -181,6 +181,17 @@ def table(meshes: Sequence[Mesh], ids: Sequence[str]) -> pd.DataFrame:
 def equivalent_diameter(volume: float) -> float:
     """Diameter of the sphere whose volume is ``volume``."""
     return float((6.0 * volume / np.pi) ** (1 / 3))
+
+
+def extent(mesh: Mesh) -> float:
+    """The longest span of a closed mesh along its principal axes (:func:`principal_axes`),
+    as :func:`measure` reports it."""
+    return _extent(mesh, principal_axes(mesh)[1])
+
+
+def _extent(mesh: Mesh, axes: np.ndarray) -> float:
+    used = np.unique(mesh.faces)
+    return float(np.ptp(mesh.vertices[used] @ axes, axis=0).max())
 
 
 def principal_axes(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
