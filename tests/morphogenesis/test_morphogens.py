@@ -85,3 +85,75 @@ def test_conjugate_gradient_matches_a_direct_solve():
     x = morphogens.conjugate_gradient(matrix.tocsr(), rhs, np.zeros_like(rhs),
                                       matrix.diagonal(), rtol=1e-12)
     assert np.allclose(x, spla.spsolve(matrix.tocsc(), rhs), rtol=1e-8)
+
+
+def _reference_step(t: Tissue, topo: Topology, g: Genotype) -> np.ndarray:
+    """The diffusion step as NumPy and SciPy computed it before it was compiled."""
+    v, f = t.vertices, t.faces
+    edge_vec = v[topo.edges[:, 0]] - v[topo.edges[:, 1]]
+    centroids = v[f].mean(axis=1)
+    gap = centroids[topo.edge_faces[:, 0]] - centroids[topo.edge_faces[:, 1]]
+    w = (np.sqrt(np.einsum("ij,ij->i", edge_vec, edge_vec))
+         / np.sqrt(np.einsum("ij,ij->i", gap, gap)).clip(1e-9))[topo.face_edges]
+    ef = topo.edge_faces[topo.face_edges]
+    own = np.arange(len(f))[:, None]
+    across = np.where(ef[:, :, 0] == own, ef[:, :, 1], ef[:, :, 0])
+    indices = np.concatenate([own, across], axis=1).ravel()
+    lap_diag = w.sum(axis=1)
+    lap_data = np.concatenate([lap_diag[:, None], -w], axis=1).ravel()
+    indptr = np.arange(0, 4 * len(f) + 1, 4)
+    tri = v[f]
+    twice = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    areas = 0.5 * np.sqrt(np.einsum("ij,ij->i", twice, twice))
+    sec = morphogens.secretion(t, g)
+    out = np.empty_like(t.concentration)
+    for s, species in enumerate(g.species):
+        diagonal = species.diffusion * lap_diag + areas * (1.0 + species.decay)
+        data = lap_data * species.diffusion
+        data[::4] = diagonal
+        matrix = sp.csr_matrix((data, indices, indptr), shape=(len(f), len(f)))
+        rhs = areas * (t.concentration[:, s] + sec[:, s])
+        x = t.concentration[:, s].copy()
+        r = rhs - matrix @ x
+        stop = 1e-3**2 * np.einsum("i,i->", rhs, rhs)
+        z = r * (1.0 / diagonal)
+        p = z.copy()
+        rz = np.einsum("i,i->", r, z)
+        for _ in range(500):
+            if np.einsum("i,i->", r, r) <= stop or rz == 0.0:
+                break
+            q = matrix @ p
+            alpha = rz / np.einsum("i,i->", p, q)
+            x += alpha * p
+            r -= alpha * q
+            z = r * (1.0 / diagonal)
+            rz_new = np.einsum("i,i->", r, z)
+            p = z + (rz_new / rz) * p
+            rz = rz_new
+        out[:, s] = x
+    return out
+
+
+def test_the_compiled_step_is_numpys_and_scipys_to_the_last_bit():
+    # The kernels promise the growth cycle's results as NumPy and SciPy gave them, so that
+    # compiling a stage changes no embryo: here on a jittered sphere of 20,480 cells (past
+    # the 8,192 elements einsum sums at a time), with fields from earlier steps.
+    rng = np.random.default_rng(4)
+    t, topo = _sphere_tissue(5)
+    t = t.with_(vertices=t.vertices * rng.uniform(0.9, 1.1, (len(t.vertices), 1)),
+                concentration=rng.random(t.concentration.shape))
+    g = Genotype.random(rng)
+    for _ in range(3):
+        expected = _reference_step(t, topo, g)
+        t = morphogens.step(t, topo, g)
+        assert np.array_equal(t.concentration, expected)
+
+
+def test_the_compiled_dot_product_is_einsums_to_the_last_bit():
+    from toolkit.morphogenesis.kernels import _dot
+
+    rng = np.random.default_rng(0)
+    for n in [*range(20), 8191, 8192, 8193, 16390, 40001]:
+        a = rng.normal(size=n) * 10.0 ** rng.uniform(-6, 6, n)
+        b = rng.normal(size=n)
+        assert _dot(a, b) == np.einsum("i,i->", a, b), n

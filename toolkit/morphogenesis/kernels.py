@@ -22,6 +22,12 @@ The connectivity of a mesh (:func:`topology`, for
 :meth:`toolkit.morphogenesis.topology.Topology.of`) is integer work: counting sorts instead
 of NumPy's sorts and SciPy's sparse constructors, with the same arrays as the result.
 
+The morphogens' diffusion step (:func:`flux_laplacian`, :func:`conjugate_gradient`) sums
+as NumPy and SciPy summed it: a row of three left to right, a sparse row in stored order,
+and a long dot product as ``np.einsum`` does on NumPy's baseline SIMD (:func:`_dot`), so
+its fields, too, are the same to the last bit (``tests/morphogenesis/test_morphogens.py``
+holds it to a NumPy and SciPy version of the step).
+
 Compiled on first use in a process and cached on disk beside this file (``__pycache__``), so
 a later process loads them instead of compiling (``benchmarks/bench_grow.py`` reports both).
 """
@@ -783,3 +789,142 @@ def _segment_hits(v: np.ndarray, p: int, q: int, t: np.ndarray) -> bool:
     tt = (g0 * k0 + g1 * k1 + g2 * k2) * inv
     tol = CROSSING_TOLERANCE
     return uu > tol and w > tol and uu + w < 1.0 - tol and tt > tol and tt < 1.0 - tol
+
+
+# -- morphogens (toolkit.morphogenesis.morphogens) -------------------------------------------
+
+
+@njit(cache=True)
+def _dot3(x0: float, x1: float, x2: float, y0: float, y1: float, y2: float) -> float:
+    """``np.einsum("ij,ij->i")``'s dot product of two 3-vectors."""
+    return (x0 * y0 + x2 * y2) + x1 * y1
+
+
+EINSUM_BUFFER = 8192
+"""Elements NumPy's einsum hands its inner loop at a time (its iterator's buffer size)."""
+
+
+@njit(cache=True)
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """``np.einsum("i,i->", a, b)`` to the last bit. NumPy's baseline SIMD kernel keeps two
+    lanes (even and odd elements), adds blocks of eight from the last pair down, then the
+    rest pair by pair, and sums the lanes; einsum calls it on :data:`EINSUM_BUFFER` elements
+    at a time and adds each chunk's sum to the total."""
+    n = a.shape[0]
+    total = 0.0
+    for first in range(0, n, EINSUM_BUFFER):
+        last = min(first + EINSUM_BUFFER, n)
+        even = 0.0
+        odd = 0.0
+        i = first
+        while last - i >= 8:
+            t0 = a[i + 6] * b[i + 6] + even
+            t1 = a[i + 7] * b[i + 7] + odd
+            t0 = a[i + 4] * b[i + 4] + t0
+            t1 = a[i + 5] * b[i + 5] + t1
+            t0 = a[i + 2] * b[i + 2] + t0
+            t1 = a[i + 3] * b[i + 3] + t1
+            even = a[i] * b[i] + t0
+            odd = a[i + 1] * b[i + 1] + t1
+            i += 8
+        while i < last:
+            even = a[i] * b[i] + even
+            if i + 1 < last:
+                odd = a[i + 1] * b[i + 1] + odd
+            i += 2
+        total = (even + odd) + total
+    return total
+
+
+@njit(cache=True)
+def flux_laplacian(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray,
+                   face_edges: np.ndarray, edge_faces: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The CSR ``indices`` (4 m) and ``data`` (4 m) of
+    :func:`toolkit.morphogenesis.morphogens.flux_laplacian`, four entries per row (the cell
+    itself, then the cells across its three edges), and its diagonal (m,)."""
+    m = faces.shape[0]
+    e = edges.shape[0]
+    centroids = np.empty((m, 3))
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        for k in range(3):
+            centroids[f, k] = ((vertices[a, k] + vertices[b, k]) + vertices[c, k]) / 3.0
+    weight = np.empty(e)
+    for t in range(e):
+        p, q = edges[t, 0], edges[t, 1]
+        x0 = vertices[p, 0] - vertices[q, 0]
+        x1 = vertices[p, 1] - vertices[q, 1]
+        x2 = vertices[p, 2] - vertices[q, 2]
+        f, g = edge_faces[t, 0], edge_faces[t, 1]
+        y0 = centroids[f, 0] - centroids[g, 0]
+        y1 = centroids[f, 1] - centroids[g, 1]
+        y2 = centroids[f, 2] - centroids[g, 2]
+        weight[t] = np.sqrt(_dot3(x0, x1, x2, x0, x1, x2)) / max(
+            np.sqrt(_dot3(y0, y1, y2, y0, y1, y2)), 1e-9)
+    indices = np.empty(4 * m, dtype=np.int32)
+    data = np.empty(4 * m)
+    diagonal = np.empty(m)
+    for f in range(m):
+        indices[4 * f] = f
+        for k in range(3):
+            t = face_edges[f, k]
+            indices[4 * f + k + 1] = edge_faces[t, 1] if edge_faces[t, 0] == f else \
+                edge_faces[t, 0]
+            data[4 * f + k + 1] = -weight[t]
+        # NumPy's sum of a row of three: left to right.
+        diagonal[f] = (weight[face_edges[f, 0]] + weight[face_edges[f, 1]]) + weight[
+            face_edges[f, 2]]
+        data[4 * f] = diagonal[f]
+    return indices, data, diagonal
+
+
+@njit(cache=True)
+def _matvec(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, x: np.ndarray,
+            out: np.ndarray) -> None:
+    """``out = A @ x`` for a CSR matrix, each row summed in stored order from zero, as
+    SciPy's product sums it."""
+    for i in range(indptr.shape[0] - 1):
+        total = 0.0
+        for s in range(indptr[i], indptr[i + 1]):
+            total += data[s] * x[indices[s]]
+        out[i] = total
+
+
+@njit(cache=True)
+def conjugate_gradient(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray,
+                       rhs: np.ndarray, x0: np.ndarray, diagonal: np.ndarray,
+                       stop_factor: float, max_iter: int) -> np.ndarray:
+    """Jacobi-preconditioned conjugate gradients on a CSR matrix, from ``x0``; stops once
+    ``r . r <= stop_factor * rhs . rhs`` (see
+    :func:`toolkit.morphogenesis.morphogens.conjugate_gradient`)."""
+    m = rhs.shape[0]
+    x = x0.copy()
+    q = np.empty(m)
+    _matvec(indptr, indices, data, x, q)
+    r = np.empty(m)
+    for i in range(m):
+        r[i] = rhs[i] - q[i]
+    stop = stop_factor * _dot(rhs, rhs)
+    inv_diag = np.empty(m)
+    z = np.empty(m)
+    for i in range(m):
+        inv_diag[i] = 1.0 / diagonal[i]
+        z[i] = r[i] * inv_diag[i]
+    p = z.copy()
+    rz = _dot(r, z)
+    for _ in range(max_iter):
+        if _dot(r, r) <= stop or rz == 0.0:
+            break
+        _matvec(indptr, indices, data, p, q)
+        alpha = rz / _dot(p, q)
+        for i in range(m):
+            x[i] += alpha * p[i]
+            r[i] -= alpha * q[i]
+            z[i] = r[i] * inv_diag[i]
+        rz_new = _dot(r, z)
+        beta = rz_new / rz
+        for i in range(m):
+            p[i] = z[i] + beta * p[i]
+        rz = rz_new
+    return x

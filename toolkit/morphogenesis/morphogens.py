@@ -39,32 +39,23 @@ def secretion(tissue: Tissue, genotype: Genotype) -> np.ndarray:
     return rate
 
 
-def flux_weights(tissue: Tissue, topology: Topology) -> np.ndarray:
-    """(e,) flux weight ``L / d`` of each shared edge: its length over the centres' distance."""
-    v, f = tissue.vertices, tissue.faces
-    edge_vec = v[topology.edges[:, 0]] - v[topology.edges[:, 1]]
-    length = np.sqrt(np.einsum("ij,ij->i", edge_vec, edge_vec))
-    centroids = v[f].mean(axis=1)
-    gap = centroids[topology.edge_faces[:, 0]] - centroids[topology.edge_faces[:, 1]]
-    return length / np.sqrt(np.einsum("ij,ij->i", gap, gap)).clip(1e-9)
-
-
 def flux_laplacian(tissue: Tissue, topology: Topology) -> tuple[sp.csr_matrix, np.ndarray]:
     """(m, m) symmetric graph Laplacian with weights ``L / d``, and its diagonal.
 
-    Each cell of a closed surface has exactly three neighbours, so every row holds four
-    entries, the cell itself first, then the cells across its three edges: the matrix is
-    written directly in CSR form, with no sorting.
+    ``L`` is a shared edge's length and ``d`` the distance between the centroids of its two
+    cells. Each cell of a closed surface has exactly three neighbours, so every row holds
+    four entries, the cell itself first, then the cells across its three edges: the matrix is
+    written directly in CSR form (:func:`toolkit.morphogenesis.kernels.flux_laplacian`).
     """
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo, not before
+
     m = len(tissue.faces)
-    w = flux_weights(tissue, topology)[topology.face_edges]  # (m, 3)
-    ef = topology.edge_faces[topology.face_edges]  # (m, 3, 2)
-    own = np.arange(m)[:, None]
-    across = np.where(ef[:, :, 0] == own, ef[:, :, 1], ef[:, :, 0])
-    indices = np.concatenate([own, across], axis=1).ravel()
-    diagonal = w.sum(axis=1)
-    data = np.concatenate([diagonal[:, None], -w], axis=1).ravel()
-    return sp.csr_matrix((data, indices, np.arange(0, 4 * m + 1, 4)), shape=(m, m)), diagonal
+    indices, data, diagonal = kernels.flux_laplacian(
+        np.ascontiguousarray(tissue.vertices, dtype=np.float64),
+        np.ascontiguousarray(tissue.faces, dtype=np.int64), topology.edges,
+        topology.face_edges, topology.edge_faces)
+    return sp.csr_matrix((data, indices, np.arange(0, 4 * m + 1, 4, dtype=np.int32)),
+                         shape=(m, m)), diagonal
 
 
 def step(tissue: Tissue, topology: Topology, genotype: Genotype, dt: float = 1.0) -> Tissue:
@@ -91,33 +82,17 @@ def step(tissue: Tissue, topology: Topology, genotype: Genotype, dt: float = 1.0
 def conjugate_gradient(matrix: sp.csr_matrix, rhs: np.ndarray, x0: np.ndarray,
                        diagonal: np.ndarray, rtol: float = 1e-3, max_iter: int = 500
                        ) -> np.ndarray:
-    """Jacobi-preconditioned conjugate gradients (deterministic; no SciPy version quirks).
+    """Jacobi-preconditioned conjugate gradients from ``x0`` (compiled, deterministic; no
+    SciPy version quirks).
 
     Stops when the residual is ``rtol`` times the right-hand side. The previous cycle's field
     is an excellent first guess, so a few iterations usually suffice.
     """
-    x = x0.copy()
-    r = rhs - matrix @ x
-    stop = rtol**2 * _dot(rhs, rhs)
-    inv_diag = 1.0 / diagonal
-    z = r * inv_diag
-    p = z.copy()
-    rz = _dot(r, z)
-    for _ in range(max_iter):
-        if _dot(r, r) <= stop or rz == 0.0:
-            break
-        q = matrix @ p
-        alpha = rz / _dot(p, q)
-        x += alpha * p
-        r -= alpha * q
-        z = r * inv_diag
-        rz_new = _dot(r, z)
-        p = z + (rz_new / rz) * p
-        rz = rz_new
-    return x
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo, not before
 
-
-def _dot(a: np.ndarray, b: np.ndarray) -> float:
-    # einsum, not BLAS: a threaded BLAS dot of a few thousand numbers spins its threads
-    # against every other process on the machine (4x slower on a loaded 2-core machine).
-    return float(np.einsum("i,i->", a, b))
+    matrix = sp.csr_matrix(matrix)
+    return kernels.conjugate_gradient(
+        matrix.indptr.astype(np.int32), matrix.indices.astype(np.int32),
+        np.ascontiguousarray(matrix.data, dtype=np.float64),
+        np.ascontiguousarray(rhs, dtype=np.float64), np.ascontiguousarray(x0, dtype=np.float64),
+        np.ascontiguousarray(diagonal, dtype=np.float64), rtol**2, max_iter)
