@@ -777,18 +777,24 @@ def _segment_hits(v: np.ndarray, p: int, q: int, t: np.ndarray) -> bool:
     g0, g1, g2 = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
     h0, h1, h2 = d1 * g2 - d2 * g1, d2 * g0 - d0 * g2, d0 * g1 - d1 * g0  # d x g
     det = e0 * h0 + e1 * h1 + e2 * h2
-    scale = (np.sqrt(e0 * e0 + e1 * e1 + e2 * e2) * np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
-             * np.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
-    if not abs(det) > 1e-12 * max(scale, 1e-300):
+    if det == 0.0:
         return False
     inv = 1.0 / det
     s0, s1, s2 = v[p, 0] - v[a, 0], v[p, 1] - v[a, 1], v[p, 2] - v[a, 2]
     uu = (s0 * h0 + s1 * h1 + s2 * h2) * inv
+    tol = CROSSING_TOLERANCE
+    if not uu > tol:
+        return False
     k0, k1, k2 = s1 * e2 - s2 * e1, s2 * e0 - s0 * e2, s0 * e1 - s1 * e0  # s x e
     w = (d0 * k0 + d1 * k1 + d2 * k2) * inv
     tt = (g0 * k0 + g1 * k1 + g2 * k2) * inv
-    tol = CROSSING_TOLERANCE
-    return uu > tol and w > tol and uu + w < 1.0 - tol and tt > tol and tt < 1.0 - tol
+    if not (w > tol and uu + w < 1.0 - tol and tt > tol and tt < 1.0 - tol):
+        return False
+    # Only now the (costlier) test that the segment is not parallel to the triangle's plane:
+    # the answer is the same in either order, and most pairs have failed by here.
+    scale = (np.sqrt(e0 * e0 + e1 * e1 + e2 * e2) * np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+             * np.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
+    return abs(det) > 1e-12 * max(scale, 1e-300)
 
 
 # -- morphogens (toolkit.morphogenesis.morphogens) -------------------------------------------
