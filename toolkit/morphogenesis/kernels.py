@@ -934,3 +934,33 @@ def conjugate_gradient(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray
             p[i] = z[i] + beta * p[i]
         rz = rz_new
     return x
+
+
+@njit(cache=True)
+def diffuse(indices: np.ndarray, data: np.ndarray, laplacian_diagonal: np.ndarray,
+            areas: np.ndarray, concentration: np.ndarray, secretion: np.ndarray,
+            diffusion: np.ndarray, decay: np.ndarray, dt: float, stop_factor: float,
+            max_iter: int) -> np.ndarray:
+    """(m, s): one backward-Euler step of every species (see
+    :func:`toolkit.morphogenesis.morphogens.step`), on the flux Laplacian of
+    :func:`flux_laplacian`, each solved by :func:`conjugate_gradient` from its field."""
+    m, species = concentration.shape
+    indptr = np.arange(0, 4 * m + 1, 4).astype(np.int32)
+    out = np.empty((m, species))
+    scaled = np.empty(4 * m)
+    diagonal = np.empty(m)
+    rhs = np.empty(m)
+    x0 = np.empty(m)
+    for s in range(species):
+        spread = dt * diffusion[s]
+        kept = 1.0 + dt * decay[s]
+        for i in range(4 * m):
+            scaled[i] = data[i] * spread
+        for i in range(m):
+            diagonal[i] = spread * laplacian_diagonal[i] + areas[i] * kept
+            scaled[4 * i] = diagonal[i]
+            rhs[i] = areas[i] * (concentration[i, s] + dt * secretion[i, s])
+            x0[i] = concentration[i, s]
+        out[:, s] = conjugate_gradient(indptr, indices, scaled, rhs, x0, diagonal,
+                                       stop_factor, max_iter)
+    return out

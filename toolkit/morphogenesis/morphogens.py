@@ -58,30 +58,35 @@ def flux_laplacian(tissue: Tissue, topology: Topology) -> tuple[sp.csr_matrix, n
                          shape=(m, m)), diagonal
 
 
+CG_RTOL = 1e-3
+"""The diffusion step's conjugate gradients stop when the residual is this share of the
+right-hand side."""
+
+CG_MAX_ITER = 500
+"""... or after this many iterations."""
+
+
 def step(tissue: Tissue, topology: Topology, genotype: Genotype, dt: float = 1.0) -> Tissue:
     """One cycle of secretion, diffusion and decay for every species.
 
     Species ``s`` solves ``(A (1 + dt k_s) + dt D_s K) c' = A (c + dt q_s)``, with ``A`` the
     cell areas, ``K`` the flux Laplacian and ``q`` the secretion: symmetric positive definite.
     """
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo, not before
+
     areas = 0.5 * norms(face_cross(tissue.vertices, tissue.faces))
     laplacian, laplacian_diagonal = flux_laplacian(tissue, topology)
-    sec = secretion(tissue, genotype)
-    out = np.empty_like(tissue.concentration)
-    for s, species in enumerate(genotype.species):
-        diagonal = dt * species.diffusion * laplacian_diagonal + areas * (1.0 + dt * species.decay)
-        data = laplacian.data * (dt * species.diffusion)
-        data[::4] = diagonal
-        matrix = sp.csr_matrix((data, laplacian.indices, laplacian.indptr),
-                               shape=laplacian.shape)
-        rhs = areas * (tissue.concentration[:, s] + dt * sec[:, s])
-        out[:, s] = conjugate_gradient(matrix, rhs, tissue.concentration[:, s], diagonal)
+    out = kernels.diffuse(
+        laplacian.indices, laplacian.data, laplacian_diagonal, areas,
+        np.ascontiguousarray(tissue.concentration, dtype=np.float64),
+        secretion(tissue, genotype), np.array([s.diffusion for s in genotype.species]),
+        np.array([s.decay for s in genotype.species]), dt, CG_RTOL**2, CG_MAX_ITER)
     return tissue.with_(concentration=out)
 
 
 def conjugate_gradient(matrix: sp.csr_matrix, rhs: np.ndarray, x0: np.ndarray,
-                       diagonal: np.ndarray, rtol: float = 1e-3, max_iter: int = 500
-                       ) -> np.ndarray:
+                       diagonal: np.ndarray, rtol: float = CG_RTOL,
+                       max_iter: int = CG_MAX_ITER) -> np.ndarray:
     """Jacobi-preconditioned conjugate gradients from ``x0`` (compiled, deterministic; no
     SciPy version quirks).
 
