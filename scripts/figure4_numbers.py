@@ -1,6 +1,6 @@
 """Do Figure 4's ancestors keep their identity? The numbers, from a script anyone can rerun.
 
-Usage: ``.venv/bin/python scripts/figure4_numbers.py [--jobs N]``
+Usage: ``.venv/bin/python scripts/figure4_numbers.py [--recipe PATH] [--jobs N]``
 
 Two measurements, both on the committed ancestors (``stimuli/ancestors/``):
 
@@ -18,6 +18,11 @@ differ visibly), and how alike they look: the structural similarity (SSIM) of th
 and the overlap (IoU) of their silhouettes from three views, beside what turning the parent
 by 10 degrees does to its own. Prints one table per measurement and a last line saying how
 many children met both goals; exit status 0 either way (this reports, it does not judge).
+Each child's row also gives its sphericity (the feature ``compactness``) and convexity
+beside its parent's.
+
+``--recipe`` measures another lineage recipe's own lineage the same way (measurement 2
+alone): ``stimuli/recipes/weathered-rock.toml``, the mineral lineage, for instance.
 """
 
 from __future__ import annotations
@@ -114,7 +119,8 @@ def report(lineage: Lineage, names: dict[str, str], title: str) -> tuple[int, in
     """Print the child-parent and sibling table of every specimen with a parent; returns
     (children meeting both goals, children)."""
     print(f"\n{title}")
-    print(f"{'child':>8} {'parent':>14}  {'Hausdorff/extent':>16}  {'curvature std kept':>18}")
+    print(f"{'child':>8} {'parent':>14}  {'Hausdorff/extent':>16}  {'curvature std kept':>18}"
+          f"  {'sphericity':>16}  {'convexity':>16}")
     features = {s.id: measure(s.mesh) for s in lineage.specimens}
     seen = {s.id: renders(s.mesh) for s in lineage.specimens}  # each rendered once
     met = total = 0
@@ -128,7 +134,9 @@ def report(lineage: Lineage, names: dict[str, str], title: str) -> tuple[int, in
             ok = h <= HAUSDORFF_GOAL and kept >= CURVATURE_GOAL
             met += ok
             total += 1
-            print(f"{child.id:>8} {label:>14}  {100 * h:15.1f}%  {100 * kept:17.0f}%"
+            shape = "  ".join(f"{features[child.id][k]:.2f} (parent {features[parent.id][k]:.2f})"
+                              for k in ("compactness", "convexity"))
+            print(f"{child.id:>8} {label:>14}  {100 * h:15.1f}%  {100 * kept:17.0f}%  {shape}"
                   f"  {'meets both goals' if ok else 'misses'}")
         turned = looks(seen[parent.id], renders(parent.mesh, turn=TURN))
         print(f"{'':>8} {label} against itself turned {TURN:.0f} deg: SSIM "
@@ -169,8 +177,18 @@ def looks(a: list[np.ndarray], b: list[np.ndarray]) -> dict[str, float]:
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--recipe", type=Path, default=RECIPE,
+                        help="a lineage recipe whose own lineage to measure (default: Figure "
+                             "4's, with one default generation from each of its ancestors)")
     parser.add_argument("--jobs", type=int, default=None, help="worker processes")
     args = parser.parse_args(argv)
+    if args.recipe.resolve() != RECIPE:
+        met, total = report(evolve(Recipe.from_toml(args.recipe), jobs=args.jobs), {},
+                            f"The recipe {args.recipe.name}")
+        print(f"\ngoals: Hausdorff <= {100 * HAUSDORFF_GOAL:.0f}% of the parent's extent and "
+              f"curvature std >= {100 * CURVATURE_GOAL:.0f}% of the parent's; met by "
+              f"{met}/{total} children")
+        return 0
     figure4 = Recipe.from_toml(RECIPE)
     names = {f"G1-{i}": f.name for i, f in enumerate(figure4.founders)}
     one = replace(figure4, generations=(Generation(),))
