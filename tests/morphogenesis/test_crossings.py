@@ -64,6 +64,28 @@ def test_only_pairs_with_a_changed_face_are_tested():
     assert nothing.shape == (0, 2)
 
 
+def test_a_few_changed_faces_find_the_same_pairs_as_all_would(embryo):
+    # Fewer than one face in FEW_CHANGED changed: only they are bucketed, and every face is
+    # passed over them. The pairs must be those of the whole-surface search that hold one.
+    from toolkit.morphogenesis.kernels import FEW_CHANGED
+
+    rng = np.random.default_rng(1)
+    mesh = Mesh(embryo.vertices + rng.normal(scale=0.03, size=embryo.vertices.shape),
+                embryo.faces)
+    audited = _as_set(self_intersections(mesh))
+    crossing = np.unique(np.ravel(list(audited)))
+    assert len(crossing) > 100
+    for count in (1, 5, 40, len(mesh.faces) // (2 * FEW_CHANGED)):
+        changed = np.zeros(len(mesh.faces), dtype=bool)
+        # Half of them crossing faces, so that pairs of two changed faces occur too.
+        changed[rng.choice(crossing, (count + 1) // 2, replace=False)] = True
+        changed[rng.choice(len(mesh.faces), count // 2, replace=False)] = True
+        assert FEW_CHANGED * changed.sum() < len(mesh.faces)
+        found = crossing_pairs(mesh.vertices, mesh.faces, changed)
+        assert len(found) == len(_as_set(found))  # each pair once
+        assert _as_set(found) == {p for p in audited if changed[list(p)].any()}, count
+
+
 def _two_balls(gap: float) -> tuple[np.ndarray, np.ndarray]:
     """Two unit spheres side by side along x, ``gap`` apart."""
     ball = trimesh.creation.icosphere(subdivisions=3)

@@ -620,10 +620,18 @@ FOLDED = -0.999
 onto each other), as in :mod:`toolkit.meshcheck`."""
 
 
+FEW_CHANGED = 8
+"""With fewer than one changed face in this many, :func:`crossing_pairs` buckets the changed
+faces alone and passes every face over them (:func:`_few_crossing_pairs`), instead of
+bucketing every face: the same pairs, without a grid of the whole surface for a handful of
+swapped or collapsed cells."""
+
+
 @njit(cache=True)
 def crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray) -> np.ndarray:
     """(k, 2) pairs of faces (low, high) that cross, at least one of each ``changed``; see
-    :func:`toolkit.morphogenesis.crossings.crossing_pairs`."""
+    :func:`toolkit.morphogenesis.crossings.crossing_pairs`. The pairs come in no particular
+    order."""
     m = f.shape[0]
     lo = np.empty((m, 3))
     hi = np.empty((m, 3))
@@ -632,6 +640,8 @@ def crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray) -> np.ndar
             x0, x1, x2 = v[f[t, 0], a], v[f[t, 1], a], v[f[t, 2], a]
             lo[t, a] = min(x0, x1, x2)
             hi[t, a] = max(x0, x1, x2)
+    if FEW_CHANGED * np.count_nonzero(changed) < m:
+        return _few_crossing_pairs(v, f, changed, lo, hi)
     # Buckets about as wide as the mean box, fewer than four per face.
     mean_side = 0.0
     for t in range(m):
@@ -711,6 +721,111 @@ def crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray) -> np.ndar
     out[:, 0] = found_a[:count]
     out[:, 1] = found_b[:count]
     return out
+
+
+@njit(cache=True)
+def _few_crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray, lo: np.ndarray,
+                        hi: np.ndarray) -> np.ndarray:
+    """:func:`crossing_pairs` for few ``changed`` faces (boxes ``lo``, ``hi`` of every face):
+    the changed faces on a grid of buckets over their own boxes, every face tested against
+    those its box meets, each pair in the one bucket holding the low corner of the two
+    boxes' overlap."""
+    m = f.shape[0]
+    chosen = np.flatnonzero(changed)
+    c = chosen.shape[0]
+    if c == 0:
+        return np.empty((0, 2), dtype=np.int64)
+    mean_side = 0.0
+    g_lo = np.empty(3)
+    g_hi = np.empty(3)
+    for a in range(3):
+        g_lo[a] = lo[chosen[0], a]
+        g_hi[a] = hi[chosen[0], a]
+    for t in chosen:
+        mean_side += (hi[t, 0] - lo[t, 0]) + (hi[t, 1] - lo[t, 1]) + (hi[t, 2] - lo[t, 2])
+        for a in range(3):
+            g_lo[a] = min(g_lo[a], lo[t, a])
+            g_hi[a] = max(g_hi[a], hi[t, a])
+    h = max(mean_side / (3.0 * c), 1e-300)
+    while ((g_hi[0] - g_lo[0]) / h + 1.0) * ((g_hi[1] - g_lo[1]) / h + 1.0) * (
+            (g_hi[2] - g_lo[2]) / h + 1.0) > 4.0 * c + 64.0:
+        h *= 1.25
+    shape = np.empty(3, dtype=np.int64)
+    for a in range(3):
+        shape[a] = int((g_hi[a] - g_lo[a]) / h) + 1
+    total = shape[0] * shape[1] * shape[2]
+    first = np.empty((c, 3), dtype=np.int64)
+    last = np.empty((c, 3), dtype=np.int64)
+    start = np.zeros(total + 1, dtype=np.int64)
+    for r in range(c):
+        t = chosen[r]
+        for a in range(3):
+            first[r, a] = _cell(lo[t, a], g_lo[a], h, shape[a])
+            last[r, a] = _cell(hi[t, a], g_lo[a], h, shape[a])
+        for b0 in range(first[r, 0], last[r, 0] + 1):
+            for b1 in range(first[r, 1], last[r, 1] + 1):
+                for b2 in range(first[r, 2], last[r, 2] + 1):
+                    start[(b0 * shape[1] + b1) * shape[2] + b2 + 1] += 1
+    for b in range(total):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    slots = np.empty(start[total], dtype=np.int64)
+    for r in range(c):
+        for b0 in range(first[r, 0], last[r, 0] + 1):
+            for b1 in range(first[r, 1], last[r, 1] + 1):
+                for b2 in range(first[r, 2], last[r, 2] + 1):
+                    b = (b0 * shape[1] + b1) * shape[2] + b2
+                    slots[fill[b]] = chosen[r]
+                    fill[b] += 1
+    found_a = np.empty(16, dtype=np.int64)
+    found_b = np.empty(16, dtype=np.int64)
+    count = 0
+    for u in range(m):
+        if (hi[u, 0] < g_lo[0] or lo[u, 0] > g_hi[0] or hi[u, 1] < g_lo[1]
+                or lo[u, 1] > g_hi[1] or hi[u, 2] < g_lo[2] or lo[u, 2] > g_hi[2]):
+            continue  # beside no changed face
+        u_first = np.empty(3, dtype=np.int64)
+        u_last = np.empty(3, dtype=np.int64)
+        for a in range(3):
+            u_first[a] = _cell(max(lo[u, a], g_lo[a]), g_lo[a], h, shape[a])
+            u_last[a] = _cell(min(hi[u, a], g_hi[a]), g_lo[a], h, shape[a])
+        for b0 in range(u_first[0], u_last[0] + 1):
+            for b1 in range(u_first[1], u_last[1] + 1):
+                for b2 in range(u_first[2], u_last[2] + 1):
+                    b = (b0 * shape[1] + b1) * shape[2] + b2
+                    for s in range(start[b], start[b + 1]):
+                        t = slots[s]
+                        if t == u or (changed[u] and u > t):
+                            continue  # each pair once: two changed faces from the lower
+                        overlap = True
+                        home = True
+                        for a in range(3):
+                            low = max(lo[t, a], lo[u, a])
+                            if low > min(hi[t, a], hi[u, a]):
+                                overlap = False
+                                break
+                            if _cell(low, g_lo[a], h, shape[a]) != (
+                                    b0 if a == 0 else (b1 if a == 1 else b2)):
+                                home = False
+                        if not overlap or not home:
+                            continue
+                        if _cross(v, f, t, u):
+                            if count == found_a.shape[0]:
+                                found_a = _grown(found_a)
+                                found_b = _grown(found_b)
+                            found_a[count] = min(t, u)
+                            found_b[count] = max(t, u)
+                            count += 1
+    out = np.empty((count, 2), dtype=np.int64)
+    out[:, 0] = found_a[:count]
+    out[:, 1] = found_b[:count]
+    return out
+
+
+@njit(cache=True)
+def _cell(x: float, lo: float, h: float, n: int) -> int:
+    """The bucket along one axis holding ``x`` (at least ``lo``), the last for any beyond."""
+    return min(int((x - lo) / h), n - 1)
 
 
 @njit(cache=True)
