@@ -174,13 +174,31 @@ def _nearest(q0: float, q1: float, q2: float, first: int, first_d2: float, lo: n
              shape: np.ndarray, h: float, start: np.ndarray, order: np.ndarray,
              sorted_points: np.ndarray) -> int:
     """The point nearest ``q``, given one point ``first`` at squared distance ``first_d2``:
-    only the buckets within that distance are searched."""
-    best_j = first
-    best_d2 = first_d2
-    bound = np.sqrt(first_d2) * (1.0 + _SLACK) + _SLACK * h
+    only the buckets within that distance are searched, those next to ``q`` first (a point
+    found there shrinks the search; the answer does not depend on the order)."""
+    c0 = min(max(int(np.floor((q0 - lo[0]) / h)), 0), shape[0] - 1)
+    c1 = min(max(int(np.floor((q1 - lo[1]) / h)), 0), shape[1] - 1)
+    c2 = min(max(int(np.floor((q2 - lo[2]) / h)), 0), shape[2] - 1)
+    best_j, best_d2 = _nearest_in(q0, q1, q2, max(c0 - 1, 0), min(c0 + 1, shape[0] - 1),
+                                  max(c1 - 1, 0), min(c1 + 1, shape[1] - 1), max(c2 - 1, 0),
+                                  min(c2 + 1, shape[2] - 1), first, first_d2, lo, shape, h,
+                                  start, order, sorted_points)
+    bound = np.sqrt(best_d2) * (1.0 + _SLACK) + _SLACK * h
     l0, h0 = _box(q0, bound, lo[0], h, shape[0])
     l1, h1 = _box(q1, bound, lo[1], h, shape[1])
     l2, h2 = _box(q2, bound, lo[2], h, shape[2])
+    return _nearest_in(q0, q1, q2, l0, h0, l1, h1, l2, h2, best_j, best_d2, lo, shape, h,
+                       start, order, sorted_points)[0]
+
+
+@njit(cache=True)
+def _nearest_in(q0: float, q1: float, q2: float, l0: int, h0: int, l1: int, h1: int, l2: int,
+                h2: int, best_j: int, best_d2: float, lo: np.ndarray, shape: np.ndarray,
+                h: float, start: np.ndarray, order: np.ndarray, sorted_points: np.ndarray
+                ) -> tuple[int, float]:
+    """The nearest of ``best_j`` (at squared distance ``best_d2``) and the points of buckets
+    ``l0..h0`` by ``l1..h1`` by ``l2..h2`` (ties: the lower index), and its squared distance;
+    buckets no nearer than the best so far are skipped."""
     slack_d2 = _SLACK * h * h
     for b0 in range(l0, h0 + 1):
         g0 = _gap(q0, b0, lo[0], h)
@@ -204,7 +222,7 @@ def _nearest(q0: float, q1: float, q2: float, first: int, first_d2: float, lo: n
                         if dd < best_d2 or j < best_j:
                             best_d2 = dd
                             best_j = j
-    return best_j
+    return best_j, best_d2
 
 
 FACING = -0.3
