@@ -519,7 +519,7 @@ def plot_continuum(fits: pd.DataFrame, curves: pd.DataFrame, ends: Sequence[str]
     left.set_ylim(-0.02, 1.02)
     left.set_xlabel(f"morph level (0: {ends[0]}, 1: {ends[1]})")
     left.set_ylabel(f"p(choose {ends[1]})")
-    left.legend(fontsize=7, loc="upper left")
+    left.legend(fontsize=7, loc="lower right")  # a rising curve leaves that corner empty
     subjects = fits[fits["level"] == "subject"]
     y = np.arange(len(subjects))
     mid = subjects["threshold"].to_numpy(float)
