@@ -57,6 +57,36 @@ def _uncrossed(tissue: Tissue, items: np.ndarray,
     return tissue
 
 
+class VertexFaces:
+    """The cells around each vertex of ``faces`` (n vertices), each a set made when first
+    asked for and then kept up to date by the caller.
+
+    A few collapses touch a few hundred vertices of a surface of tens of thousands: making
+    every vertex's set up front (a Python loop over all cells) cost more than the collapses.
+    """
+
+    def __init__(self, faces: np.ndarray, n: int) -> None:
+        corners = faces.ravel()
+        self._cells = np.argsort(corners, kind="stable") // 3
+        self._first = np.concatenate([[0], np.cumsum(np.bincount(corners, minlength=n))])
+        self._sets: dict[int, set[int]] = {}
+
+    def initial(self, x: int) -> np.ndarray:
+        """The cells around vertex ``x`` in ``faces`` as given, ascending."""
+        return self._cells[self._first[x]:self._first[x + 1]]
+
+    def __getitem__(self, x: int) -> set[int]:
+        x = int(x)
+        known = self._sets.get(x)
+        if known is None:
+            known = set(self.initial(x).tolist())
+            self._sets[x] = known
+        return known
+
+    def __setitem__(self, x: int, cells: set[int]) -> None:
+        self._sets[int(x)] = cells
+
+
 def _keys(faces: np.ndarray, n: int) -> np.ndarray:
     """(m,) int64 key of each face's set of corners."""
     s = np.sort(faces, axis=1).astype(np.int64)
@@ -72,10 +102,7 @@ def _collapse_cells(tissue: Tissue, cells: np.ndarray, edge: int = 0
     rest = tissue.rest.copy()
     faces = tissue.faces.copy()
     alive = np.ones(len(faces), dtype=bool)
-    vertex_faces: list[set[int]] = [set() for _ in range(len(v))]
-    for fi, tri in enumerate(faces):
-        for x in tri:
-            vertex_faces[x].add(fi)
+    vertex_faces = VertexFaces(faces, len(v))
     for cell in cells:
         if not alive[cell]:
             continue
@@ -95,12 +122,12 @@ def _collapse_cells(tissue: Tissue, cells: np.ndarray, edge: int = 0
                   rest[used]), used
 
 
-def _neighbours(x: int, faces: np.ndarray, vertex_faces: list[set[int]]) -> set[int]:
+def _neighbours(x: int, faces: np.ndarray, vertex_faces: VertexFaces) -> set[int]:
     return {int(y) for fi in vertex_faces[x] for y in faces[fi]} - {x}
 
 
 def _collapse_point(a: int, b: int, v: np.ndarray, faces: np.ndarray,
-                    vertex_faces: list[set[int]]) -> np.ndarray | None:
+                    vertex_faces: VertexFaces) -> np.ndarray | None:
     """Where edge (a, b) can collapse to: its midpoint, else end a, else end b, the first
     that turns no surrounding cell by 60 degrees or more (at the rim of a thin sheet only an
     end may do); None if none does or the collapse would change the surface's topology."""
@@ -130,7 +157,7 @@ def _turns_little(tri: np.ndarray, a: int, b: int, point: np.ndarray, v: np.ndar
 
 def _collapse(a: int, b: int, point: np.ndarray, v: np.ndarray, mat: np.ndarray,
               rest: np.ndarray, faces: np.ndarray, alive: np.ndarray,
-              vertex_faces: list[set[int]]) -> None:
+              vertex_faces: VertexFaces) -> None:
     shared = vertex_faces[a] & vertex_faces[b]
     v[a] = point
     rest[a] = 0.5 * (rest[a] + rest[b])
@@ -166,8 +193,9 @@ def _remove_corners(tissue: Tissue, corners: np.ndarray) -> tuple[Tissue, np.nda
     alive = np.ones(len(faces), dtype=bool)
     gone = np.zeros(len(v), dtype=bool)
     new_faces, new_conc = [], []
+    cells = VertexFaces(faces, len(v))
     for x in corners:
-        around = np.flatnonzero((faces == x).any(axis=1))
+        around = cells.initial(x)
         if len(around) != 3 or not alive[around].all() or gone[faces[around]].any():
             continue
         # Each cell (x, p, q), rotated to start at x, gives the ring edge p -> q.
