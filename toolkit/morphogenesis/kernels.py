@@ -640,8 +640,8 @@ onto each other), as in :mod:`toolkit.meshcheck`."""
 
 FEW_CHANGED = 8
 """With fewer than one changed face in this many, :func:`crossing_pairs` buckets the changed
-faces alone and passes every face over them (:func:`_few_crossing_pairs`), instead of
-bucketing every face: the same pairs, without a grid of the whole surface for a handful of
+faces and passes every face over them, instead of bucketing every face and passing the
+changed ones over it: the same pairs, without a grid of the whole surface for a handful of
 swapped or collapsed cells."""
 
 
@@ -658,168 +658,89 @@ def crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray) -> np.ndar
             x0, x1, x2 = v[f[t, 0], a], v[f[t, 1], a], v[f[t, 2], a]
             lo[t, a] = min(x0, x1, x2)
             hi[t, a] = max(x0, x1, x2)
-    if FEW_CHANGED * np.count_nonzero(changed) < m:
-        return _few_crossing_pairs(v, f, changed, lo, hi)
-    # Buckets about as wide as the mean box, fewer than four per face.
-    mean_side = 0.0
-    for t in range(m):
-        mean_side += (hi[t, 0] - lo[t, 0]) + (hi[t, 1] - lo[t, 1]) + (hi[t, 2] - lo[t, 2])
-    h = max(mean_side / (3.0 * m), 1e-300)
-    g_lo = np.empty(3)
-    g_hi = np.empty(3)
-    for a in range(3):
-        g_lo[a] = lo[:, a].min()
-        g_hi[a] = hi[:, a].max()
-    while ((g_hi[0] - g_lo[0]) / h + 1.0) * ((g_hi[1] - g_lo[1]) / h + 1.0) * (
-            (g_hi[2] - g_lo[2]) / h + 1.0) > 4.0 * m:
-        h *= 1.25
-    shape = np.empty(3, dtype=np.int64)
-    for a in range(3):
-        shape[a] = int((g_hi[a] - g_lo[a]) / h) + 1
-    total = shape[0] * shape[1] * shape[2]
-    # Each face goes into every bucket its box meets: count, then fill.
-    first = np.empty((m, 3), dtype=np.int64)
-    last = np.empty((m, 3), dtype=np.int64)
-    start = np.zeros(total + 1, dtype=np.int64)
-    for t in range(m):
-        for a in range(3):
-            first[t, a] = min(int((lo[t, a] - g_lo[a]) / h), shape[a] - 1)
-            last[t, a] = min(int((hi[t, a] - g_lo[a]) / h), shape[a] - 1)
-        for b0 in range(first[t, 0], last[t, 0] + 1):
-            for b1 in range(first[t, 1], last[t, 1] + 1):
-                for b2 in range(first[t, 2], last[t, 2] + 1):
-                    start[(b0 * shape[1] + b1) * shape[2] + b2 + 1] += 1
-    for b in range(total):
-        start[b + 1] += start[b]
-    fill = start[:-1].copy()
-    slots = np.empty(start[total], dtype=np.int64)
-    for t in range(m):
-        for b0 in range(first[t, 0], last[t, 0] + 1):
-            for b1 in range(first[t, 1], last[t, 1] + 1):
-                for b2 in range(first[t, 2], last[t, 2] + 1):
-                    b = (b0 * shape[1] + b1) * shape[2] + b2
-                    slots[fill[b]] = t
-                    fill[b] += 1
-    found_a = np.empty(16, dtype=np.int64)
-    found_b = np.empty(16, dtype=np.int64)
-    count = 0
-    for t in range(m):
-        if not changed[t]:
-            continue
-        for b0 in range(first[t, 0], last[t, 0] + 1):
-            for b1 in range(first[t, 1], last[t, 1] + 1):
-                for b2 in range(first[t, 2], last[t, 2] + 1):
-                    b = (b0 * shape[1] + b1) * shape[2] + b2
-                    for s in range(start[b], start[b + 1]):
-                        u = slots[s]
-                        if u == t or (changed[u] and u < t):
-                            continue  # each pair once: from its lower changed face
-                        # Test each pair in one bucket only: the one holding the low corner
-                        # of the two boxes' overlap.
-                        overlap = True
-                        home = True
-                        for a in range(3):
-                            low = max(lo[t, a], lo[u, a])
-                            if low > min(hi[t, a], hi[u, a]):
-                                overlap = False
-                                break
-                            cell = min(int((low - g_lo[a]) / h), shape[a] - 1)
-                            if cell != (b0 if a == 0 else (b1 if a == 1 else b2)):
-                                home = False
-                        if not overlap or not home:
-                            continue
-                        if _cross(v, f, t, u):
-                            if count == found_a.shape[0]:
-                                found_a = _grown(found_a)
-                                found_b = _grown(found_b)
-                            found_a[count] = min(t, u)
-                            found_b[count] = max(t, u)
-                            count += 1
-    out = np.empty((count, 2), dtype=np.int64)
-    out[:, 0] = found_a[:count]
-    out[:, 1] = found_b[:count]
-    return out
+    chosen = np.flatnonzero(changed)
+    if FEW_CHANGED * chosen.shape[0] < m:
+        return _box_pairs(v, f, lo, hi, chosen, np.arange(m), changed)
+    return _box_pairs(v, f, lo, hi, np.arange(m), chosen, changed)
 
 
 @njit(cache=True)
-def _few_crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray, lo: np.ndarray,
-                        hi: np.ndarray) -> np.ndarray:
-    """:func:`crossing_pairs` for few ``changed`` faces (boxes ``lo``, ``hi`` of every face):
-    the changed faces on a grid of buckets over their own boxes, every face tested against
-    those its box meets, each pair in the one bucket holding the low corner of the two
-    boxes' overlap."""
-    m = f.shape[0]
-    chosen = np.flatnonzero(changed)
-    c = chosen.shape[0]
-    if c == 0:
+def _box_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+               bucketed: np.ndarray, queried: np.ndarray, changed: np.ndarray) -> np.ndarray:
+    """The crossing pairs of :func:`crossing_pairs` (boxes ``lo``, ``hi`` of every face), one
+    face of each among ``bucketed`` and the other among ``queried``: the ``bucketed`` faces go
+    into a grid of buckets over their boxes (each into every bucket its box meets), each
+    ``queried`` face is tested against those in the buckets its box meets, and each pair is
+    tested in one bucket only, the one holding the low corner of the two boxes' overlap. Two
+    changed faces are tested once, from the lower."""
+    if bucketed.shape[0] == 0 or queried.shape[0] == 0:
         return np.empty((0, 2), dtype=np.int64)
-    mean_side = 0.0
+    # Buckets about as wide as the mean box, fewer than four per bucketed face.
     g_lo = np.empty(3)
     g_hi = np.empty(3)
     for a in range(3):
-        g_lo[a] = lo[chosen[0], a]
-        g_hi[a] = hi[chosen[0], a]
-    for t in chosen:
+        g_lo[a] = lo[bucketed[0], a]
+        g_hi[a] = hi[bucketed[0], a]
+    mean_side = 0.0
+    for t in bucketed:
         mean_side += (hi[t, 0] - lo[t, 0]) + (hi[t, 1] - lo[t, 1]) + (hi[t, 2] - lo[t, 2])
         for a in range(3):
             g_lo[a] = min(g_lo[a], lo[t, a])
             g_hi[a] = max(g_hi[a], hi[t, a])
-    h = max(mean_side / (3.0 * c), 1e-300)
+    h = max(mean_side / (3.0 * bucketed.shape[0]), 1e-300)
     while ((g_hi[0] - g_lo[0]) / h + 1.0) * ((g_hi[1] - g_lo[1]) / h + 1.0) * (
-            (g_hi[2] - g_lo[2]) / h + 1.0) > 4.0 * c + 64.0:
+            (g_hi[2] - g_lo[2]) / h + 1.0) > 4.0 * bucketed.shape[0] + 64.0:
         h *= 1.25
     shape = np.empty(3, dtype=np.int64)
     for a in range(3):
         shape[a] = int((g_hi[a] - g_lo[a]) / h) + 1
     total = shape[0] * shape[1] * shape[2]
-    first = np.empty((c, 3), dtype=np.int64)
-    last = np.empty((c, 3), dtype=np.int64)
+    # Each bucketed face goes into every bucket its box meets: count, then fill.
     start = np.zeros(total + 1, dtype=np.int64)
-    for r in range(c):
-        t = chosen[r]
-        for a in range(3):
-            first[r, a] = _cell(lo[t, a], g_lo[a], h, shape[a])
-            last[r, a] = _cell(hi[t, a], g_lo[a], h, shape[a])
-        for b0 in range(first[r, 0], last[r, 0] + 1):
-            for b1 in range(first[r, 1], last[r, 1] + 1):
-                for b2 in range(first[r, 2], last[r, 2] + 1):
+    for t in bucketed:
+        for b0 in range(_cell(lo[t, 0], g_lo[0], h, shape[0]),
+                        _cell(hi[t, 0], g_lo[0], h, shape[0]) + 1):
+            for b1 in range(_cell(lo[t, 1], g_lo[1], h, shape[1]),
+                            _cell(hi[t, 1], g_lo[1], h, shape[1]) + 1):
+                for b2 in range(_cell(lo[t, 2], g_lo[2], h, shape[2]),
+                                _cell(hi[t, 2], g_lo[2], h, shape[2]) + 1):
                     start[(b0 * shape[1] + b1) * shape[2] + b2 + 1] += 1
     for b in range(total):
         start[b + 1] += start[b]
     fill = start[:-1].copy()
     slots = np.empty(start[total], dtype=np.int64)
-    for r in range(c):
-        for b0 in range(first[r, 0], last[r, 0] + 1):
-            for b1 in range(first[r, 1], last[r, 1] + 1):
-                for b2 in range(first[r, 2], last[r, 2] + 1):
+    for t in bucketed:
+        for b0 in range(_cell(lo[t, 0], g_lo[0], h, shape[0]),
+                        _cell(hi[t, 0], g_lo[0], h, shape[0]) + 1):
+            for b1 in range(_cell(lo[t, 1], g_lo[1], h, shape[1]),
+                            _cell(hi[t, 1], g_lo[1], h, shape[1]) + 1):
+                for b2 in range(_cell(lo[t, 2], g_lo[2], h, shape[2]),
+                                _cell(hi[t, 2], g_lo[2], h, shape[2]) + 1):
                     b = (b0 * shape[1] + b1) * shape[2] + b2
-                    slots[fill[b]] = chosen[r]
+                    slots[fill[b]] = t
                     fill[b] += 1
-    found_a = np.empty(16, dtype=np.int64)
-    found_b = np.empty(16, dtype=np.int64)
+    found = np.empty((16, 2), dtype=np.int64)
     count = 0
-    for u in range(m):
-        if (hi[u, 0] < g_lo[0] or lo[u, 0] > g_hi[0] or hi[u, 1] < g_lo[1]
-                or lo[u, 1] > g_hi[1] or hi[u, 2] < g_lo[2] or lo[u, 2] > g_hi[2]):
-            continue  # beside no changed face
-        u_first = np.empty(3, dtype=np.int64)
-        u_last = np.empty(3, dtype=np.int64)
-        for a in range(3):
-            u_first[a] = _cell(max(lo[u, a], g_lo[a]), g_lo[a], h, shape[a])
-            u_last[a] = _cell(min(hi[u, a], g_hi[a]), g_lo[a], h, shape[a])
-        for b0 in range(u_first[0], u_last[0] + 1):
-            for b1 in range(u_first[1], u_last[1] + 1):
-                for b2 in range(u_first[2], u_last[2] + 1):
+    for q in queried:
+        if (hi[q, 0] < g_lo[0] or lo[q, 0] > g_hi[0] or hi[q, 1] < g_lo[1]
+                or lo[q, 1] > g_hi[1] or hi[q, 2] < g_lo[2] or lo[q, 2] > g_hi[2]):
+            continue  # beside every bucketed face
+        for b0 in range(_cell(max(lo[q, 0], g_lo[0]), g_lo[0], h, shape[0]),
+                        _cell(min(hi[q, 0], g_hi[0]), g_lo[0], h, shape[0]) + 1):
+            for b1 in range(_cell(max(lo[q, 1], g_lo[1]), g_lo[1], h, shape[1]),
+                            _cell(min(hi[q, 1], g_hi[1]), g_lo[1], h, shape[1]) + 1):
+                for b2 in range(_cell(max(lo[q, 2], g_lo[2]), g_lo[2], h, shape[2]),
+                                _cell(min(hi[q, 2], g_hi[2]), g_lo[2], h, shape[2]) + 1):
                     b = (b0 * shape[1] + b1) * shape[2] + b2
                     for s in range(start[b], start[b + 1]):
-                        t = slots[s]
-                        if t == u or (changed[u] and u > t):
-                            continue  # each pair once: two changed faces from the lower
+                        r = slots[s]
+                        if r == q or (changed[q] and changed[r] and q > r):
+                            continue  # each pair once
                         overlap = True
                         home = True
                         for a in range(3):
-                            low = max(lo[t, a], lo[u, a])
-                            if low > min(hi[t, a], hi[u, a]):
+                            low = max(lo[q, a], lo[r, a])
+                            if low > min(hi[q, a], hi[r, a]):
                                 overlap = False
                                 break
                             if _cell(low, g_lo[a], h, shape[a]) != (
@@ -827,30 +748,21 @@ def _few_crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray, lo: n
                                 home = False
                         if not overlap or not home:
                             continue
-                        if _cross(v, f, t, u):
-                            if count == found_a.shape[0]:
-                                found_a = _grown(found_a)
-                                found_b = _grown(found_b)
-                            found_a[count] = min(t, u)
-                            found_b[count] = max(t, u)
+                        if _cross(v, f, q, r):
+                            if count == found.shape[0]:
+                                grown = np.empty((2 * count, 2), dtype=np.int64)
+                                grown[:count] = found
+                                found = grown
+                            found[count, 0] = min(q, r)
+                            found[count, 1] = max(q, r)
                             count += 1
-    out = np.empty((count, 2), dtype=np.int64)
-    out[:, 0] = found_a[:count]
-    out[:, 1] = found_b[:count]
-    return out
+    return found[:count].copy()
 
 
 @njit(cache=True)
 def _cell(x: float, lo: float, h: float, n: int) -> int:
     """The bucket along one axis holding ``x`` (at least ``lo``), the last for any beyond."""
     return min(int((x - lo) / h), n - 1)
-
-
-@njit(cache=True)
-def _grown(a: np.ndarray) -> np.ndarray:
-    b = np.empty(2 * a.shape[0], dtype=a.dtype)
-    b[:a.shape[0]] = a
-    return b
 
 
 @njit(cache=True)
