@@ -696,29 +696,18 @@ def _box_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         shape[a] = int((g_hi[a] - g_lo[a]) / h) + 1
     total = shape[0] * shape[1] * shape[2]
     # Each bucketed face goes into every bucket its box meets: count, then fill.
+    first = np.empty((bucketed.shape[0], 3), dtype=np.int64)
+    last = np.empty((bucketed.shape[0], 3), dtype=np.int64)
+    for r in range(bucketed.shape[0]):
+        for a in range(3):
+            first[r, a] = _cell(lo[bucketed[r], a], g_lo[a], h, shape[a])
+            last[r, a] = _cell(hi[bucketed[r], a], g_lo[a], h, shape[a])
     start = np.zeros(total + 1, dtype=np.int64)
-    for t in bucketed:
-        for b0 in range(_cell(lo[t, 0], g_lo[0], h, shape[0]),
-                        _cell(hi[t, 0], g_lo[0], h, shape[0]) + 1):
-            for b1 in range(_cell(lo[t, 1], g_lo[1], h, shape[1]),
-                            _cell(hi[t, 1], g_lo[1], h, shape[1]) + 1):
-                for b2 in range(_cell(lo[t, 2], g_lo[2], h, shape[2]),
-                                _cell(hi[t, 2], g_lo[2], h, shape[2]) + 1):
-                    start[(b0 * shape[1] + b1) * shape[2] + b2 + 1] += 1
+    _spread(bucketed, first, last, shape, start[1:], np.empty(0, dtype=np.int64))
     for b in range(total):
         start[b + 1] += start[b]
-    fill = start[:-1].copy()
     slots = np.empty(start[total], dtype=np.int64)
-    for t in bucketed:
-        for b0 in range(_cell(lo[t, 0], g_lo[0], h, shape[0]),
-                        _cell(hi[t, 0], g_lo[0], h, shape[0]) + 1):
-            for b1 in range(_cell(lo[t, 1], g_lo[1], h, shape[1]),
-                            _cell(hi[t, 1], g_lo[1], h, shape[1]) + 1):
-                for b2 in range(_cell(lo[t, 2], g_lo[2], h, shape[2]),
-                                _cell(hi[t, 2], g_lo[2], h, shape[2]) + 1):
-                    b = (b0 * shape[1] + b1) * shape[2] + b2
-                    slots[fill[b]] = t
-                    fill[b] += 1
+    _spread(bucketed, first, last, shape, start[:-1].copy(), slots)
     found = np.empty((16, 2), dtype=np.int64)
     count = 0
     for q in queried:
@@ -757,6 +746,22 @@ def _box_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                             found[count, 1] = max(q, r)
                             count += 1
     return found[:count].copy()
+
+
+@njit(cache=True)
+def _spread(faces: np.ndarray, first: np.ndarray, last: np.ndarray, shape: np.ndarray,
+            at: np.ndarray, slots: np.ndarray) -> None:
+    """Each of ``faces`` into every bucket from its ``first`` to its ``last`` along each
+    axis (a grid of ``shape``): counted into ``at`` when ``slots`` is empty, else put into
+    ``slots`` at ``at`` (each bucket's next free slot, moved on)."""
+    for r in range(faces.shape[0]):
+        for b0 in range(first[r, 0], last[r, 0] + 1):
+            for b1 in range(first[r, 1], last[r, 1] + 1):
+                for b2 in range(first[r, 2], last[r, 2] + 1):
+                    b = (b0 * shape[1] + b1) * shape[2] + b2
+                    if slots.shape[0]:
+                        slots[at[b]] = faces[r]
+                    at[b] += 1
 
 
 @njit(cache=True)
