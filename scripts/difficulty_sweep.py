@@ -39,14 +39,18 @@ sweeps before ``distinct`` did. It writes ``sweep.csv`` and ``difficulty.png``
 
 A sweep takes about a minute and a half per level and seed on two cores; it is a script, not
 a test.
-Measured on 2026-12-20 (96 novel test images per level, seeds 1, 2, 3):
+Measured on 2026-12-21 (192 novel test images per level over seeds 1 to 6):
 
 - founders 0, 1, 2, 3, 4, 5 (the dial; descendants 0.15), seeds 1 to 6, ``--distinct 0``:
-  0.573, 0.833, 0.870, 0.901, 0.948, 0.964 (``docs/data/difficulty-sweep.csv``); level 6,
-  seeds 1 to 3: 0.885.
-- founders 0 to 5 as the recipe is (``distinct`` 0.05), seeds 1 to 6: 0.568, 0.786, 0.870,
-  0.922, 0.922, 0.969, every lineage reaching 24 distinct members per category, nearest
-  sibling 0.083 to 0.110 on average, least 0.050 (``docs/data/difficulty-sweep-distinct.csv``).
+  0.510, 0.844, 0.922, 0.927, 0.938, 0.943 (``docs/data/difficulty-sweep.csv``); level 6,
+  seeds 1 to 3: 0.917 (level 5 on those three: 0.948).
+- founders 0 to 5 as the recipe is (``distinct`` 0.05), seeds 1 to 6: 0.573, 0.786, 0.859,
+  0.906, 0.938, 0.938, every lineage reaching 24 distinct members per category, nearest
+  sibling 0.083 to 0.107 on average, least 0.050 (``docs/data/difficulty-sweep-distinct.csv``).
+
+Measured on 2026-12-20, before the rest-frame mechanics, and not since (96 novel test images
+per level, seeds 1, 2, 3; first members):
+
 - sources 0, 0.25, 0.5, 1, 2, 6 with descendants at 0.3: 0.615, 0.792, 0.750, 0.802, 0.844,
   0.917. Founders whose sources alone differ still give categories that widen as they part
   (nearest sibling 0.053 to 0.138): stronger sources grow more, and so vary more.
