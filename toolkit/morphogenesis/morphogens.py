@@ -63,7 +63,7 @@ CG_RTOL = 1e-3
 right-hand side."""
 
 CG_MAX_ITER = 500
-"""... or after this many iterations."""
+"""Most conjugate-gradient iterations one species' step may take."""
 
 
 def step(tissue: Tissue, topology: Topology, genotype: Genotype, dt: float = 1.0) -> Tissue:
