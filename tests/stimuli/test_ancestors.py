@@ -16,9 +16,8 @@ FOLDER = ROOT / "stimuli" / "ancestors"
 NAMES = ("gourd", "diamond", "mask", "apple", "rock", "cactus")
 
 
-def _script():
-    spec = importlib.util.spec_from_file_location("make_ancestors",
-                                                  ROOT / "scripts" / "make_ancestors.py")
+def _script(name="make_ancestors"):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -70,18 +69,18 @@ def test_the_script_reproduces_the_committed_files(tmp_path):
     # on a grid, four on a circle), and SciPy 1.17's Qhull picked other diagonals than the one
     # that made the committed file, so it is held to the same vertices and the same surface.
     # The contoured solid's isotropic remeshing (pymeshlab) gave a different triangulation on
-    # a fresh machine under load, so it is held to the same surface: sound, and every vertex
-    # within 4 % of the size (about one cell) of the committed vertices.
+    # a fresh machine under load, so it is held to the same surface: sound, and every point of
+    # either surface within 2 % of the size (two thirds of a cell) of the other. The remeshing
+    # keeps each within a quarter of a cell of the contour they share (its maxsurfdist); the
+    # distance is to the other's triangles, not its vertices, so a triangulation of other
+    # diagonals or sizes is not mistaken for another shape.
     diamond, kept = script.make("diamond"), read_mesh(FOLDER / "diamond.obj")
     assert np.array_equal(diamond.vertices, kept.vertices) and check(diamond).ok
     assert len(diamond.faces) == len(kept.faces)
     assert np.isclose(diamond.volume, kept.volume, rtol=1e-12)
     assert np.isclose(diamond.area, kept.area, rtol=1e-12)
-    from scipy.spatial import cKDTree
 
     made, committed = script.make("gourd"), read_mesh(FOLDER / "gourd.obj")
     assert check(made).ok
     size = np.ptp(committed.vertices, axis=0).max()
-    for a, b in ((made, committed), (committed, made)):
-        gap, _ = cKDTree(b.vertices).query(a.vertices)
-        assert gap.max() < 0.04 * size
+    assert _script("figure4_numbers").hausdorff(made, committed) < 0.02 * size
