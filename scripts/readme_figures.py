@@ -1,6 +1,7 @@
-"""The README's pictures of virtual morphogenesis, from a script anyone can rerun.
+"""The README's pictures, from a script anyone can rerun.
 
-Usage: ``.venv/bin/python scripts/readme_figures.py [--out docs/images] [--jobs N]``
+Usage: ``.venv/bin/python scripts/readme_figures.py [--out docs/images] [--jobs N]
+[--only NAME] [--demo out/demo] [--morph out/morph]``
 
 Writes (each a contact sheet of renders, labelled with the shape measures):
 
@@ -21,6 +22,19 @@ Writes (each a contact sheet of renders, labelled with the shape measures):
 
 ``--only NAME`` draws one of them (``embryos``, ``cycles``, ``processes``, ``complexity``,
 ``figure4``, ``figure4-children``, ``weathered``).
+
+The pictures of the pipeline come from the outputs of ``embryo demo`` (the same seed gives the
+same files), shrunk to the README's widths (Lanczos), when their folders are given:
+
+- ``--demo out/demo`` (``make run``'s): ``family-tree.png``, ``sheet-K.png``,
+  ``sheet-L.png``, ``morph.png``, ``pca.png``, ``fragments.png``,
+  ``model-vs-behaviour.png`` (:data:`FROM_DEMO`), and ``render.png``: the set's first K
+  exemplar in marble on a noise backdrop and camouflaged in leaves among four distractors
+  (:data:`RENDER`);
+- ``--morph out/morph`` (``embryo demo --recipe stimuli/recipes/morph.toml --out
+  out/morph --participants 8``'s): ``morph-continuum.png``.
+
+With either, only those are drawn (unless ``--only`` names another too).
 """
 
 from __future__ import annotations
@@ -124,10 +138,94 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("docs/images"))
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--only", choices=list(FIGURES), help="draw only this figure")
+    parser.add_argument("--demo", type=Path, metavar="DIR",
+                        help="redraw the pictures taken from embryo demo's output in DIR")
+    parser.add_argument("--morph", type=Path, metavar="DIR",
+                        help="redraw the morph-continuum figure from the morph study's demo "
+                             "output in DIR")
     args = parser.parse_args()
+    sources = _demo_sources(args.demo, args.morph)
+    missing = [str(p) for p in sources.values() if not p.is_file()]
+    if missing:
+        parser.error(f"{missing[0]}: no such file; expected the output of embryo demo "
+                     f"({len(missing)} of {len(sources)} pictures missing)")
     args.out.mkdir(parents=True, exist_ok=True)
-    for name in [args.only] if args.only else FIGURES:
+    for name, source in sources.items():
+        _shrunk(source, args.out / name, FROM_DEMO[name][1])
+    if args.demo is not None:
+        _render(args.demo, args.out / "render.png")
+    drawn = [args.only] if args.only else [] if sources else list(FIGURES)
+    for name in drawn:
         FIGURES[name](args)
+
+
+FROM_DEMO = {"family-tree.png": ("stimuli/lineage/family-tree.png", 1800),
+             "sheet-K.png": ("stimuli/sheets/K.png", 640),
+             "sheet-L.png": ("stimuli/sheets/L.png", 640),
+             "morph.png": ("figures/morph.png", 800),
+             "pca.png": ("figures/pca.png", 800),
+             "fragments.png": ("report/informative-fragments.png", 640),
+             "model-vs-behaviour.png": ("report/model-against-behaviour.png", 420),
+             "morph-continuum.png": ("report/morph-continuum.png", 990)}
+"""Each README picture taken from a demo's output: its file there, and its width here."""
+
+RENDER = 288
+"""Side of each of the two renders in ``render.png``, pixels."""
+
+
+def _demo_sources(demo: Path | None, morph: Path | None) -> dict[str, Path]:
+    """The README pictures to take from the demos given, and the file each comes from."""
+    sources = {}
+    for name, (source, _) in FROM_DEMO.items():
+        folder = morph if name == "morph-continuum.png" else demo
+        if folder is not None:
+            sources[name] = folder / source
+    return sources
+
+
+def _shrunk(source: Path, out: Path, width: int) -> None:
+    """``source`` at ``width`` pixels (height in proportion), as RGB, into ``out``; as it is
+    if it is that wide already."""
+    from PIL import Image
+
+    from toolkit.io import atomic_path, write_bytes
+
+    with Image.open(source) as image:
+        if image.width == width:
+            write_bytes(out, source.read_bytes())
+            print(f"wrote {out} (a copy of {source})")
+            return
+        height = round(image.height * width / image.width)
+        small = image.convert("RGB").resize((width, height), Image.Resampling.LANCZOS)
+    with atomic_path(out) as tmp:
+        small.save(tmp, format="PNG")
+    print(f"wrote {out} (from {source})")
+
+
+def _render(demo: Path, out: Path) -> None:
+    """The demo set's first K exemplar, in marble on noise and camouflaged, side by side."""
+    from PIL import Image
+
+    from toolkit.io import atomic_path, read_mesh
+    from toolkit.rendering.renderer import render
+    from toolkit.rendering.scene import Background, Material, Scene, Size, camouflage
+    from toolkit.stimset.manifest import load_set
+
+    stimset = load_set(demo / "stimuli")
+    exemplar = next(e for e in stimset.exemplars if e.category == "K")
+    mesh = read_mesh(stimset.path(exemplar.mesh))
+    plain = Scene(width=RENDER, height=RENDER, size=Size(fill=0.75),
+                  material=Material(kind="marble", tile=120.0),
+                  background=Background(kind="noise", tile=120.0))
+    hidden = camouflage(plain.with_(size=Size(fill=0.45), position=(0.2, -0.15)),
+                        texture="leafy", seed=2, tile=120.0, distractors=4)
+    sheet = Image.new("RGB", (2 * RENDER + 6, RENDER), (255, 255, 255))
+    for k, scene in enumerate((plain, hidden)):
+        image = render(mesh, scene).image[..., :3]
+        sheet.paste(Image.fromarray(image), (k * (RENDER + 6), 0))
+    with atomic_path(out) as tmp:
+        sheet.save(tmp, format="PNG")
+    print(f"wrote {out} ({exemplar.id}, from {stimset.path(exemplar.mesh)})")
 
 
 def _family(recipe_name: str, out: Path, title: str, jobs: int | None) -> None:
