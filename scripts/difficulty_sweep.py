@@ -39,7 +39,7 @@ sweeps before ``distinct`` did. It writes ``sweep.csv`` and ``difficulty.png``
 
 A sweep takes about a minute and a half per level and seed on two cores; it is a script, not
 a test.
-Measured on 2026-12-21 (192 novel test images per level over seeds 1 to 6):
+Measured on 2026-12-21 (192 novel test images per level over seeds 1 to 6, 96 over 1 to 3):
 
 - founders 0, 1, 2, 3, 4, 5 (the dial; descendants 0.15), seeds 1 to 6, ``--distinct 0``:
   0.510, 0.844, 0.922, 0.927, 0.938, 0.943 (``docs/data/difficulty-sweep.csv``); level 6,
@@ -47,6 +47,10 @@ Measured on 2026-12-21 (192 novel test images per level over seeds 1 to 6):
 - founders 0 to 5 as the recipe is (``distinct`` 0.05), seeds 1 to 6: 0.573, 0.786, 0.859,
   0.906, 0.938, 0.938, every lineage reaching 24 distinct members per category, nearest
   sibling 0.083 to 0.107 on average, least 0.050 (``docs/data/difficulty-sweep-distinct.csv``).
+- descendants 0.05, 0.1, 0.2, 0.3, 0.6, 1.2 (founders 0.6 apart, distinct 0.05), seeds 1 to 3:
+  1.000, 0.958, 0.938, 0.844, 0.719, 0.688, nearest sibling 0.078 to 0.203 on average
+  (``docs/data/difficulty-sweep-descendants.csv``); at 0.05 seed 3's L holds only 18
+  distinct members and is left out.
 
 Measured on 2026-12-20, before the rest-frame mechanics, and not since (96 novel test images
 per level, seeds 1, 2, 3; first members):
@@ -57,9 +61,6 @@ per level, seeds 1, 2, 3; first members):
 - founders 0, 0.5, 1, 2, 4, 6 with descendants at 0.3 (figure3.toml's): 0.615, 0.875, 0.833,
   0.906, 0.917, 0.844, nearest sibling 0.053 to 0.154; mutating the founders further also
   puts their genotypes where the descendants' mutations change more (faster growth).
-- descendants 0.05, 0.1, 0.2, 0.3, 0.6, 1.2 (founders 0.6 apart): 1.000, 0.979, 0.948, 0.906,
-  0.750, 0.781; nearest sibling 0.026 to 0.195. The founders' own difference keeps it above
-  0.75 however much the descendants vary.
 """
 
 from __future__ import annotations
