@@ -225,10 +225,11 @@ def main(argv: list[str] | None = None) -> int:
         write_text(args.out / "sweep.csv", table.to_csv(index=False, lineterminator="\n"))
     args.out.mkdir(parents=True, exist_ok=True)
     summary = summarise(table)
-    lineages = table["seed"].nunique()
     for level, row in summary.iterrows():
+        short = int(row["short"])
         print(f"{dial} {level:g}: accuracy {row['accuracy']:.3f} over "
-              f"{int(row['test_images'])} novel test images ({lineages} lineages); nearest "
+              f"{int(row['test_images'])} novel test images ({int(row['lineages'])} lineages"
+              f"{f'; {short} fell short' if short else ''}); nearest "
               f"sibling {row['nearest']:.3f} (least {row['least']:.3f})")
     figure(summary, DIALS[dial][1], args.out / "difficulty.png")
     print(args.out / "difficulty.png" if args.replot else
@@ -238,19 +239,24 @@ def main(argv: list[str] | None = None) -> int:
 
 def summarise(table: Any) -> Any:
     """Per level: the accuracy pooled over the seeds' test images (each seed's set has as
-    many), their number, the mean nearest-sibling distance of the two categories and the
-    least of any exemplar (runs that fell short of the recipe's ``distinct`` are left out)."""
-    table = table[table["accuracy"].notna()] if "shortfall" in table else table
+    many), their number, the lineages pooled, the mean nearest-sibling distance of the two
+    categories and the least of any exemplar; runs that fell short of the recipe's
+    ``distinct`` are left out of all of these and counted apart (``short``)."""
+    fell_short = table["accuracy"].isna()  # a shortfall's row holds no measures
+    short = fell_short.groupby(table["level"]).sum()
+    table = table[~fell_short]
     table = table.assign(nearest=(table["nearest_sibling_K"] + table["nearest_sibling_L"]) / 2)
     if "nearest_least_K" in table:  # sweeps before 'distinct' did not record it
         table = table.assign(least=np.minimum(table["nearest_least_K"],
                                               table["nearest_least_L"]))
     else:
         table = table.assign(least=np.nan)
-    return table.groupby("level", sort=True).agg(accuracy=("accuracy", "mean"),
-                                                 test_images=("test_images", "sum"),
-                                                 nearest=("nearest", "mean"),
-                                                 least=("least", "min"))
+    summary = table.groupby("level", sort=True).agg(accuracy=("accuracy", "mean"),
+                                                    test_images=("test_images", "sum"),
+                                                    lineages=("seed", "nunique"),
+                                                    nearest=("nearest", "mean"),
+                                                    least=("least", "min"))
+    return summary.assign(short=short.reindex(summary.index, fill_value=0))
 
 
 def figure(summary: Any, label: str, path: Path) -> None:
