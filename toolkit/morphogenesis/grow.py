@@ -139,13 +139,11 @@ def grow(genotype: Genotype | None = None, *, cycles: int = DEFAULT_CYCLES, rng:
         if on_cycle is not None:
             on_cycle(cycle, tissue)
     before = tissue.vertices
-    clear = mechanics.clearance(before, tissue.faces, topology,
-                                mechanics.local_scale(before, topology))
     tissue = mechanics.relax(tissue, topology, genotype.mechanics, FINAL_RELAXATION,
                              tangential=not genotype.plant.enabled, frame=frame)
     if genotype.mechanics.contact > 0:
         tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact, frame)
-    tissue = tissue.with_(vertices=mechanics.within(before, tissue.vertices, clear, topology,
+    tissue = tissue.with_(vertices=mechanics.within(before, tissue.vertices, topology,
                                                    tissue.faces))
     tissue, topology = division.tidy(tissue, topology, divides=genotype.division.enabled)
     return Embryo(tissue.mesh(), genotype, cycles, tissue.concentration, tissue.material)
@@ -185,7 +183,6 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
     # embryo's other walls at once.
     start = tissue.vertices
     scale = mechanics.local_scale(start, topology)
-    clear = mechanics.clearance(start, tissue.faces, topology, scale)
     push = oriented_growth(tissue, topology, genotype)
     vigour = division.vigour(len(tissue.faces), genotype.division)
     if genotype.death.enabled:
@@ -209,7 +206,7 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
         # Tissue that cannot divide cannot extrude squeezed cells either: keep its walls
         # apart every cycle, not only at the end.
         tissue = mechanics.keep_apart(tissue, topology, genotype.mechanics.contact, frame)
-    tissue = tissue.with_(vertices=mechanics.within(start, tissue.vertices, clear, topology,
+    tissue = tissue.with_(vertices=mechanics.within(start, tissue.vertices, topology,
                                                    tissue.faces))
     if genotype.weathering.enabled:
         tissue = weathering.weather(tissue, topology, genotype.weathering, weathering_seed)

@@ -1,10 +1,10 @@
 """Compiled kernels for the hottest loops of the growth cycle (numba, cached on disk).
 
 Nearest-neighbour queries on a uniform grid of buckets, for the walls that a move must keep
-clear of (:func:`clearance`, :func:`wall_ahead`):
+clear of (:func:`held_back`, :func:`wall_ahead`):
 
-- the ``k`` nearest vertices of every vertex: its two rings of neighbours are the first
-  candidates, and only the buckets that could hold a nearer vertex are searched;
+- the ``k`` nearest vertices of a vertex, among those its step could reach: only the buckets
+  within that reach are searched, and only walls the step could close on count;
 - the vertex nearest a point probed ahead of a vertex, which matters only if it faces that
   vertex: a coarser grid keeps, per bucket, a cone holding its vertices' normals, and a probe
   with no bucket in reach whose cone could face it is answered at once (most are: a smooth
@@ -131,41 +131,39 @@ def _gap(q: float, b: int, lo: float, h: float) -> float:
 
 
 @njit(cache=True)
-def _scan(q0: float, q1: float, q2: float, lo: np.ndarray, shape: np.ndarray, h: float,
-          start: np.ndarray, order: np.ndarray, sorted_points: np.ndarray, skip: np.ndarray,
-          stamp: int, best_d2: np.ndarray, best_j: np.ndarray, count: int) -> int:
-    """Insert into the ``count`` best (ascending ``best_d2``, full) every nearer point whose
-    ``skip`` is not ``stamp``, searching only the buckets that can hold one. Returns the
-    count."""
+def _nearest_within(q0: float, q1: float, q2: float, radius: float, lo: np.ndarray,
+                    shape: np.ndarray, h: float, start: np.ndarray, order: np.ndarray,
+                    sorted_points: np.ndarray, best_d2: np.ndarray, best_j: np.ndarray) -> int:
+    """The ``len(best_d2)`` points nearest ``q`` among those within ``radius`` of it (and
+    perhaps a few just beyond, within rounding), ascending (ties: lower index); returns how
+    many there are. Every point within ``radius`` is a candidate, so each one found is among
+    the nearest of all points exactly when it is among these."""
     k = best_d2.shape[0]
-    worst = best_d2[k - 1]
-    bound = np.sqrt(worst) * (1.0 + _SLACK) + _SLACK * h
+    count = 0
+    bound = radius * (1.0 + _SLACK) + _SLACK * h
+    bound_d2 = bound * bound
     l0, h0 = _box(q0, bound, lo[0], h, shape[0])
     l1, h1 = _box(q1, bound, lo[1], h, shape[1])
     l2, h2 = _box(q2, bound, lo[2], h, shape[2])
-    slack_d2 = _SLACK * h * h
     for b0 in range(l0, h0 + 1):
         g0 = _gap(q0, b0, lo[0], h)
         for b1 in range(l1, h1 + 1):
             g1 = _gap(q1, b1, lo[1], h)
             g01 = g0 * g0 + g1 * g1
-            if g01 > worst * (1.0 + _SLACK) + slack_d2:
+            if g01 > bound_d2:
                 continue
             row = (b0 * shape[1] + b1) * shape[2]
             for b2 in range(l2, h2 + 1):
                 g2 = _gap(q2, b2, lo[2], h)
-                if g01 + g2 * g2 > worst * (1.0 + _SLACK) + slack_d2:
+                if g01 + g2 * g2 > bound_d2:
                     continue
                 for s in range(start[row + b2], start[row + b2 + 1]):
                     d0 = sorted_points[s, 0] - q0
                     d1 = sorted_points[s, 1] - q1
                     d2 = sorted_points[s, 2] - q2
                     dd = d0 * d0 + d1 * d1 + d2 * d2
-                    if dd <= worst:
-                        j = order[s]
-                        if skip[j] != stamp:
-                            count = _insert(dd, j, best_d2, best_j, count)
-                            worst = best_d2[k - 1]
+                    if dd <= bound_d2 and (count < k or dd <= best_d2[k - 1]):
+                        count = _insert(dd, order[s], best_d2, best_j, count)
     return count
 
 
@@ -399,19 +397,25 @@ def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
 
 
 @njit(cache=True)
-def clearance(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
-              adj_indptr: np.ndarray, adj_indices: np.ndarray, k: int, probe: float,
-              size: float, share: float, corner_slack: float
-              ) -> tuple[np.ndarray, np.ndarray]:
-    """Directions (n, c + 2, 3) toward, and limits (n, c + 2) of moves toward, each vertex's
-    nearby walls (see :func:`toolkit.morphogenesis.mechanics.clearance`).
+def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
+              adj_indptr: np.ndarray, adj_indices: np.ndarray, step: np.ndarray, k: int,
+              probe: float, size: float, share: float, corner_slack: float
+              ) -> tuple[np.ndarray, bool]:
+    """The share (n,) of its ``step`` that each vertex may take toward the nearby walls it
+    would close on too far, and whether any would (see
+    :func:`toolkit.morphogenesis.mechanics.within`).
 
-    The first ``c`` slots hold those of the ``k`` nearest vertices (ties: lower index) that
-    lie outside the vertex's two rings of neighbours; the ``k`` nearest that lie within them
-    would be unlimited, so they are left out, and so ``c`` is at most ``k`` (at least 1;
-    unused slots are unlimited, ``inf``). The last two slots are the walls faced ahead along
-    the normal and behind it, within ``probe`` times the vertex's ``scale``. A limit is
-    ``share`` of the gap less ``corner_slack`` times the scale.
+    A vertex's walls are those of its ``k`` nearest vertices (ties: lower index) that lie
+    outside its two rings of neighbours, and the walls it faces ahead along its normal and
+    behind it, within ``probe`` times its ``scale``. It may move toward each by ``share`` of
+    the gap less ``corner_slack`` times its scale; a step that goes further toward one is
+    shortened to that (the tightest wall sets the share, 1 where none binds).
+
+    Only walls that the step could close on are looked for: one further than the whole step
+    allows, or one behind the step, cannot bind. So the search for the nearest is bounded by
+    the step's length, and only the probe the step goes toward is made (the probe of a step
+    into the surface cannot find a wall close enough if no vertex near enough faces it). The
+    shares are those that every wall, looked for in full, would give, to the last bit.
     """
     n = vertices.shape[0]
     grid = build_grid(vertices, size, 4 * n + 64)
@@ -420,86 +424,70 @@ def clearance(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
     for i in range(n):
         mean_scale += scale[i] / n
     coarse, axis, below, screen = _screen(vertices, normals, max(size, probe * mean_scale))
-    # Filled only where used; the slots a vertex leaves unused are set when packing below.
-    directions = np.empty((n, k, 3))
-    limits = np.empty((n, k + 2))
-    used = np.empty(n, dtype=np.int64)
+    c_lo, c_shape, c_h, c_start, c_order, c_points = coarse
+    factor = np.ones(n)
+    held = False
     mark = np.full(n, -1, dtype=np.int64)
     best_d2 = np.empty(k)
     best_j = np.empty(k, dtype=np.int64)
-    widest = 1
+    # Rounding: a computed toward is at most this share over the step's computed length.
+    room = 1.0 + 1e-9
     # Vertices in bucket order: neighbouring queries read the same buckets.
     for i in order:
+        s0, s1, s2 = step[i, 0], step[i, 1], step[i, 2]
+        length = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+        if not length > 0.0:
+            continue  # no move (or not a number: no toward exceeds a limit)
         v0, v1, v2 = vertices[i, 0], vertices[i, 1], vertices[i, 2]
-        # The vertex and its two rings of neighbours are its own sheet, not a wall. They are
-        # the first candidates for the k nearest (usually more than k of them); the buckets
-        # then supply any other vertex nearer than the k-th.
-        count = 0
-        for s in range(-1, adj_indptr[i + 1] - adj_indptr[i]):
-            a = i if s < 0 else adj_indices[adj_indptr[i] + s]
-            for t in range(-1, adj_indptr[a + 1] - adj_indptr[a]):
-                b = a if t < 0 else adj_indices[adj_indptr[a] + t]
-                if mark[b] != i:
-                    mark[b] = i
-                    e0 = vertices[b, 0] - v0
-                    e1 = vertices[b, 1] - v1
-                    e2 = vertices[b, 2] - v2
-                    count = _insert(e0 * e0 + e1 * e1 + e2 * e2, b, best_d2, best_j, count)
-        if count < k:
-            _scan_all(v0, v1, v2, sorted_points, order, best_d2, best_j)
-        else:
-            _scan(v0, v1, v2, lo, shape, h, start, order, sorted_points, mark, i, best_d2,
-                  best_j, count)
-        c = 0
-        for slot in range(k):
-            j = best_j[slot]
-            if mark[j] == i:
-                continue
-            dist = np.sqrt(best_d2[slot])
-            for a in range(3):
-                directions[i, c, a] = (vertices[j, a] - vertices[i, a]) / max(dist, 1e-300)
-            limits[i, c] = share * max(dist - corner_slack * scale[i], 0.0)
-            c += 1
-        used[i] = c
-        widest = max(widest, c)
-        reach = probe * scale[i]
+        slack = corner_slack * scale[i]
+        # A wall binds only if the step closes more than its limit: nearer than this.
+        reach = (length * room / share + slack) * room
+        count = _nearest_within(v0, v1, v2, reach, lo, shape, h, start, order, sorted_points,
+                                best_d2, best_j)
+        if count > 1:  # the vertex itself is always one
+            # The vertex and its two rings of neighbours are its own sheet, not a wall.
+            for r in range(-1, adj_indptr[i + 1] - adj_indptr[i]):
+                a = i if r < 0 else adj_indices[adj_indptr[i] + r]
+                mark[a] = i
+                for t in range(adj_indptr[a], adj_indptr[a + 1]):
+                    mark[adj_indices[t]] = i
+            for slot in range(count):
+                j = best_j[slot]
+                if mark[j] == i:
+                    continue
+                dist = np.sqrt(best_d2[slot])
+                d0 = (vertices[j, 0] - v0) / max(dist, 1e-300)
+                d1 = (vertices[j, 1] - v1) / max(dist, 1e-300)
+                d2 = (vertices[j, 2] - v2) / max(dist, 1e-300)
+                toward = (d0 * s0 + d2 * s2) + d1 * s1  # as np.einsum sums three terms
+                limit = share * max(dist - slack, 0.0)
+                if toward > limit:
+                    factor[i] = min(factor[i], limit / toward)
+                    held = True
+        far = probe * scale[i]
         for side in range(2):
             sign = 1.0 if side == 0 else -1.0
-            gap = _ahead(vertices, normals, i, sign, reach, grid, coarse, axis, below, screen)
-            limits[i, k + side] = share * max(gap - corner_slack * scale[i], 0.0)
-    out_directions = np.empty((n, widest + 2, 3))
-    out_limits = np.empty((n, widest + 2))
-    for i in range(n):
-        for c in range(widest):
-            if c < used[i]:
-                out_limits[i, c] = limits[i, c]
-                for a in range(3):
-                    out_directions[i, c, a] = directions[i, c, a]
-            else:
-                out_limits[i, c] = np.inf
-                for a in range(3):
-                    out_directions[i, c, a] = 0.0
-        for side in range(2):
-            sign = 1.0 if side == 0 else -1.0
-            out_limits[i, widest + side] = limits[i, k + side]
-            for a in range(3):
-                out_directions[i, widest + side, a] = sign * normals[i, a]
-    return out_directions, out_limits
-
-
-@njit(cache=True)
-def _scan_all(q0: float, q1: float, q2: float, sorted_points: np.ndarray, order: np.ndarray,
-              best_d2: np.ndarray, best_j: np.ndarray) -> int:
-    """The ``len(best_d2)`` points nearest ``q``, from all points (for meshes so small that a
-    vertex's two rings hold fewer than ``k``)."""
-    count = 0
-    for s in range(order.shape[0]):
-        d0 = sorted_points[s, 0] - q0
-        d1 = sorted_points[s, 1] - q1
-        d2 = sorted_points[s, 2] - q2
-        count = _insert(d0 * d0 + d1 * d1 + d2 * d2, order[s], best_d2, best_j, count)
-    return count
-
+            n0, n1, n2 = sign * normals[i, 0], sign * normals[i, 1], sign * normals[i, 2]
+            toward = (n0 * s0 + n2 * s2) + n1 * s1
+            if not toward > 0.0:
+                continue  # moving away from whatever lies this side
+            if screen:
+                # A wall found this side binds only if nearer than this along the normal;
+                # the vertex nearest the probe lies within ``far`` of it, so a wall that near
+                # lies within sqrt(2 far near) of the vertex: if none there faces it, none
+                # binds.
+                near = (toward * room / share + slack) * room
+                if near < 0.5 * far and not _may_face(
+                        v0, v1, v2, np.sqrt(2.0 * far * near) * room, normals[i, 0],
+                        normals[i, 1], normals[i, 2], vertices, normals, c_lo, c_shape, c_h,
+                        c_start, c_order, c_points, axis, below):
+                    continue
+            gap = _ahead(vertices, normals, i, sign, far, grid, coarse, axis, below, screen)
+            limit = share * max(gap - slack, 0.0)
+            if toward > limit:
+                factor[i] = min(factor[i], limit / toward)
+                held = True
+    return factor, held
 
 
 @njit(cache=True)

@@ -299,72 +299,40 @@ together close at most 0.8 of it, so two parts of the surface cannot pass throug
 (a point of a triangle moves no further than the furthest of its corners)."""
 
 
-@dataclass(frozen=True)
-class Clearance:
-    """How far each vertex may move toward each nearby wall this cycle.
-
-    Vertex ``i`` may move at most ``limits[i, c]`` along ``directions[i, c]`` (toward wall
-    ``c``); moves along a wall, such as a limb's flanks as the limb extends, are free. The
-    order of the slots carries no meaning.
-
-    Attributes
-    ----------
-    directions : (n, c, 3) float64
-        Unit directions toward nearby walls.
-    limits : (n, c) float64
-        How far a vertex may move along each (``inf`` for unused slots).
-    """
-
-    directions: np.ndarray
-    limits: np.ndarray
-
-
-def clearance(vertices: np.ndarray, faces: np.ndarray, topology: Topology, scale: np.ndarray,
-              k: int = 12, probe: float = 5.0) -> Clearance:
-    """The walls near each vertex, and how far the vertex may move toward each this cycle.
-
-    The walls are the vertices among the ``k`` nearest that lie outside the vertex's two
-    rings of neighbours, and the facing walls straight ahead of it and behind it
-    (:func:`wall_ahead`, within ``probe`` cell sizes). A vertex may close :data:`CLEARANCE`
-    of the gap to each, less the most by which a triangle of that wall can come closer than
-    its corners (:data:`CORNER_SLACK` cell sizes).
-
-    The neighbours are found on a grid of buckets (:mod:`toolkit.morphogenesis.kernels`),
-    exactly as a k-d tree finds them.
-    """
-    from toolkit.morphogenesis import kernels  # numba loads with the first embryo, not before
-
-    k = min(k, len(vertices))
-    normals = vertex_normals(face_cross(vertices, faces), topology.incidence)
-    a = topology.adjacency
-    directions, limits = kernels.clearance(
-        np.ascontiguousarray(vertices, dtype=np.float64), normals,
-        np.ascontiguousarray(scale, dtype=np.float64), a.indptr.astype(np.int64),
-        a.indices.astype(np.int64), k, probe, BUCKETS * float(scale.mean()), CLEARANCE,
-        CORNER_SLACK)
-    return Clearance(directions, limits)
-
-
-def within(start: np.ndarray, end: np.ndarray, clear: Clearance, topology: Topology,
-           faces: np.ndarray) -> np.ndarray:
+def within(start: np.ndarray, end: np.ndarray, topology: Topology, faces: np.ndarray,
+           k: int = 12, probe: float = 5.0) -> np.ndarray:
     """``end``, with each vertex's move from ``start`` shortened to keep the surface sound.
 
-    Moves toward a nearby wall are shortened to respect ``clear``, by a factor that varies
-    smoothly over the surface (the tightest factor within two rings, averaged over each
-    ring: never more than a vertex's own), so a region held back near a wall stays smooth
-    instead of crumpling, and no triangle moves further than its tightest corner allows.
+    First, clearance: a vertex may close :data:`CLEARANCE` of the gap to each nearby wall,
+    less the most by which a triangle of that wall can come closer than its corners
+    (:data:`CORNER_SLACK` cell sizes). Its walls are the vertices among its ``k`` nearest
+    that lie outside its two rings of neighbours, and the facing walls straight ahead of it
+    and behind it within ``probe`` cell sizes (:func:`wall_ahead`), all as they stood at
+    ``start``; moves along a wall, such as a limb's flanks as the limb extends, are free.
+    Moves toward a wall are shortened to respect it, by a factor that varies smoothly over
+    the surface (the tightest factor within two rings, averaged over each ring: never more
+    than a vertex's own), so a region held back near a wall stays smooth instead of
+    crumpling, and no triangle moves further than its tightest corner allows. The walls
+    are found on a grid of buckets (:func:`toolkit.morphogenesis.kernels.held_back`),
+    exactly as a k-d tree finds them, and only where the move could reach them.
+
     Then no cell may turn over or fold onto its neighbour: the moves of the corners of any
     cell that turns by more than :data:`TURN` degrees, or of two cells whose fold closes past
     :data:`FOLD` degrees, are halved until none does (and dropped if that does not suffice).
     Last, no cell may cross another (:func:`~toolkit.morphogenesis.crossings.uncrossed`).
     """
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo, not before
+
     step = end - start
-    toward = np.einsum("ncj,nj->nc", clear.directions, step)
-    over = toward > clear.limits
-    factor = np.ones(len(start))
-    if over.any():
-        factor = np.where(over, clear.limits / np.where(over, toward, 1.0), 1.0).min(axis=1)
-        a = topology.adjacency
+    scale = local_scale(start, topology)
+    normals = vertex_normals(face_cross(start, faces), topology.incidence)
+    a = topology.adjacency
+    factor, near_wall = kernels.held_back(
+        np.ascontiguousarray(start, dtype=np.float64), normals,
+        np.ascontiguousarray(scale, dtype=np.float64), a.indptr.astype(np.int64),
+        a.indices.astype(np.int64), np.ascontiguousarray(step, dtype=np.float64),
+        min(k, len(start)), probe, BUCKETS * float(scale.mean()), CLEARANCE, CORNER_SLACK)
+    if near_wall:
         for _ in range(2):
             factor = np.minimum(factor, np.minimum.reduceat(factor[a.indices], a.indptr[:-1]))
         factor = a @ factor / topology.degree
