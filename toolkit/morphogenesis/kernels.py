@@ -133,13 +133,17 @@ def _gap(q: float, b: int, lo: float, h: float) -> float:
 @njit(cache=True)
 def _nearest_within(q0: float, q1: float, q2: float, radius: float, lo: np.ndarray,
                     shape: np.ndarray, h: float, start: np.ndarray, order: np.ndarray,
-                    sorted_points: np.ndarray, best_d2: np.ndarray, best_j: np.ndarray) -> int:
-    """The ``len(best_d2)`` points nearest ``q`` among those within ``radius`` of it (and
-    perhaps a few just beyond, within rounding), ascending (ties: lower index); returns how
-    many there are. Every point within ``radius`` is a candidate, so each one found is among
-    the nearest of all points exactly when it is among these."""
+                    sorted_points: np.ndarray, skip: np.ndarray, stamp: int,
+                    best_d2: np.ndarray, best_j: np.ndarray, count: int) -> int:
+    """Insert into the ``count`` best so far (ascending ``best_d2``, ties: lower index) every
+    point within ``radius`` of ``q`` (and perhaps a few just beyond, within rounding) whose
+    ``skip`` is not ``stamp`` (those are in already), keeping the ``len(best_d2)`` nearest;
+    returns how many there are. With the best full, no point beyond the furthest of them is
+    looked for. Every point within ``radius`` is a candidate, so each one found is among the
+    nearest of all points exactly when it is among these."""
     k = best_d2.shape[0]
-    count = 0
+    if count == k:
+        radius = min(radius, np.sqrt(best_d2[k - 1]))
     bound = radius * (1.0 + _SLACK) + _SLACK * h
     bound_d2 = bound * bound
     l0, h0 = _box(q0, bound, lo[0], h, shape[0])
@@ -163,7 +167,9 @@ def _nearest_within(q0: float, q1: float, q2: float, radius: float, lo: np.ndarr
                     d2 = sorted_points[s, 2] - q2
                     dd = d0 * d0 + d1 * d1 + d2 * d2
                     if dd <= bound_d2 and (count < k or dd <= best_d2[k - 1]):
-                        count = _insert(dd, order[s], best_d2, best_j, count)
+                        j = order[s]
+                        if skip[j] != stamp:
+                            count = _insert(dd, j, best_d2, best_j, count)
     return count
 
 
@@ -396,6 +402,33 @@ def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
     return hit[:count], along[:count]
 
 
+RINGS = 2.0
+"""Reach (in cell sizes) of a step's search beyond which a vertex's two rings of neighbours
+bound the search for its nearest better than the step does (speed only, not results)."""
+
+
+@njit(cache=True)
+def _two_rings(i: int, vertices: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.ndarray,
+               mark: np.ndarray, best_d2: np.ndarray, best_j: np.ndarray) -> int:
+    """Mark vertex ``i`` and its two rings of neighbours with ``i`` in ``mark``, and insert
+    each into the (empty) best list ``best_d2``, ``best_j`` (no room: none); returns its
+    count."""
+    count = 0
+    v0, v1, v2 = vertices[i, 0], vertices[i, 1], vertices[i, 2]
+    for r in range(-1, adj_indptr[i + 1] - adj_indptr[i]):
+        a = i if r < 0 else adj_indices[adj_indptr[i] + r]
+        for t in range(-1, adj_indptr[a + 1] - adj_indptr[a]):
+            b = a if t < 0 else adj_indices[adj_indptr[a] + t]
+            if mark[b] != i:
+                mark[b] = i
+                if best_d2.shape[0]:
+                    e0 = vertices[b, 0] - v0
+                    e1 = vertices[b, 1] - v1
+                    e2 = vertices[b, 2] - v2
+                    count = _insert(e0 * e0 + e1 * e1 + e2 * e2, b, best_d2, best_j, count)
+    return count
+
+
 @njit(cache=True)
 def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
               adj_indptr: np.ndarray, adj_indices: np.ndarray, step: np.ndarray, k: int,
@@ -442,15 +475,19 @@ def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
         slack = corner_slack * scale[i]
         # A wall binds only if the step closes more than its limit: nearer than this.
         reach = (length * room / share + slack) * room
+        # The vertex and its two rings of neighbours are its own sheet, not a wall. For a
+        # long step they are the first candidates (usually more than k of them), and bound
+        # the search better than the step does.
+        count = 0
+        rings = reach > RINGS * scale[i]
+        if rings:
+            count = _two_rings(i, vertices, adj_indptr, adj_indices, mark, best_d2, best_j)
         count = _nearest_within(v0, v1, v2, reach, lo, shape, h, start, order, sorted_points,
-                                best_d2, best_j)
+                                mark, i, best_d2, best_j, count)
         if count > 1:  # the vertex itself is always one
-            # The vertex and its two rings of neighbours are its own sheet, not a wall.
-            for r in range(-1, adj_indptr[i + 1] - adj_indptr[i]):
-                a = i if r < 0 else adj_indices[adj_indptr[i] + r]
-                mark[a] = i
-                for t in range(adj_indptr[a], adj_indptr[a + 1]):
-                    mark[adj_indices[t]] = i
+            if not rings:
+                _two_rings(i, vertices, adj_indptr, adj_indices, mark, best_d2[:0],
+                           best_j[:0])
             for slot in range(count):
                 j = best_j[slot]
                 if mark[j] == i:
