@@ -962,14 +962,31 @@ def flux_laplacian(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray,
 
 @njit(cache=True)
 def _matvec(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, x: np.ndarray,
-            out: np.ndarray) -> None:
+            out: np.ndarray, four: bool) -> None:
     """``out = A @ x`` for a CSR matrix, each row summed in stored order from zero, as
-    SciPy's product sums it."""
+    SciPy's product sums it. With ``four``, every row holds four entries (the flux
+    Laplacian's), and the loop over them is unrolled (the same sums, in half the time)."""
+    if four:
+        for i in range(indptr.shape[0] - 1):
+            s = 4 * i
+            total = 0.0
+            total += data[s] * x[indices[s]]
+            total += data[s + 1] * x[indices[s + 1]]
+            total += data[s + 2] * x[indices[s + 2]]
+            total += data[s + 3] * x[indices[s + 3]]
+            out[i] = total
+        return
     for i in range(indptr.shape[0] - 1):
         total = 0.0
         for s in range(indptr[i], indptr[i + 1]):
             total += data[s] * x[indices[s]]
         out[i] = total
+
+
+@njit(cache=True)
+def _rows_of_four(indptr: np.ndarray) -> bool:
+    """Whether every row of a CSR matrix holds exactly four entries."""
+    return bool(np.all(np.diff(indptr) == 4))
 
 
 @njit(cache=True)
@@ -980,9 +997,10 @@ def conjugate_gradient(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray
     ``r . r <= stop_factor * rhs . rhs`` (see
     :func:`toolkit.morphogenesis.morphogens.conjugate_gradient`)."""
     m = rhs.shape[0]
+    four = _rows_of_four(indptr)
     x = x0.copy()
     q = np.empty(m)
-    _matvec(indptr, indices, data, x, q)
+    _matvec(indptr, indices, data, x, q, four)
     r = np.empty(m)
     for i in range(m):
         r[i] = rhs[i] - q[i]
@@ -997,7 +1015,7 @@ def conjugate_gradient(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray
     for _ in range(max_iter):
         if _dot(r, r) <= stop or rz == 0.0:
             break
-        _matvec(indptr, indices, data, p, q)
+        _matvec(indptr, indices, data, p, q, four)
         alpha = rz / _dot(p, q)
         for i in range(m):
             x[i] += alpha * p[i]
