@@ -51,16 +51,18 @@ Measured on 2026-12-21 (192 novel test images per level over seeds 1 to 6, 96 ov
   1.000, 0.958, 0.938, 0.844, 0.719, 0.688, nearest sibling 0.078 to 0.203 on average
   (``docs/data/difficulty-sweep-descendants.csv``); at 0.05 seed 3's L holds only 18
   distinct members and is left out.
+- sources 0, 0.25, 0.5, 1, 2, 6 with descendants at 0.3 (distinct 0.05), seeds 1 to 3:
+  0.594, 0.802, 0.677, 0.750, 0.812, 0.896, nearest sibling 0.099 to 0.137 on average
+  (``docs/data/difficulty-sweep-sources.csv``). Founders whose sources alone differ still
+  give categories that widen as they part (stronger sources grow more, and so vary more);
+  the dial dips at 0.5, as it did on 2026-12-20 with first members (0.792, then 0.750).
+- founders 0, 0.5, 1, 2, 4, 6 with descendants at 0.3 (figure3.toml's; distinct 0.05),
+  seeds 1 to 3: 0.594, 0.802, 0.812, 0.844, 0.906, 0.844, nearest sibling 0.089 to 0.151
+  (``docs/data/difficulty-sweep-founders-descendants-0.3.csv``); mutating the founders
+  further also puts their genotypes where the descendants' mutations change more (faster
+  growth), and the dial turns back at 6, as it did on 2026-12-20 (0.917, then 0.844).
 
-Measured on 2026-12-20, before the rest-frame mechanics, and not since (96 novel test images
-per level, seeds 1, 2, 3; first members):
-
-- sources 0, 0.25, 0.5, 1, 2, 6 with descendants at 0.3: 0.615, 0.792, 0.750, 0.802, 0.844,
-  0.917. Founders whose sources alone differ still give categories that widen as they part
-  (nearest sibling 0.053 to 0.138): stronger sources grow more, and so vary more.
-- founders 0, 0.5, 1, 2, 4, 6 with descendants at 0.3 (figure3.toml's): 0.615, 0.875, 0.833,
-  0.906, 0.917, 0.844, nearest sibling 0.053 to 0.154; mutating the founders further also
-  puts their genotypes where the descendants' mutations change more (faster growth).
+Every lineage of the last two sweeps reached its distinct members.
 """
 
 from __future__ import annotations
