@@ -109,3 +109,20 @@ def test_steps_are_held_back_as_every_wall_would_hold_them(shape):
         # Both kinds of wall held steps back, so both searches were put to the test.
         assert by_probe.sum() > 10, by_probe.sum()
         assert k < 12 or by_nearest.sum() > 10, by_nearest.sum()
+
+
+def test_a_facing_wall_off_the_probes_axis_holds_a_step_back():
+    # The wall's vertex lies 0.3 ahead of the moving vertex but 1.6 to the side, still nearer
+    # the probe point 5 ahead than the vertex itself: the probe finds it, and it is closer
+    # than the corner slack, so any step toward it is held back entirely.
+    v = np.array([[0.0, 0.0, 0.0], [1.6, 0.0, 0.3]])
+    normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+    scale = np.ones(2)
+    step = np.array([[0.0, 0.0, 0.01], [0.0, 0.0, 0.0]])
+    adjacency = sp.csr_matrix((2, 2))
+    want = _every_wall(v, normals, scale, adjacency, step, 2)[0]
+    share, held = kernels.held_back(v, normals, scale, adjacency.indptr.astype(np.int64),
+                                    adjacency.indices.astype(np.int64), step, 2, PROBE,
+                                    BUCKETS, CLEARANCE, CORNER_SLACK)
+    np.testing.assert_array_equal(share, want)
+    assert held and share[0] == 0.0 and share[1] == 1.0
