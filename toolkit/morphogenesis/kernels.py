@@ -429,6 +429,19 @@ def _two_rings(i: int, vertices: np.ndarray, adj_indptr: np.ndarray, adj_indices
     return count
 
 
+_ROOM = 1.0 + 1e-9
+"""Rounding room of :func:`held_back`'s bounds: a computed ``toward`` is at most this share
+over the step's computed length, and a computed limit this share under the exact one."""
+
+
+@njit(cache=True)
+def _binding(move: float, share: float, slack: float) -> float:
+    """How near a wall must be (a little further, for rounding) for a move of ``move`` toward
+    it to close more than its limit, ``share`` of the gap less ``slack``: no further wall can
+    hold it back."""
+    return (move * _ROOM / share + slack) * _ROOM
+
+
 @njit(cache=True)
 def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
               adj_indptr: np.ndarray, adj_indices: np.ndarray, step: np.ndarray, k: int,
@@ -463,8 +476,6 @@ def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
     mark = np.full(n, -1, dtype=np.int64)
     best_d2 = np.empty(k)
     best_j = np.empty(k, dtype=np.int64)
-    # Rounding: a computed toward is at most this share over the step's computed length.
-    room = 1.0 + 1e-9
     # Vertices in bucket order: neighbouring queries read the same buckets.
     for i in order:
         s0, s1, s2 = step[i, 0], step[i, 1], step[i, 2]
@@ -473,8 +484,7 @@ def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
             continue  # no move (or not a number: no toward exceeds a limit)
         v0, v1, v2 = vertices[i, 0], vertices[i, 1], vertices[i, 2]
         slack = corner_slack * scale[i]
-        # A wall binds only if the step closes more than its limit: nearer than this.
-        reach = (length * room / share + slack) * room
+        reach = _binding(length, share, slack)
         # The vertex and its two rings of neighbours are its own sheet, not a wall. For a
         # long step they are the first candidates (usually more than k of them), and bound
         # the search better than the step does.
@@ -513,9 +523,9 @@ def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
                 # the vertex nearest the probe lies within ``far`` of it, so a wall that near
                 # lies within sqrt(2 far near) of the vertex: if none there faces it, none
                 # binds.
-                near = (toward * room / share + slack) * room
+                near = _binding(toward, share, slack)
                 if near < 0.5 * far and not _may_face(
-                        v0, v1, v2, np.sqrt(2.0 * far * near) * room, normals[i, 0],
+                        v0, v1, v2, np.sqrt(2.0 * far * near) * _ROOM, normals[i, 0],
                         normals[i, 1], normals[i, 2], vertices, normals, c_lo, c_shape, c_h,
                         c_start, c_order, c_points, axis, below):
                     continue
