@@ -32,11 +32,51 @@ def test_the_same_pairs_as_the_mesh_check_audits_by(embryo):
                            embryo.faces))
     counts = []
     for mesh in meshes:
+        audited = _as_set(self_intersections(mesh))
         found = crossing_pairs(mesh.vertices, mesh.faces)
-        assert _as_set(found) == _as_set(self_intersections(mesh))
+        assert _as_set(found) == audited
+        # With the topology, pairs around fans that are graphs go untested: the same pairs.
+        topology = Topology.of(mesh.faces, len(mesh.vertices))
+        assert _as_set(crossing_pairs(mesh.vertices, mesh.faces, topology=topology)) == audited
         counts.append(len(found))
     assert counts[:3] == [counts[0], 0, 0] and counts[0] > 0
     assert counts[-1] > 100
+
+
+def _bipyramid(ring: np.ndarray, height: float) -> Mesh:
+    """Two cones on the closed polygon ``ring`` (k, 3): apexes at +-``height`` on z, their
+    cells wound outward if the ring turns anticlockwise seen from +z."""
+    k = len(ring)
+    v = np.vstack([ring, [[0.0, 0.0, height], [0.0, 0.0, -height]]])
+    top = [[k, i, (i + 1) % k] for i in range(k)]
+    bottom = [[k + 1, (i + 1) % k, i] for i in range(k)]
+    return Mesh(v, np.array(top + bottom, dtype=np.int64))
+
+
+def test_a_fan_is_a_graph_only_if_it_winds_once_with_every_cell_facing_its_axis():
+    from toolkit.morphogenesis.kernels import _graph_fans
+
+    turn = np.linspace(0.0, 2 * np.pi, 7)[:-1]
+    radius = 1.0 + 0.3 * np.cos(3 * turn)
+    hexagon = np.stack([radius * np.cos(turn), radius * np.sin(turn), 0.1 * np.sin(turn)], 1)
+    flat = _bipyramid(hexagon, 0.6)
+    fans = _graph_fans(flat.vertices, flat.faces)
+    assert fans[-2:].all()                          # both apexes
+    assert crossing_pairs(flat.vertices, flat.faces).shape == (0, 2)
+    # A spike: its cells lean almost across its axis (by 89 degrees), and though its fan
+    # is a graph, it is too near not being one to be taken for one.
+    spike = _bipyramid(np.stack([np.cos(turn), np.sin(turn), np.zeros(6)], 1), 40.0)
+    assert not _graph_fans(spike.vertices, spike.faces)[-2:].any()
+    # A ring that goes round twice (a pentagram, up and down): each apex's cells face its
+    # axis, but their wedges cover the plane twice, and the cones pass through each other.
+    star = np.linspace(0.0, 4 * np.pi, 6)[:-1]
+    twice = _bipyramid(np.stack([np.cos(star), np.sin(star),
+                                 [0.0, 0.2, -0.1, 0.15, -0.2]], 1), 0.5)
+    assert not _graph_fans(twice.vertices, twice.faces)[-2:].any()
+    audited = _as_set(self_intersections(twice))
+    topology = Topology.of(twice.faces, len(twice.vertices))
+    assert len(audited) > 0
+    assert _as_set(crossing_pairs(twice.vertices, twice.faces, topology=topology)) == audited
 
 
 def test_a_cell_folded_onto_its_neighbour_counts():

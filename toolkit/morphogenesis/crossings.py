@@ -24,7 +24,8 @@ up the step's moves entirely."""
 
 
 def crossing_pairs(vertices: np.ndarray, faces: np.ndarray,
-                   changed: np.ndarray | None = None) -> np.ndarray:
+                   changed: np.ndarray | None = None, topology: Topology | None = None
+                   ) -> np.ndarray:
     """(k, 2) pairs of faces that cross each other, at least one of each pair in ``changed``.
 
     The test is :func:`toolkit.meshcheck.self_intersections`'s: two triangles sharing no
@@ -39,6 +40,11 @@ def crossing_pairs(vertices: np.ndarray, faces: np.ndarray,
     changed : (m,) bool, optional
         Faces that moved or are new; pairs of two unchanged faces are not tested (they were
         tested before). All faces when omitted.
+    topology : Topology, optional
+        The faces' connectivity, the proof that they are closed and consistently wound. With
+        it, cells that meet at a vertex whose fan is the graph of a function over a plane are
+        not tested against each other: such cells cannot cross (see
+        ``kernels._graph_fans``), and on a smooth surface they are most of the pairs.
     """
     m = len(faces)
     if changed is None:
@@ -49,7 +55,8 @@ def crossing_pairs(vertices: np.ndarray, faces: np.ndarray,
 
     return kernels.crossing_pairs(np.ascontiguousarray(vertices, dtype=np.float64),
                                   np.ascontiguousarray(faces, dtype=np.int64),
-                                  np.ascontiguousarray(changed, dtype=np.bool_))
+                                  np.ascontiguousarray(changed, dtype=np.bool_),
+                                  topology is not None)
 
 
 def uncrossed(start: np.ndarray, end: np.ndarray, faces: np.ndarray, topology: Topology
@@ -75,11 +82,12 @@ def uncrossed(start: np.ndarray, end: np.ndarray, faces: np.ndarray, topology: T
     before: set[tuple[int, int]] | None = None
     factor = np.ones(len(start))
     moved = end
-    pairs = crossing_pairs(moved, faces, changed)
+    pairs = crossing_pairs(moved, faces, changed, topology)
     for attempt in range(ATTEMPTS + 1):
         turned = np.flatnonzero(np.einsum("ij,ij->i", normals, face_cross(moved, faces)) <= 0)
         if len(pairs) and before is None:
-            before = {tuple(p) for p in crossing_pairs(start, faces, changed).tolist()}
+            before = {tuple(p) for p in crossing_pairs(start, faces, changed,
+                                                           topology).tolist()}
         new = [p for p in pairs.tolist() if tuple(p) not in (before or ())]
         if not new and not len(turned):
             # The last resort: a body that would pass through its own centre in one step
@@ -100,7 +108,7 @@ def uncrossed(start: np.ndarray, end: np.ndarray, faces: np.ndarray, topology: T
         again[moving[held[moving] > 0]] = True
         retest = again[faces].any(axis=1)
         kept = pairs[~(retest[pairs[:, 0]] | retest[pairs[:, 1]])]
-        pairs = np.concatenate([kept, crossing_pairs(moved, faces, retest)])
+        pairs = np.concatenate([kept, crossing_pairs(moved, faces, retest, topology)])
     return start.copy()
 
 

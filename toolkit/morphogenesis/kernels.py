@@ -680,11 +680,22 @@ changed ones over it: the same pairs, without a grid of the whole surface for a 
 swapped or collapsed cells."""
 
 
+FAN_LEAN = 0.25
+"""A vertex's fan is a graph (:func:`_graph_fans`) only if every cell's normal has at least
+this cosine with the fan's axis (leans less than 75.5 degrees from it)."""
+
+FAN_THINNEST = 1e-6
+"""... and every cell's corner at the vertex has a squared sine at least this (an angle of
+at least 0.06 degrees), so that no sign below is a rounding error."""
+
+
 @njit(cache=True)
-def crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray) -> np.ndarray:
+def crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray, closed: bool
+                   ) -> np.ndarray:
     """(k, 2) pairs of faces (low, high) that cross, at least one of each ``changed``; see
     :func:`toolkit.morphogenesis.crossings.crossing_pairs`. The pairs come in no particular
-    order."""
+    order. ``closed``: the faces are closed, 2-manifold at their edges and consistently
+    wound, so a pair that shares a vertex whose fan is a graph need not be tested."""
     m = f.shape[0]
     lo = np.empty((m, 3))
     hi = np.empty((m, 3))
@@ -695,13 +706,89 @@ def crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray) -> np.ndar
             hi[t, a] = max(x0, x1, x2)
     chosen = np.flatnonzero(changed)
     if FEW_CHANGED * chosen.shape[0] < m:
-        return _box_pairs(v, f, lo, hi, chosen, np.arange(m), changed)
-    return _box_pairs(v, f, lo, hi, np.arange(m), chosen, changed)
+        # Too few pairs to test for the fans of the whole surface to pay.
+        return _box_pairs(v, f, lo, hi, chosen, np.arange(m), changed,
+                          np.zeros(v.shape[0], dtype=np.bool_))
+    fans = _graph_fans(v, f) if closed else np.zeros(v.shape[0], dtype=np.bool_)
+    return _box_pairs(v, f, lo, hi, np.arange(m), chosen, changed, fans)
+
+
+@njit(cache=True)
+def _graph_fans(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(n,) bool: vertices whose fan of cells is the graph of a function over a plane, so
+    that no two of its cells cross (``f`` closed, 2-manifold at its edges, consistently
+    wound).
+
+    The plane is the one across the fan's axis (the sum of its cells' normals). Every cell
+    must face along the axis (:data:`FAN_LEAN`) and not be a needle at the vertex
+    (:data:`FAN_THINNEST`): then each cell, seen along the axis, is a wedge turning the
+    same way about the vertex. The wedges of a closed fan turn a whole number of times
+    around it; once (counted as the wedges that pass a half-line across the axis from one
+    side to the other), and they cover the plane once, side by side. Two cells that share
+    only the vertex then lie over wedges that meet only there, and two that share an edge
+    lean apart by less than 151 degrees: neither can cross (the fold of
+    :data:`FOLDED` is 177 degrees).
+    """
+    n = v.shape[0]
+    m = f.shape[0]
+    normal = np.empty((m, 3))
+    axis = np.zeros((n, 3))
+    for t in range(m):
+        n0, n1, n2 = _twice_area_normal(v, f[t])
+        normal[t, 0] = n0
+        normal[t, 1] = n1
+        normal[t, 2] = n2
+        for j in range(3):
+            c = f[t, j]
+            axis[c, 0] += n0
+            axis[c, 1] += n1
+            axis[c, 2] += n2
+    # A direction across each axis: the axis crossed with the coordinate axis it leans
+    # least along (never parallel to it).
+    across = np.empty((n, 3))
+    for c in range(n):
+        a0, a1, a2 = axis[c, 0], axis[c, 1], axis[c, 2]
+        if abs(a0) <= abs(a1) and abs(a0) <= abs(a2):
+            across[c, 0], across[c, 1], across[c, 2] = 0.0, a2, -a1
+        elif abs(a1) <= abs(a2):
+            across[c, 0], across[c, 1], across[c, 2] = -a2, 0.0, a0
+        else:
+            across[c, 0], across[c, 1], across[c, 2] = a1, -a0, 0.0
+    leaning = np.zeros(n, dtype=np.bool_)
+    turns = np.zeros(n, dtype=np.int64)
+    for t in range(m):
+        n0, n1, n2 = normal[t, 0], normal[t, 1], normal[t, 2]
+        nn = n0 * n0 + n1 * n1 + n2 * n2
+        for j in range(3):
+            c = f[t, j]
+            p = f[t, (j + 1) % 3]
+            q = f[t, (j + 2) % 3]
+            a0, a1, a2 = axis[c, 0], axis[c, 1], axis[c, 2]
+            lean = n0 * a0 + n1 * a1 + n2 * a2
+            x0, x1, x2 = v[p, 0] - v[c, 0], v[p, 1] - v[c, 1], v[p, 2] - v[c, 2]
+            y0, y1, y2 = v[q, 0] - v[c, 0], v[q, 1] - v[c, 1], v[q, 2] - v[c, 2]
+            if not (lean > 0.0
+                    and lean * lean > FAN_LEAN * FAN_LEAN * nn * (a0 * a0 + a1 * a1 + a2 * a2)
+                    and nn > FAN_THINNEST * (x0 * x0 + x1 * x1 + x2 * x2)
+                    * (y0 * y0 + y1 * y1 + y2 * y2)):
+                leaning[c] = True
+                continue
+            # Seen along the axis, the wedge from spoke p to spoke q turns about c the way
+            # the axis points, by less than half a turn: it passes the half-line from the
+            # side where ``across`` is negative to the side where it is not, or it does not.
+            w0, w1, w2 = across[c, 0], across[c, 1], across[c, 2]
+            if x0 * w0 + x1 * w1 + x2 * w2 < 0.0 <= y0 * w0 + y1 * w1 + y2 * w2:
+                turns[c] += 1
+    fans = np.empty(n, dtype=np.bool_)
+    for c in range(n):
+        fans[c] = turns[c] == 1 and not leaning[c]
+    return fans
 
 
 @njit(cache=True)
 def _box_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-               bucketed: np.ndarray, queried: np.ndarray, changed: np.ndarray) -> np.ndarray:
+               bucketed: np.ndarray, queried: np.ndarray, changed: np.ndarray,
+               fans: np.ndarray) -> np.ndarray:
     """The crossing pairs of :func:`crossing_pairs` (boxes ``lo``, ``hi`` of every face), one
     face of each among ``bucketed`` and the other among ``queried``: the ``bucketed`` faces go
     into a grid of buckets over their boxes (each into every bucket its box meets), each
@@ -772,7 +859,7 @@ def _box_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                                 home = False
                         if not overlap or not home:
                             continue
-                        if _cross(v, f, q, r):
+                        if _cross(v, f, q, r, fans):
                             if count == found.shape[0]:
                                 grown = np.empty((2 * count, 2), dtype=np.int64)
                                 grown[:count] = found
@@ -806,14 +893,17 @@ def _cell(x: float, lo: float, h: float, n: int) -> int:
 
 
 @njit(cache=True)
-def _cross(v: np.ndarray, f: np.ndarray, t: int, u: int) -> bool:
-    """Whether faces ``t`` and ``u`` cross (see :func:`crossing_pairs`)."""
+def _cross(v: np.ndarray, f: np.ndarray, t: int, u: int, fans: np.ndarray) -> bool:
+    """Whether faces ``t`` and ``u`` cross (see :func:`crossing_pairs`); not if they share a
+    vertex of ``fans`` (:func:`_graph_fans`)."""
     shared = 0
     st = -1  # slot in t of a shared vertex
     su = -1
     for i in range(3):
         for j in range(3):
             if f[t, i] == f[u, j]:
+                if fans[f[t, i]]:
+                    return False
                 shared += 1
                 st = i
                 su = j
