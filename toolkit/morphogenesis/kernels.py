@@ -794,7 +794,8 @@ def _box_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     into a grid of buckets over their boxes (each into every bucket its box meets), each
     ``queried`` face is tested against those in the buckets its box meets, and each pair is
     tested in one bucket only, the one holding the low corner of the two boxes' overlap. Two
-    changed faces are tested once, from the lower."""
+    changed faces are tested once, from the lower; two that meet at a vertex of ``fans``
+    not at all."""
     if bucketed.shape[0] == 0 or queried.shape[0] == 0:
         return np.empty((0, 2), dtype=np.int64)
     # Buckets about as wide as the mean box, fewer than four per bucketed face.
@@ -833,6 +834,7 @@ def _box_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     found = np.empty((16, 2), dtype=np.int64)
     count = 0
     for q in queried:
+        c0, c1, c2 = f[q, 0], f[q, 1], f[q, 2]
         if (hi[q, 0] < g_lo[0] or lo[q, 0] > g_hi[0] or hi[q, 1] < g_lo[1]
                 or lo[q, 1] > g_hi[1] or hi[q, 2] < g_lo[2] or lo[q, 2] > g_hi[2]):
             continue  # beside every bucketed face
@@ -847,6 +849,8 @@ def _box_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                         r = slots[s]
                         if r == q or (changed[q] and changed[r] and q > r):
                             continue  # each pair once
+                        if _meet_in_fan(f, fans, r, c0, c1, c2):
+                            continue  # cannot cross: the most common pair, ruled out first
                         overlap = True
                         home = True
                         for a in range(3):
@@ -859,7 +863,7 @@ def _box_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                                 home = False
                         if not overlap or not home:
                             continue
-                        if _cross(v, f, q, r, fans):
+                        if _cross(v, f, q, r):
                             if count == found.shape[0]:
                                 grown = np.empty((2 * count, 2), dtype=np.int64)
                                 grown[:count] = found
@@ -893,17 +897,26 @@ def _cell(x: float, lo: float, h: float, n: int) -> int:
 
 
 @njit(cache=True)
-def _cross(v: np.ndarray, f: np.ndarray, t: int, u: int, fans: np.ndarray) -> bool:
-    """Whether faces ``t`` and ``u`` cross (see :func:`crossing_pairs`); not if they share a
-    vertex of ``fans`` (:func:`_graph_fans`)."""
+def _meet_in_fan(f: np.ndarray, fans: np.ndarray, r: int, c0: int, c1: int, c2: int
+                 ) -> bool:
+    """Whether face ``r`` has a corner among ``c0``, ``c1``, ``c2`` that is one of ``fans``
+    (:func:`_graph_fans`)."""
+    for j in range(3):
+        c = f[r, j]
+        if fans[c] and c in (c0, c1, c2):
+            return True
+    return False
+
+
+@njit(cache=True)
+def _cross(v: np.ndarray, f: np.ndarray, t: int, u: int) -> bool:
+    """Whether faces ``t`` and ``u`` cross (see :func:`crossing_pairs`)."""
     shared = 0
     st = -1  # slot in t of a shared vertex
     su = -1
     for i in range(3):
         for j in range(3):
             if f[t, i] == f[u, j]:
-                if fans[f[t, i]]:
-                    return False
                 shared += 1
                 st = i
                 su = j
