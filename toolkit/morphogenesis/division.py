@@ -225,21 +225,17 @@ def _swap(tissue: Tissue, topology: Topology, busy: np.ndarray, only: np.ndarray
           ) -> tuple[Tissue, np.ndarray]:
     """The swaps of :func:`rearrange`, crossings not considered; returns the tissue and the
     cells that changed."""
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
     v, f = tissue.vertices, tissue.faces
-    corners = v[f]
-    twice_area_normal = cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    double_area = np.sqrt(np.einsum("ij,ij->i", twice_area_normal, twice_area_normal)).clip(1e-300)
-    # Cotangent of each corner's angle: (x . y) / |x cross y|, with |x cross y| = 2 * area.
-    cot = np.stack([np.einsum("ij,ij->i", corners[:, (k + 1) % 3] - corners[:, k],
-                              corners[:, (k + 2) % 3] - corners[:, k]) for k in range(3)],
-                   axis=1) / double_area[:, None]
+    # Delaunay test: the two angles facing an edge sum past 180 degrees exactly when their
+    # cotangents ((x . y) / |x cross y|, with |x cross y| twice the cell's area) sum below
+    # zero: ``excess`` is minus that sum.
+    unit_normal, excess, cos_dihedral = kernels.swap_geometry(
+        np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64),
+        topology.edge_faces, topology.edge_slots)
     fa, fb = topology.edge_faces[:, 0], topology.edge_faces[:, 1]
     sa, sb = topology.edge_slots[:, 0], topology.edge_slots[:, 1]
-    # Delaunay test: the two angles facing an edge sum past 180 degrees exactly when their
-    # cotangents sum below zero.
-    excess = -(cot[fa, (sa + 2) % 3] + cot[fb, (sb + 2) % 3])
-    unit_normal = twice_area_normal / double_area[:, None]
-    cos_dihedral = np.einsum("ij,ij->i", unit_normal[fa], unit_normal[fb])
     ok = (excess > 1e-9) & (cos_dihedral > FLAT if only is None else only)
     ok &= ~busy[fa] & ~busy[fb]
     e = np.flatnonzero(ok)

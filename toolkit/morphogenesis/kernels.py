@@ -985,6 +985,47 @@ def _segment_hits(v: np.ndarray, p: int, q: int, t: np.ndarray) -> bool:
     return abs(det) > 1e-12 * max(scale, 1e-300)
 
 
+# -- rearrangement (toolkit.morphogenesis.division) ------------------------------------------
+
+
+@njit(cache=True)
+def swap_geometry(v: np.ndarray, f: np.ndarray, edge_faces: np.ndarray,
+                  edge_slots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each cell's unit normal (m, 3), and each edge's Delaunay excess and its two cells'
+    normals' cosine (e,), for :func:`toolkit.morphogenesis.division._swap`, as its NumPy code
+    computed them (cross products as :func:`toolkit.morphogenesis.tissue.cross`, dot
+    products as ``np.einsum``)."""
+    m = f.shape[0]
+    unit = np.empty((m, 3))
+    cot = np.empty((m, 3))
+    for t in range(m):
+        a, b, c = f[t, 0], f[t, 1], f[t, 2]
+        x0, x1, x2 = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
+        y0, y1, y2 = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
+        n0 = x1 * y2 - x2 * y1
+        n1 = x2 * y0 - x0 * y2
+        n2 = x0 * y1 - x1 * y0
+        double_area = max(np.sqrt(_dot3(n0, n1, n2, n0, n1, n2)), 1e-300)
+        unit[t, 0] = n0 / double_area
+        unit[t, 1] = n1 / double_area
+        unit[t, 2] = n2 / double_area
+        for k in range(3):
+            p, q, r = f[t, k], f[t, (k + 1) % 3], f[t, (k + 2) % 3]
+            cot[t, k] = _dot3(v[q, 0] - v[p, 0], v[q, 1] - v[p, 1], v[q, 2] - v[p, 2],
+                              v[r, 0] - v[p, 0], v[r, 1] - v[p, 1], v[r, 2] - v[p, 2]
+                              ) / double_area
+    e = edge_faces.shape[0]
+    excess = np.empty(e)
+    cosine = np.empty(e)
+    for i in range(e):
+        fa, fb = edge_faces[i, 0], edge_faces[i, 1]
+        # The corners facing the edge: the one after it in each cell.
+        excess[i] = -(cot[fa, (edge_slots[i, 0] + 2) % 3] + cot[fb, (edge_slots[i, 1] + 2) % 3])
+        cosine[i] = _dot3(unit[fa, 0], unit[fa, 1], unit[fa, 2],
+                          unit[fb, 0], unit[fb, 1], unit[fb, 2])
+    return unit, excess, cosine
+
+
 # -- morphogens (toolkit.morphogenesis.morphogens) -------------------------------------------
 
 
