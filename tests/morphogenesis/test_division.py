@@ -3,7 +3,7 @@
 import numpy as np
 import trimesh
 
-from toolkit.morphogenesis.tissue import cross
+from toolkit.morphogenesis.tissue import cross, norms
 from toolkit.morphogenesis.topology import Topology
 
 
@@ -38,3 +38,21 @@ def test_the_compiled_swap_geometry_is_numpys_to_the_last_bit():
         got = swap_geometry(v, faces, topology.edge_faces, topology.edge_slots)
         for ours, numpys in zip(got, _reference_swap_geometry(v, faces, topology), strict=True):
             assert np.array_equal(ours, numpys), sigma
+
+
+def test_the_compiled_smallest_angles_are_numpys_to_the_last_bit():
+    from toolkit.morphogenesis.kernels import smallest_angle_cosines
+
+    rng = np.random.default_rng(6)
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    faces = np.asarray(sphere.faces, dtype=np.int64)
+    for sigma in (0.0, 1e-3, 0.05, 0.3):
+        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        # As division.extrude_squeezed computed it in NumPy.
+        sides = np.stack([norms(v[faces[:, (k + 1) % 3]] - v[faces[:, (k + 2) % 3]])
+                          for k in range(3)], axis=1)
+        shortest = sides.min(axis=1)
+        others = np.sort(sides, axis=1)[:, 1:]
+        expected = (others[:, 0] ** 2 + others[:, 1] ** 2 - shortest**2) / (
+            2 * others[:, 0] * others[:, 1]).clip(1e-300)
+        assert np.array_equal(smallest_angle_cosines(v, faces), expected), sigma

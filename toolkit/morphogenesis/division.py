@@ -93,13 +93,11 @@ TIDY_ROUNDS = 6
 
 def extrude_squeezed(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topology]:
     """Extrude the cells squeezed into slivers; returns the tissue and its topology."""
-    v, f = tissue.vertices, tissue.faces
-    sides = np.stack([norms(v[f[:, (k + 1) % 3]] - v[f[:, (k + 2) % 3]])
-                      for k in range(3)], axis=1)  # side k is opposite corner k
-    shortest = sides.min(axis=1)
-    others = np.sort(sides, axis=1)[:, 1:]
-    cos_min = (others[:, 0] ** 2 + others[:, 1] ** 2 - shortest**2) / (
-        2 * others[:, 0] * others[:, 1]).clip(1e-300)
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+    cos_min = kernels.smallest_angle_cosines(
+        np.ascontiguousarray(tissue.vertices, dtype=np.float64),
+        np.ascontiguousarray(tissue.faces, dtype=np.int64))
     squeezed = np.flatnonzero(cos_min > np.cos(np.radians(SQUEEZED)))
     if len(squeezed) == 0:
         return tissue, topology

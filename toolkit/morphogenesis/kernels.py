@@ -1026,6 +1026,38 @@ def swap_geometry(v: np.ndarray, f: np.ndarray, edge_faces: np.ndarray,
     return unit, excess, cosine
 
 
+@njit(cache=True)
+def smallest_angle_cosines(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(m,) cosine of each cell's smallest angle, by the law of cosines on its sides, for
+    :func:`toolkit.morphogenesis.division.extrude_squeezed`, as its NumPy code computed it
+    (side lengths as :func:`toolkit.morphogenesis.tissue.norms`)."""
+    m = f.shape[0]
+    out = np.empty(m)
+    for t in range(m):
+        a, b, c = f[t, 0], f[t, 1], f[t, 2]
+        # Side k is opposite corner k.
+        s0 = _length(v, b, c)
+        s1 = _length(v, c, a)
+        s2 = _length(v, a, b)
+        shortest = min(s0, s1, s2)
+        # The other two, shorter first (np.sort's order; equal sides are interchangeable).
+        if s0 <= s1 and s0 <= s2:
+            o0, o1 = min(s1, s2), max(s1, s2)
+        elif s1 <= s2:
+            o0, o1 = min(s0, s2), max(s0, s2)
+        else:
+            o0, o1 = min(s0, s1), max(s0, s1)
+        out[t] = (o0 * o0 + o1 * o1 - shortest * shortest) / max(2.0 * o0 * o1, 1e-300)
+    return out
+
+
+@njit(cache=True)
+def _length(v: np.ndarray, p: int, q: int) -> float:
+    """|v[p] - v[q]| as :func:`toolkit.morphogenesis.tissue.norms` computes it."""
+    d0, d1, d2 = v[p, 0] - v[q, 0], v[p, 1] - v[q, 1], v[p, 2] - v[q, 2]
+    return np.sqrt(_dot3(d0, d1, d2, d0, d1, d2))
+
+
 # -- morphogens (toolkit.morphogenesis.morphogens) -------------------------------------------
 
 
