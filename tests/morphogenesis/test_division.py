@@ -56,3 +56,45 @@ def test_the_compiled_smallest_angles_are_numpys_to_the_last_bit():
         expected = (others[:, 0] ** 2 + others[:, 1] ** 2 - shortest**2) / (
             2 * others[:, 0] * others[:, 1]).clip(1e-300)
         assert np.array_equal(smallest_angle_cosines(v, faces), expected), sigma
+
+
+def _reference_terminal_edges(wanted: np.ndarray, edge_len: np.ndarray, topology: Topology
+                              ) -> np.ndarray:
+    """The edges division.divide bisected, as its NumPy code found them: edges ranked by
+    (length, id), and the longest-edge paths walked a step at a time until they settle."""
+    rank = np.empty(len(edge_len), dtype=np.int64)
+    rank[np.lexsort((np.arange(len(edge_len)), edge_len))] = np.arange(len(edge_len))
+    slot = np.argmax(rank[topology.face_edges], axis=1)
+    longest = topology.face_edges[np.arange(len(slot)), slot]
+    fa, fb = topology.edge_faces[:, 0], topology.edge_faces[:, 1]
+    terminal = (longest[fa] == np.arange(len(fa))) & (longest[fb] == np.arange(len(fb)))
+    candidates = wanted.copy()
+    while True:
+        e = longest[candidates]
+        across = np.where(fa[e] == np.flatnonzero(candidates), fb[e], fa[e])
+        grown = candidates.copy()
+        grown[across[~terminal[e]]] = True
+        if np.array_equal(grown, candidates):
+            break
+        candidates = grown
+    return np.unique(longest[candidates][terminal[longest[candidates]]])
+
+
+def test_the_compiled_terminal_edges_are_numpys():
+    from toolkit.morphogenesis.kernels import terminal_edges
+
+    rng = np.random.default_rng(7)
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    faces = np.asarray(sphere.faces, dtype=np.int64)
+    topology = Topology.of(faces, len(sphere.vertices))
+    e = topology.edges
+    # A regular sphere first: edges of equal length everywhere, the tie-break decides.
+    for sigma in (0.0, 1e-3, 0.05):
+        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        edge_len = norms(v[e[:, 0]] - v[e[:, 1]])
+        for share in (0.0, 0.01, 0.3, 1.0):
+            wanted = rng.random(len(faces)) < share
+            found = terminal_edges(wanted, edge_len, topology.face_edges, topology.edge_faces)
+            expected = _reference_terminal_edges(wanted, edge_len, topology)
+            assert np.array_equal(found, expected), (sigma, share)
+            assert share == 0.0 or len(found) > 0

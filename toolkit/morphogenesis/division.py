@@ -63,11 +63,13 @@ def divide(tissue: Tissue, topology: Topology, genes: Division, rng: np.random.G
     is handled the next). ``topology`` is that of ``tissue``; returns the new tissue and its
     topology.
     """
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
     size = division_size(tissue.concentration[:, genes.morphogen], genes, rng)
     edge_len = norms(tissue.vertices[topology.edges[:, 0]]
                               - tissue.vertices[topology.edges[:, 1]])
     wanted = edge_len[topology.face_edges].max(axis=1) > size
-    split = _terminal_edges(wanted, edge_len, topology) if wanted.any() else wanted[:0]
+    split = kernels.terminal_edges(wanted, edge_len, topology.face_edges, topology.edge_faces)
     room = max((int(genes.most_cells) - len(tissue.faces)) // 2, 0)  # a split adds two cells
     if len(split) > room:
         split = np.sort(split[np.lexsort((split, -edge_len[split]))][:room])
@@ -277,31 +279,6 @@ def _independent(edges: np.ndarray, wanted: np.ndarray, priority: np.ndarray,
     best = rank[topology.face_edges].max(axis=1)
     fa, fb = topology.edge_faces[edges, 0], topology.edge_faces[edges, 1]
     return wanted & (best[fa] == rank[edges]) & (best[fb] == rank[edges])
-
-
-def _terminal_edges(wanted: np.ndarray, edge_len: np.ndarray, topology: Topology
-                    ) -> np.ndarray:
-    """Edges to bisect: terminal edges of the longest-edge paths of the wanted cells."""
-    # Rank edges by length with the edge id as tie-break, so both cells of an edge agree on
-    # which of their edges is the longest even in a perfectly regular mesh.
-    rank = np.empty(len(edge_len), dtype=np.int64)
-    rank[np.lexsort((np.arange(len(edge_len)), edge_len))] = np.arange(len(edge_len))
-    slot = np.argmax(rank[topology.face_edges], axis=1)
-    longest = topology.face_edges[np.arange(len(slot)), slot]
-    fa, fb = topology.edge_faces[:, 0], topology.edge_faces[:, 1]
-    terminal = (longest[fa] == np.arange(len(fa))) & (longest[fb] == np.arange(len(fb)))
-    candidates = wanted.copy()
-    # Walk the longest-edge propagation paths: the cell across a non-terminal longest edge
-    # must divide first. Paths are short (a handful of cells), so this settles quickly.
-    while True:
-        e = longest[candidates]
-        across = np.where(fa[e] == np.flatnonzero(candidates), fb[e], fa[e])
-        grown = candidates.copy()
-        grown[across[~terminal[e]]] = True
-        if np.array_equal(grown, candidates):
-            break
-        candidates = grown
-    return np.unique(longest[candidates][terminal[longest[candidates]]])
 
 
 def _bisect(tissue: Tissue, topology: Topology, split: np.ndarray) -> Tissue:

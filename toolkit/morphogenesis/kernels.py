@@ -1027,6 +1027,50 @@ def swap_geometry(v: np.ndarray, f: np.ndarray, edge_faces: np.ndarray,
 
 
 @njit(cache=True)
+def terminal_edges(wanted: np.ndarray, edge_len: np.ndarray, face_edges: np.ndarray,
+                   edge_faces: np.ndarray) -> np.ndarray:
+    """The edges to bisect (ascending) for the ``wanted`` cells: the terminal edges of their
+    longest-edge paths (for :func:`toolkit.morphogenesis.division.divide`).
+
+    A cell's longest edge is the one of greatest (length, edge id), so the two cells of an
+    edge agree on it even in a perfectly regular mesh; an edge is terminal when it is the
+    longest of both its cells. The cell across a wanted cell's longest edge, if that edge is
+    not terminal, must divide first: it is wanted too, and so on along the path (the closure
+    of that rule, whatever order it is followed in)."""
+    m = face_edges.shape[0]
+    longest = np.empty(m, dtype=np.int64)
+    for t in range(m):
+        best = face_edges[t, 0]
+        for j in range(1, 3):
+            e = face_edges[t, j]
+            if edge_len[e] > edge_len[best] or (edge_len[e] == edge_len[best] and e > best):
+                best = e
+        longest[t] = best
+    n_edges = edge_faces.shape[0]
+    terminal = np.empty(n_edges, dtype=np.bool_)
+    for e in range(n_edges):
+        terminal[e] = longest[edge_faces[e, 0]] == e and longest[edge_faces[e, 1]] == e
+    candidate = wanted.copy()
+    path = np.flatnonzero(wanted)
+    chosen = np.zeros(n_edges, dtype=np.bool_)
+    while path.shape[0]:
+        further = np.empty(path.shape[0], dtype=np.int64)
+        count = 0
+        for t in path:
+            e = longest[t]
+            if terminal[e]:
+                chosen[e] = True
+                continue
+            across = edge_faces[e, 1] if edge_faces[e, 0] == t else edge_faces[e, 0]
+            if not candidate[across]:
+                candidate[across] = True
+                further[count] = across
+                count += 1
+        path = further[:count]
+    return np.flatnonzero(chosen)
+
+
+@njit(cache=True)
 def smallest_angle_cosines(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(m,) cosine of each cell's smallest angle, by the law of cosines on its sides, for
     :func:`toolkit.morphogenesis.division.extrude_squeezed`, as its NumPy code computed it
