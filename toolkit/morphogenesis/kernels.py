@@ -985,6 +985,51 @@ def _segment_hits(v: np.ndarray, p: int, q: int, t: np.ndarray) -> bool:
     return abs(det) > 1e-12 * max(scale, 1e-300)
 
 
+# -- cells and edges (toolkit.morphogenesis.tissue, .mechanics) ------------------------------
+
+
+@njit(cache=True)
+def face_cross(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(m, 3) cross product of each face's edges from its first corner, as
+    :func:`toolkit.morphogenesis.tissue.face_cross` computed it in NumPy."""
+    m = f.shape[0]
+    out = np.empty((m, 3))
+    for t in range(m):
+        a, b, c = f[t, 0], f[t, 1], f[t, 2]
+        x0, x1, x2 = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
+        y0, y1, y2 = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
+        out[t, 0] = x1 * y2 - x2 * y1
+        out[t, 1] = x2 * y0 - x0 * y2
+        out[t, 2] = x0 * y1 - x1 * y0
+    return out
+
+
+@njit(cache=True)
+def local_scale(v: np.ndarray, edges: np.ndarray, degree: np.ndarray) -> np.ndarray:
+    """(n,) mean length of the edges at each vertex, as
+    :func:`toolkit.morphogenesis.mechanics.local_scale` computed it in NumPy: the lengths
+    summed over the edges whose low end the vertex is, in edge order, plus those summed
+    over the edges whose high end it is, over its degree."""
+    n = v.shape[0]
+    low = np.zeros(n)
+    high = np.zeros(n)
+    for e in range(edges.shape[0]):
+        length = _length(v, edges[e, 0], edges[e, 1])
+        low[edges[e, 0]] += length
+        high[edges[e, 1]] += length
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = (low[i] + high[i]) / degree[i]
+    return out
+
+
+@njit(cache=True)
+def _length(v: np.ndarray, p: int, q: int) -> float:
+    """|v[p] - v[q]| as :func:`toolkit.morphogenesis.tissue.norms` computes it."""
+    d0, d1, d2 = v[p, 0] - v[q, 0], v[p, 1] - v[q, 1], v[p, 2] - v[q, 2]
+    return np.sqrt(_dot3(d0, d1, d2, d0, d1, d2))
+
+
 # -- rearrangement (toolkit.morphogenesis.division) ------------------------------------------
 
 
@@ -1093,13 +1138,6 @@ def smallest_angle_cosines(v: np.ndarray, f: np.ndarray) -> np.ndarray:
             o0, o1 = min(s0, s1), max(s0, s1)
         out[t] = (o0 * o0 + o1 * o1 - shortest * shortest) / max(2.0 * o0 * o1, 1e-300)
     return out
-
-
-@njit(cache=True)
-def _length(v: np.ndarray, p: int, q: int) -> float:
-    """|v[p] - v[q]| as :func:`toolkit.morphogenesis.tissue.norms` computes it."""
-    d0, d1, d2 = v[p, 0] - v[q, 0], v[p, 1] - v[q, 1], v[p, 2] - v[q, 2]
-    return np.sqrt(_dot3(d0, d1, d2, d0, d1, d2))
 
 
 # -- morphogens (toolkit.morphogenesis.morphogens) -------------------------------------------

@@ -43,11 +43,10 @@ def local_scale(vertices: np.ndarray, topology: Topology) -> np.ndarray:
     known = _SCALES.get(vertices, topology)
     if known is not None:
         return known
-    e = topology.edges
-    length = norms(vertices[e[:, 0]] - vertices[e[:, 1]])
-    total = np.bincount(e[:, 0], length, len(vertices)) + np.bincount(e[:, 1], length,
-                                                                       len(vertices))
-    return _SCALES.put((vertices, topology), total / topology.degree)
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+    return _SCALES.put((vertices, topology), kernels.local_scale(
+        np.ascontiguousarray(vertices, dtype=np.float64), topology.edges, topology.degree))
 
 
 def capped(step: np.ndarray, scale: np.ndarray, most: float = MAX_STEP) -> np.ndarray:

@@ -140,9 +140,11 @@ def face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     known = _FACE_CROSSES.get(vertices, faces)
     if known is not None:
         return known
-    a = vertices[faces[:, 0]]
-    return _FACE_CROSSES.put((vertices, faces),
-                             cross(vertices[faces[:, 1]] - a, vertices[faces[:, 2]] - a))
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+    return _FACE_CROSSES.put((vertices, faces), kernels.face_cross(
+        np.ascontiguousarray(vertices, dtype=np.float64),
+        np.ascontiguousarray(faces, dtype=np.int64)))
 
 
 def vertex_normals(face_crosses: np.ndarray, incidence: sp.csr_matrix) -> np.ndarray:

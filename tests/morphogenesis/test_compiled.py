@@ -1,4 +1,6 @@
-"""Division's compiled stages give what its NumPy code gave, to the last bit."""
+"""The compiled stages of the growth cycle give what their NumPy code gave, to the last bit,
+so that compiling a stage changes no embryo (diffusion's and clearance's are held to theirs
+in test_morphogens and test_clearance)."""
 
 import numpy as np
 import trimesh
@@ -98,3 +100,23 @@ def test_the_compiled_terminal_edges_are_numpys():
             expected = _reference_terminal_edges(wanted, edge_len, topology)
             assert np.array_equal(found, expected), (sigma, share)
             assert share == 0.0 or len(found) > 0
+
+
+def test_the_compiled_face_crosses_and_cell_sizes_are_numpys_to_the_last_bit():
+    from toolkit.morphogenesis.kernels import face_cross, local_scale
+
+    rng = np.random.default_rng(8)
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    faces = np.asarray(sphere.faces, dtype=np.int64)
+    topology = Topology.of(faces, len(sphere.vertices))
+    e = topology.edges
+    for sigma in (0.0, 1e-3, 0.05, 0.3):
+        v = sphere.vertices * 10.0 ** rng.uniform(-3, 3) + rng.normal(
+            scale=sigma, size=sphere.vertices.shape)
+        a = v[faces[:, 0]]
+        assert np.array_equal(face_cross(v, faces),
+                              cross(v[faces[:, 1]] - a, v[faces[:, 2]] - a)), sigma
+        length = norms(v[e[:, 0]] - v[e[:, 1]])
+        expected = (np.bincount(e[:, 0], length, len(v))
+                    + np.bincount(e[:, 1], length, len(v))) / topology.degree
+        assert np.array_equal(local_scale(v, e, topology.degree), expected), sigma
