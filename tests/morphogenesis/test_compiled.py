@@ -120,3 +120,34 @@ def test_the_compiled_face_crosses_and_cell_sizes_are_numpys_to_the_last_bit():
         expected = (np.bincount(e[:, 0], length, len(v))
                     + np.bincount(e[:, 1], length, len(v))) / topology.degree
         assert np.array_equal(local_scale(v, e, topology.degree), expected), sigma
+
+
+def test_the_compiled_relaxation_is_numpys_to_the_last_bit():
+    from toolkit.morphogenesis.kernels import relax
+    from toolkit.morphogenesis.tissue import face_cross, vertex_normals
+
+    rng = np.random.default_rng(9)
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    faces = np.asarray(sphere.faces, dtype=np.int64)
+    topology = Topology.of(faces, len(sphere.vertices))
+    adjacency, n = topology.adjacency, len(sphere.vertices)
+    inv_degree = 1.0 / topology.degree[:, None]
+    for sigma, slide, offset in ((0.0, 0.3, 0.0), (0.02, 0.0, 0.0), (0.1, 0.5, 1e-3)):
+        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        normals = vertex_normals(face_cross(v, faces), topology.incidence)
+        rest_depth = rng.normal(scale=0.01, size=n)
+        dents = rng.random(n) < 0.2
+        rest_offset = offset * rng.normal(size=v.shape) if offset else 0.0
+        # As mechanics.relax stepped in NumPy.
+        expected = v
+        for _ in range(4):
+            lap = adjacency @ expected * inv_degree - expected
+            depth = np.einsum("ij,ij->i", lap, normals)
+            excess = depth - rest_depth
+            stiffness = np.where((excess > 0) & ~dents, 0.4, 0.2)
+            expected = (expected + slide * (lap - depth[:, None] * normals - rest_offset)
+                        + (stiffness * excess)[:, None] * normals)
+        got = relax(v, adjacency.indptr, adjacency.indices, inv_degree[:, 0], normals,
+                    rest_depth, dents, slide, np.broadcast_to(rest_offset, v.shape).copy(),
+                    0.2, 0.4, 4)
+        assert np.array_equal(got, expected), (sigma, slide, offset)

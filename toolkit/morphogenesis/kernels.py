@@ -1030,6 +1030,46 @@ def _length(v: np.ndarray, p: int, q: int) -> float:
     return np.sqrt(_dot3(d0, d1, d2, d0, d1, d2))
 
 
+@njit(cache=True)
+def relax(v: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.ndarray,
+          inv_degree: np.ndarray, normals: np.ndarray, rest_depth: np.ndarray,
+          dents: np.ndarray, slide: float, rest_offset: np.ndarray, stiff: float,
+          stiff_folds: float, iterations: int) -> np.ndarray:
+    """The vertices after ``iterations`` steps of
+    :func:`toolkit.morphogenesis.mechanics.relax`, as its NumPy code computed them: the
+    neighbours' sum in stored order (SciPy's sparse product), dot products as ``np.einsum``,
+    and each step's update term by term from the left."""
+    n = v.shape[0]
+    v = v.copy()
+    after = np.empty_like(v)
+    for _ in range(iterations):
+        for i in range(n):
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            for jj in range(adj_indptr[i], adj_indptr[i + 1]):
+                j = adj_indices[jj]
+                s0 += v[j, 0]
+                s1 += v[j, 1]
+                s2 += v[j, 2]
+            w = inv_degree[i]
+            l0 = s0 * w - v[i, 0]
+            l1 = s1 * w - v[i, 1]
+            l2 = s2 * w - v[i, 2]
+            n0, n1, n2 = normals[i, 0], normals[i, 1], normals[i, 2]
+            depth = _dot3(l0, l1, l2, n0, n1, n2)
+            excess = depth - rest_depth[i]
+            push = (stiff_folds if excess > 0 and not dents[i] else stiff) * excess
+            after[i, 0] = (v[i, 0] + slide * ((l0 - depth * n0) - rest_offset[i, 0])
+                           ) + push * n0
+            after[i, 1] = (v[i, 1] + slide * ((l1 - depth * n1) - rest_offset[i, 1])
+                           ) + push * n1
+            after[i, 2] = (v[i, 2] + slide * ((l2 - depth * n2) - rest_offset[i, 2])
+                           ) + push * n2
+        v, after = after, v
+    return v
+
+
 # -- rearrangement (toolkit.morphogenesis.division) ------------------------------------------
 
 

@@ -248,13 +248,19 @@ def relax(tissue: Tissue, topology: Topology, genes: Mechanics,
     rest_offset = 0.0 if frame is None or slide == 0.0 else frame.rest_offset(
         tissue, n, topology, scale)
     stiff, stiff_folds = min(genes.bending, STIFFEST), min(genes.bending * genes.folds, STIFFEST)
-    for _ in range(genes.iterations if iterations is None else iterations):
-        lap = topology.adjacency @ v * inv_degree - v
-        depth = np.einsum("ij,ij->i", lap, n)  # > 0 where the neighbours lie outside: a fold
-        excess = depth - rest_depth
-        fold = excess > 0 if dents is None else (excess > 0) & ~dents
-        stiffness = np.where(fold, stiff_folds, stiff)
-        v = v + slide * (lap - depth[:, None] * n - rest_offset) + (stiffness * excess)[:, None] * n
+    # Each step: the umbrella vector to the neighbours' centroid, its depth along the normal
+    # (> 0 where the neighbours lie outside: a fold), the tangential part slid by ``slide``
+    # and the depth beyond the rest depth taken back by the stiffness (kernels.relax).
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+    adjacency = topology.adjacency
+    v = kernels.relax(
+        np.ascontiguousarray(v, dtype=np.float64), adjacency.indptr, adjacency.indices,
+        inv_degree[:, 0], np.ascontiguousarray(n, dtype=np.float64),
+        np.ascontiguousarray(rest_depth, dtype=np.float64),
+        np.zeros(len(v), dtype=bool) if dents is None else np.ascontiguousarray(dents),
+        float(slide), np.broadcast_to(rest_offset, v.shape).astype(np.float64), float(stiff),
+        float(stiff_folds), int(genes.iterations if iterations is None else iterations))
     return tissue.with_(vertices=v)
 
 
