@@ -151,3 +151,22 @@ def test_the_compiled_relaxation_is_numpys_to_the_last_bit():
                     rest_depth, dents, slide, np.broadcast_to(rest_offset, v.shape).copy(),
                     0.2, 0.4, 4)
         assert np.array_equal(got, expected), (sigma, slide, offset)
+
+
+def test_the_compiled_unit_normals_and_fold_cosines_are_numpys_to_the_last_bit():
+    from toolkit.morphogenesis.kernels import fold_cosines, unit_normals
+
+    rng = np.random.default_rng(10)
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    faces = np.asarray(sphere.faces, dtype=np.int64)
+    topology = Topology.of(faces, len(sphere.vertices))
+    fa, fb = topology.edge_faces[:, 0], topology.edge_faces[:, 1]
+    for sigma in (0.0, 1e-3, 0.05, 0.3):
+        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        v[faces[0]] = v[faces[0, 0]]  # a cell of no area: its normal stays zero
+        a = v[faces[:, 0]]
+        n = cross(v[faces[:, 1]] - a, v[faces[:, 2]] - a)
+        expected = n / norms(n)[:, None].clip(1e-300)  # as mechanics.within did in NumPy
+        assert np.array_equal(unit_normals(v, faces), expected), sigma
+        assert np.array_equal(fold_cosines(expected, topology.edge_faces),
+                              np.einsum("ij,ij->i", expected[fa], expected[fb])), sigma

@@ -73,11 +73,11 @@ def uncrossed(start: np.ndarray, end: np.ndarray, faces: np.ndarray, topology: T
     not have count, so with a sound ``start`` the result is sound.
     """
     step = end - start
-    moving = np.flatnonzero(np.any(step != 0.0, axis=1))
+    moves = np.any(step != 0.0, axis=1)
+    moving = np.flatnonzero(moves)
     if len(moving) == 0:
         return end
-    changed = np.zeros(len(faces), dtype=bool)
-    changed[np.asarray(topology.incidence[moving].indices)] = True
+    changed = moves[faces].any(axis=1)
     normals = face_cross(start, faces)
     before: set[tuple[int, int]] | None = None
     factor = np.ones(len(start))

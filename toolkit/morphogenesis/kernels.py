@@ -1005,6 +1005,31 @@ def face_cross(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def unit_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(m, 3) each face's unit normal (zero's stays zero), as
+    :func:`toolkit.morphogenesis.mechanics.within` computed it in NumPy."""
+    out = face_cross(v, f)
+    for t in range(f.shape[0]):
+        n0, n1, n2 = out[t, 0], out[t, 1], out[t, 2]
+        length = max(np.sqrt(_dot3(n0, n1, n2, n0, n1, n2)), 1e-300)
+        out[t, 0] = n0 / length
+        out[t, 1] = n1 / length
+        out[t, 2] = n2 / length
+    return out
+
+
+@njit(cache=True)
+def fold_cosines(unit: np.ndarray, edge_faces: np.ndarray) -> np.ndarray:
+    """(e,) cosine between the ``unit`` normals of each edge's two faces (as ``np.einsum``
+    sums it)."""
+    out = np.empty(edge_faces.shape[0])
+    for e in range(edge_faces.shape[0]):
+        a, b = edge_faces[e, 0], edge_faces[e, 1]
+        out[e] = _dot3(unit[a, 0], unit[a, 1], unit[a, 2], unit[b, 0], unit[b, 1], unit[b, 2])
+    return out
+
+
+@njit(cache=True)
 def local_scale(v: np.ndarray, edges: np.ndarray, degree: np.ndarray) -> np.ndarray:
     """(n,) mean length of the edges at each vertex, as
     :func:`toolkit.morphogenesis.mechanics.local_scale` computed it in NumPy: the lengths

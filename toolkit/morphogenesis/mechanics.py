@@ -341,13 +341,15 @@ def within(start: np.ndarray, end: np.ndarray, topology: Topology, faces: np.nda
         for _ in range(2):
             factor = np.minimum(factor, np.minimum.reduceat(factor[a.indices], a.indptr[:-1]))
         factor = a @ factor / topology.degree
-    before = _unit_normals(start, faces)
-    folded_before = _fold_cosines(before, topology) < np.cos(np.radians(FOLD))
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    before = kernels.unit_normals(np.ascontiguousarray(start, dtype=np.float64), faces)
+    fold = np.cos(np.radians(FOLD))
+    folded_before = kernels.fold_cosines(before, topology.edge_faces) < fold
     for attempt in range(12):
         moved = start + step * factor[:, None]
-        after = _unit_normals(moved, faces)
+        after = kernels.unit_normals(moved, faces)
         bad = np.einsum("ij,ij->i", before, after) < np.cos(np.radians(TURN))
-        folds = (_fold_cosines(after, topology) < np.cos(np.radians(FOLD))) & ~folded_before
+        folds = (kernels.fold_cosines(after, topology.edge_faces) < fold) & ~folded_before
         bad[topology.edge_faces[folds].ravel()] = True
         if not bad.any():
             return uncrossed(start, moved, faces, topology)
@@ -367,17 +369,6 @@ TURN = 60.0
 FOLD = 150.0
 """Most the normals of two neighbouring cells may come to differ, degrees (a fold closing
 further would bring them face to face)."""
-
-
-def _unit_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    n = face_cross(vertices, faces)
-    return n / norms(n)[:, None].clip(1e-300)
-
-
-def _fold_cosines(unit_normals: np.ndarray, topology: Topology) -> np.ndarray:
-    """(e,) cosine of the angle between the normals of the two cells of each edge."""
-    fa, fb = topology.edge_faces[:, 0], topology.edge_faces[:, 1]
-    return np.einsum("ij,ij->i", unit_normals[fa], unit_normals[fb])
 
 
 def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
