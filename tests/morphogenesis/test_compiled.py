@@ -170,3 +170,23 @@ def test_the_compiled_unit_normals_and_fold_cosines_are_numpys_to_the_last_bit()
         assert np.array_equal(unit_normals(v, faces), expected), sigma
         assert np.array_equal(fold_cosines(expected, topology.edge_faces),
                               np.einsum("ij,ij->i", expected[fa], expected[fb])), sigma
+
+
+def test_the_compiled_umbrella_curvature_is_numpys_to_the_last_bit():
+    from toolkit.morphogenesis.tissue import face_cross, umbrella_curvature, vertex_normals
+
+    rng = np.random.default_rng(11)
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    faces = np.asarray(sphere.faces, dtype=np.int64)
+    topology = Topology.of(faces, len(sphere.vertices))
+    e, n = topology.edges, len(sphere.vertices)
+    for sigma in (0.0, 1e-3, 0.05, 0.3):
+        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        # As tissue.umbrella_curvature computed it in NumPy.
+        lap = topology.adjacency @ v / topology.degree[:, None] - v
+        normal = vertex_normals(face_cross(v, faces), topology.incidence)
+        length = norms(v[e[:, 0]] - v[e[:, 1]])
+        scale = (np.bincount(e[:, 0], length, n) + np.bincount(e[:, 1], length, n)
+                 ) / topology.degree
+        expected = -np.einsum("ij,ij->i", lap, normal) / scale.clip(1e-300) ** 2
+        assert np.array_equal(umbrella_curvature(v, faces, topology), expected), sigma

@@ -1095,6 +1095,32 @@ def relax(v: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.ndarray,
     return v
 
 
+@njit(cache=True)
+def umbrella_curvature(v: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.ndarray,
+                       degree: np.ndarray, normals: np.ndarray, scale: np.ndarray
+                       ) -> np.ndarray:
+    """(n,) each vertex's depth below its neighbours' centroid over its squared cell size
+    ``scale``, as :func:`toolkit.morphogenesis.tissue.umbrella_curvature` computed it in
+    NumPy (the neighbours summed in SciPy's stored order, over the degree)."""
+    n = v.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for jj in range(adj_indptr[i], adj_indptr[i + 1]):
+            j = adj_indices[jj]
+            s0 += v[j, 0]
+            s1 += v[j, 1]
+            s2 += v[j, 2]
+        d = degree[i]
+        depth = _dot3(s0 / d - v[i, 0], s1 / d - v[i, 1], s2 / d - v[i, 2],
+                      normals[i, 0], normals[i, 1], normals[i, 2])
+        size = max(scale[i], 1e-300)
+        out[i] = -depth / (size * size)
+    return out
+
+
 # -- rearrangement (toolkit.morphogenesis.division) ------------------------------------------
 
 

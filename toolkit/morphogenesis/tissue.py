@@ -175,10 +175,11 @@ def umbrella_curvature(vertices: np.ndarray, faces: np.ndarray, topology: Topolo
     times the number of edges per unit length, i.e. a value that depends on shape, not on how
     finely the surface is divided).
     """
-    lap = topology.adjacency @ vertices / topology.degree[:, None] - vertices
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     normal = vertex_normals(face_cross(vertices, faces), topology.incidence)
-    e = topology.edges
-    length = norms(vertices[e[:, 0]] - vertices[e[:, 1]])
-    n = len(vertices)
-    scale = (np.bincount(e[:, 0], length, n) + np.bincount(e[:, 1], length, n)) / topology.degree
-    return -np.einsum("ij,ij->i", lap, normal) / scale.clip(1e-300) ** 2
+    a = topology.adjacency
+    return kernels.umbrella_curvature(
+        vertices, a.indptr, a.indices, topology.degree, np.ascontiguousarray(normal),
+        kernels.local_scale(vertices, topology.edges, topology.degree))
