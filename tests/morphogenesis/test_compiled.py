@@ -190,3 +190,37 @@ def test_the_compiled_umbrella_curvature_is_numpys_to_the_last_bit():
                  ) / topology.degree
         expected = -np.einsum("ij,ij->i", lap, normal) / scale.clip(1e-300) ** 2
         assert np.array_equal(umbrella_curvature(v, faces, topology), expected), sigma
+
+
+def test_the_compiled_surface_gradient_is_numpys_to_the_last_bit():
+    from toolkit.mesh import Mesh
+    from toolkit.morphogenesis.mechanics import surface_gradient
+    from toolkit.morphogenesis.tissue import (
+        Tissue,
+        face_cross,
+        face_to_vertex,
+        vertex_normals,
+    )
+
+    rng = np.random.default_rng(12)
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    faces = np.asarray(sphere.faces, dtype=np.int64)
+    topology = Topology.of(faces, len(sphere.vertices))
+    for sigma in (0.0, 1e-3, 0.05, 0.3):
+        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        values = rng.normal(size=len(faces)) * 10.0 ** rng.uniform(-3, 3)
+        # As mechanics.surface_gradient computed it in NumPy.
+        twice_area_normal = face_cross(v, faces)
+        double_area = norms(twice_area_normal)
+        normal = twice_area_normal / double_area[:, None].clip(1e-300)
+        at_vertex = face_to_vertex(values, 0.5 * double_area, topology.incidence)
+        grad = np.zeros_like(twice_area_normal)
+        for i in range(3):
+            e = v[faces[:, (i + 2) % 3]] - v[faces[:, (i + 1) % 3]]
+            grad += at_vertex[faces[:, i], None] * cross(normal, e)
+        grad /= double_area[:, None].clip(1e-300)
+        g = face_to_vertex(grad, 0.5 * double_area, topology.incidence)
+        n = vertex_normals(twice_area_normal, topology.incidence)
+        expected = g - np.einsum("ij,ij->i", g, n)[:, None] * n
+        tissue = Tissue.from_mesh(Mesh(v, faces), 1)
+        assert np.array_equal(surface_gradient(tissue, topology, values), expected), sigma

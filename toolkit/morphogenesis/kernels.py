@@ -1121,6 +1121,74 @@ def umbrella_curvature(v: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.nd
     return out
 
 
+@njit(cache=True)
+def surface_gradient(v: np.ndarray, f: np.ndarray, face_crosses: np.ndarray,
+                     inc_indptr: np.ndarray, inc_indices: np.ndarray, normals: np.ndarray,
+                     values: np.ndarray) -> np.ndarray:
+    """(n, 3) the tangential gradient of the per-cell ``values`` at each vertex, as
+    :func:`toolkit.morphogenesis.mechanics.surface_gradient` computed it in NumPy: averages
+    over a vertex's cells summed in the incidence's stored order (SciPy's sparse product),
+    each cell's gradient summed over its corners in turn."""
+    m = f.shape[0]
+    n = v.shape[0]
+    double_area = np.empty(m)
+    for t in range(m):
+        c0, c1, c2 = face_crosses[t, 0], face_crosses[t, 1], face_crosses[t, 2]
+        double_area[t] = np.sqrt(_dot3(c0, c1, c2, c0, c1, c2))
+    # The field at the vertices: area-weighted over each vertex's cells.
+    weight = np.empty(n)
+    at_vertex = np.empty(n)
+    for i in range(n):
+        w = 0.0
+        wv = 0.0
+        for jj in range(inc_indptr[i], inc_indptr[i + 1]):
+            t = inc_indices[jj]
+            area = 0.5 * double_area[t]
+            w += area
+            wv += values[t] * area
+        weight[i] = w
+        at_vertex[i] = wv / w
+    # Linear interpolation over each cell: grad = sum_i u_i (n x e_i) / (2A), where e_i is
+    # the edge opposite corner i, oriented counter-clockwise.
+    grad = np.zeros((m, 3))
+    for t in range(m):
+        size = max(double_area[t], 1e-300)
+        n0 = face_crosses[t, 0] / size
+        n1 = face_crosses[t, 1] / size
+        n2 = face_crosses[t, 2] / size
+        g0 = 0.0
+        g1 = 0.0
+        g2 = 0.0
+        for i in range(3):
+            p, q = f[t, (i + 1) % 3], f[t, (i + 2) % 3]
+            e0, e1, e2 = v[q, 0] - v[p, 0], v[q, 1] - v[p, 1], v[q, 2] - v[p, 2]
+            u = at_vertex[f[t, i]]
+            g0 += u * (n1 * e2 - n2 * e1)
+            g1 += u * (n2 * e0 - n0 * e2)
+            g2 += u * (n0 * e1 - n1 * e0)
+        grad[t, 0] = g0 / size
+        grad[t, 1] = g1 / size
+        grad[t, 2] = g2 / size
+    out = np.empty((n, 3))
+    for i in range(n):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for jj in range(inc_indptr[i], inc_indptr[i + 1]):
+            t = inc_indices[jj]
+            area = 0.5 * double_area[t]
+            s0 += grad[t, 0] * area
+            s1 += grad[t, 1] * area
+            s2 += grad[t, 2] * area
+        w = weight[i]
+        s0, s1, s2 = s0 / w, s1 / w, s2 / w
+        along = _dot3(s0, s1, s2, normals[i, 0], normals[i, 1], normals[i, 2])
+        out[i, 0] = s0 - along * normals[i, 0]
+        out[i, 1] = s1 - along * normals[i, 1]
+        out[i, 2] = s2 - along * normals[i, 2]
+    return out
+
+
 # -- rearrangement (toolkit.morphogenesis.division) ------------------------------------------
 
 

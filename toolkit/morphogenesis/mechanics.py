@@ -92,21 +92,16 @@ def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0,
 
 def surface_gradient(tissue: Tissue, topology: Topology, values: np.ndarray) -> np.ndarray:
     """(n, 3) tangential gradient at each vertex of a per-cell field ``values``."""
-    v, f = tissue.vertices, tissue.faces
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+    v = np.ascontiguousarray(tissue.vertices, dtype=np.float64)
+    f = np.ascontiguousarray(tissue.faces, dtype=np.int64)
     twice_area_normal = face_cross(v, f)
-    double_area = norms(twice_area_normal)
-    normal = twice_area_normal / double_area[:, None].clip(1e-300)
-    at_vertex = face_to_vertex(values, 0.5 * double_area, topology.incidence)
-    # Linear interpolation over each triangle: grad = sum_i u_i (n x e_i) / (2A), where e_i is
-    # the edge opposite corner i, oriented counter-clockwise.
-    grad = np.zeros_like(twice_area_normal)
-    for i in range(3):
-        e = v[f[:, (i + 2) % 3]] - v[f[:, (i + 1) % 3]]
-        grad += at_vertex[f[:, i], None] * cross(normal, e)
-    grad /= double_area[:, None].clip(1e-300)
-    g = face_to_vertex(grad, 0.5 * double_area, topology.incidence)
-    n = vertex_normals(twice_area_normal, topology.incidence)
-    return g - np.einsum("ij,ij->i", g, n)[:, None] * n
+    incidence = topology.incidence
+    return kernels.surface_gradient(
+        v, f, twice_area_normal, incidence.indptr, incidence.indices,
+        np.ascontiguousarray(vertex_normals(twice_area_normal, incidence)),
+        np.ascontiguousarray(values, dtype=np.float64))
 
 
 def move(tissue: Tissue, topology: Topology, genes: Movement) -> Tissue:
