@@ -9,6 +9,13 @@ from toolkit.morphogenesis.tissue import cross, norms
 from toolkit.morphogenesis.topology import Topology
 
 
+def _reference_face_to_vertex(values, areas, incidence):
+    """tissue.face_to_vertex, as it computed it with SciPy."""
+    weights = incidence @ areas
+    weighted = incidence @ (values * (areas if values.ndim == 1 else areas[:, None]))
+    return weighted / (weights if values.ndim == 1 else weights[:, None])
+
+
 def _reference_swap_geometry(v: np.ndarray, f: np.ndarray, topology: Topology
                              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Unit normals, Delaunay excess and normals' cosine, as ``division._swap`` computed them
@@ -195,12 +202,9 @@ def test_the_compiled_umbrella_curvature_is_numpys_to_the_last_bit():
 def test_the_compiled_surface_gradient_is_numpys_to_the_last_bit():
     from toolkit.mesh import Mesh
     from toolkit.morphogenesis.mechanics import surface_gradient
-    from toolkit.morphogenesis.tissue import (
-        Tissue,
-        face_cross,
-        face_to_vertex,
-        vertex_normals,
-    )
+    from toolkit.morphogenesis.tissue import Tissue, face_cross, vertex_normals
+
+    face_to_vertex = _reference_face_to_vertex
 
     rng = np.random.default_rng(12)
     sphere = trimesh.creation.icosphere(subdivisions=4)
@@ -224,3 +228,18 @@ def test_the_compiled_surface_gradient_is_numpys_to_the_last_bit():
         expected = g - np.einsum("ij,ij->i", g, n)[:, None] * n
         tissue = Tissue.from_mesh(Mesh(v, faces), 1)
         assert np.array_equal(surface_gradient(tissue, topology, values), expected), sigma
+
+
+def test_the_compiled_face_to_vertex_average_is_scipys_to_the_last_bit():
+    from toolkit.morphogenesis.tissue import face_to_vertex
+
+    rng = np.random.default_rng(13)
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    faces = np.asarray(sphere.faces, dtype=np.int64)
+    incidence = Topology.of(faces, len(sphere.vertices)).incidence
+    for shape in ((len(faces),), (len(faces), 1), (len(faces), 3)):
+        values = rng.normal(size=shape) * 10.0 ** rng.uniform(-6, 6, shape)
+        areas = rng.uniform(1e-3, 1.0, len(faces))
+        got = face_to_vertex(values, areas, incidence)
+        assert got.shape == (len(sphere.vertices), *shape[1:])
+        assert np.array_equal(got, _reference_face_to_vertex(values, areas, incidence)), shape

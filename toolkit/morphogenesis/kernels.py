@@ -1030,6 +1030,28 @@ def fold_cosines(unit: np.ndarray, edge_faces: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def face_to_vertex(values: np.ndarray, areas: np.ndarray, inc_indptr: np.ndarray,
+                   inc_indices: np.ndarray) -> np.ndarray:
+    """(n, k) the area-weighted average of the per-face ``values`` (m, k) over each vertex's
+    faces, as :func:`toolkit.morphogenesis.tissue.face_to_vertex` computed it with SciPy:
+    both sums in the incidence's stored order, each value times its area first."""
+    n = inc_indptr.shape[0] - 1
+    k = values.shape[1]
+    out = np.empty((n, k))
+    for i in range(n):
+        weight = 0.0
+        for jj in range(inc_indptr[i], inc_indptr[i + 1]):
+            weight += areas[inc_indices[jj]]
+        for c in range(k):
+            total = 0.0
+            for jj in range(inc_indptr[i], inc_indptr[i + 1]):
+                t = inc_indices[jj]
+                total += values[t, c] * areas[t]
+            out[i, c] = total / weight
+    return out
+
+
+@njit(cache=True)
 def local_scale(v: np.ndarray, edges: np.ndarray, degree: np.ndarray) -> np.ndarray:
     """(n,) mean length of the edges at each vertex, as
     :func:`toolkit.morphogenesis.mechanics.local_scale` computed it in NumPy: the lengths

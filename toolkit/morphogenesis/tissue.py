@@ -162,9 +162,12 @@ def vertex_normals(face_crosses: np.ndarray, incidence: sp.csr_matrix) -> np.nda
 
 def face_to_vertex(values: np.ndarray, areas: np.ndarray, incidence: sp.csr_matrix) -> np.ndarray:
     """Area-weighted average of per-face ``values`` over the faces around each vertex."""
-    weights = incidence @ areas
-    weighted = incidence @ (values * (areas if values.ndim == 1 else areas[:, None]))
-    return weighted / (weights if values.ndim == 1 else weights[:, None])
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+    columns = np.ascontiguousarray(np.reshape(values, (len(values), -1)), dtype=np.float64)
+    out = kernels.face_to_vertex(columns, np.ascontiguousarray(areas, dtype=np.float64),
+                                 incidence.indptr, incidence.indices)
+    return out[:, 0] if np.ndim(values) == 1 else out
 
 
 def umbrella_curvature(vertices: np.ndarray, faces: np.ndarray, topology: Topology
