@@ -243,3 +243,18 @@ def test_the_compiled_face_to_vertex_average_is_scipys_to_the_last_bit():
         got = face_to_vertex(values, areas, incidence)
         assert got.shape == (len(sphere.vertices), *shape[1:])
         assert np.array_equal(got, _reference_face_to_vertex(values, areas, incidence)), shape
+
+
+def test_the_compiled_vertex_normals_are_scipys_to_the_last_bit():
+    from toolkit.morphogenesis.tissue import face_cross, vertex_normals
+
+    rng = np.random.default_rng(14)
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    faces = np.asarray(sphere.faces, dtype=np.int64)
+    incidence = Topology.of(faces, len(sphere.vertices)).incidence
+    for sigma in (0.0, 1e-3, 0.05, 0.3):
+        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        crosses = face_cross(v, faces)
+        acc = incidence @ crosses  # as tissue.vertex_normals did with SciPy
+        expected = acc / norms(acc)[:, None].clip(1e-300)
+        assert np.array_equal(vertex_normals(crosses, incidence), expected), sigma

@@ -1030,6 +1030,30 @@ def fold_cosines(unit: np.ndarray, edge_faces: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def vertex_normals(face_crosses: np.ndarray, inc_indptr: np.ndarray, inc_indices: np.ndarray
+                   ) -> np.ndarray:
+    """(n, 3) area-weighted unit vertex normals, as
+    :func:`toolkit.morphogenesis.tissue.vertex_normals` computed them with SciPy: each
+    vertex's face cross products summed in the incidence's stored order."""
+    n = inc_indptr.shape[0] - 1
+    out = np.empty((n, 3))
+    for i in range(n):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for jj in range(inc_indptr[i], inc_indptr[i + 1]):
+            t = inc_indices[jj]
+            s0 += face_crosses[t, 0]
+            s1 += face_crosses[t, 1]
+            s2 += face_crosses[t, 2]
+        length = max(np.sqrt(_dot3(s0, s1, s2, s0, s1, s2)), 1e-300)
+        out[i, 0] = s0 / length
+        out[i, 1] = s1 / length
+        out[i, 2] = s2 / length
+    return out
+
+
+@njit(cache=True)
 def face_to_vertex(values: np.ndarray, areas: np.ndarray, inc_indptr: np.ndarray,
                    inc_indices: np.ndarray) -> np.ndarray:
     """(n, k) the area-weighted average of the per-face ``values`` (m, k) over each vertex's

@@ -26,6 +26,7 @@ from toolkit.morphogenesis.genotype import Elongation, Flattening, Invagination,
 from toolkit.morphogenesis.tissue import (
     Recent,
     Tissue,
+    cross,
     face_cross,
     face_to_vertex,
     norms,
@@ -89,7 +90,7 @@ def body(tissue: Tissue) -> tuple[np.ndarray, float]:
     if known is not None:
         return known
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    six_volumes = np.einsum("ij,ij->i", a, np.cross(b, c))
+    six_volumes = np.einsum("ij,ij->i", a, cross(b, c))
     volume = six_volumes.sum() / 6.0
     centre = (six_volumes[:, None] * (a + b + c)).sum(axis=0) / (24.0 * volume)
     return _BODIES.put((v, f), (centre, float(np.cbrt(3.0 * volume / (4.0 * np.pi)))))
@@ -185,7 +186,7 @@ def flatten(tissue: Tissue, topology: Topology, genes: Flattening,
         return np.zeros_like(tissue.vertices)
     w, a, centre = region
     b = _across(a, np.asarray(genes.axis))
-    t = np.cross(a, b)
+    t = cross(a, b)
     offset = tissue.vertices - centre
     along_b = np.einsum("ij,ij->i", offset, b)
     across = np.einsum("ij,ij->i", offset, t)

@@ -155,9 +155,11 @@ def vertex_normals(face_crosses: np.ndarray, incidence: sp.csr_matrix) -> np.nda
     known = _VERTEX_NORMALS.get(face_crosses, incidence)
     if known is not None:
         return known
-    acc = incidence @ face_crosses
-    return _VERTEX_NORMALS.put((face_crosses, incidence),
-                               acc / norms(acc)[:, None].clip(1e-300))
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+    return _VERTEX_NORMALS.put((face_crosses, incidence), kernels.vertex_normals(
+        np.ascontiguousarray(face_crosses, dtype=np.float64), incidence.indptr,
+        incidence.indices))
 
 
 def face_to_vertex(values: np.ndarray, areas: np.ndarray, incidence: sp.csr_matrix) -> np.ndarray:
