@@ -675,9 +675,9 @@ onto each other), as in :mod:`toolkit.meshcheck`."""
 
 FEW_CHANGED = 8
 """With fewer than one changed face in this many, :func:`crossing_pairs` buckets the changed
-faces and passes every face over them, instead of bucketing every face and passing the
-changed ones over it: the same pairs, without a grid of the whole surface for a handful of
-swapped or collapsed cells."""
+faces and passes every face over them (:func:`_query_pairs`), instead of bucketing every
+face and testing the pairs that share a bucket (:func:`_bucket_pairs`): the same pairs,
+without a grid of the whole surface for a handful of swapped or collapsed cells."""
 
 
 FAN_LEAN = 0.25
@@ -707,10 +707,9 @@ def crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray, closed: bo
     chosen = np.flatnonzero(changed)
     if FEW_CHANGED * chosen.shape[0] < m:
         # Too few pairs to test for the fans of the whole surface to pay.
-        return _box_pairs(v, f, lo, hi, chosen, np.arange(m), changed,
-                          np.zeros(v.shape[0], dtype=np.bool_))
+        return _query_pairs(v, f, lo, hi, chosen, changed)
     fans = _graph_fans(v, f) if closed else np.zeros(v.shape[0], dtype=np.bool_)
-    return _box_pairs(v, f, lo, hi, np.arange(m), chosen, changed, fans)
+    return _bucket_pairs(v, f, lo, hi, changed, fans)
 
 
 @njit(cache=True)
@@ -786,55 +785,115 @@ def _graph_fans(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _box_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-               bucketed: np.ndarray, queried: np.ndarray, changed: np.ndarray,
-               fans: np.ndarray) -> np.ndarray:
-    """The crossing pairs of :func:`crossing_pairs` (boxes ``lo``, ``hi`` of every face), one
-    face of each among ``bucketed`` and the other among ``queried``: the ``bucketed`` faces go
-    into a grid of buckets over their boxes (each into every bucket its box meets), each
-    ``queried`` face is tested against those in the buckets its box meets, and each pair is
-    tested in one bucket only, the one holding the low corner of the two boxes' overlap. Two
-    changed faces are tested once, from the lower; two that meet at a vertex of ``fans``
-    not at all."""
-    if bucketed.shape[0] == 0 or queried.shape[0] == 0:
-        return np.empty((0, 2), dtype=np.int64)
-    # Buckets about as wide as the mean box, fewer than four per bucketed face.
+def _face_grid(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray]:
+    """A grid of buckets about as wide as the mean box of ``faces`` (boxes ``lo``, ``hi``),
+    fewer than four per face, each face in every bucket its box meets. Returns the grid's
+    corners (3,) and (3,), the bucket side, its shape (3,), the first slot of each bucket
+    (b + 1,) and the face in each slot, in the order of ``faces`` within each bucket."""
     g_lo = np.empty(3)
     g_hi = np.empty(3)
     for a in range(3):
-        g_lo[a] = lo[bucketed[0], a]
-        g_hi[a] = hi[bucketed[0], a]
+        g_lo[a] = lo[faces[0], a]
+        g_hi[a] = hi[faces[0], a]
     mean_side = 0.0
-    for t in bucketed:
+    for t in faces:
         mean_side += (hi[t, 0] - lo[t, 0]) + (hi[t, 1] - lo[t, 1]) + (hi[t, 2] - lo[t, 2])
         for a in range(3):
             g_lo[a] = min(g_lo[a], lo[t, a])
             g_hi[a] = max(g_hi[a], hi[t, a])
-    h = max(mean_side / (3.0 * bucketed.shape[0]), 1e-300)
+    h = max(mean_side / (3.0 * faces.shape[0]), 1e-300)
     while ((g_hi[0] - g_lo[0]) / h + 1.0) * ((g_hi[1] - g_lo[1]) / h + 1.0) * (
-            (g_hi[2] - g_lo[2]) / h + 1.0) > 4.0 * bucketed.shape[0] + 64.0:
+            (g_hi[2] - g_lo[2]) / h + 1.0) > 4.0 * faces.shape[0] + 64.0:
         h *= 1.25
     shape = np.empty(3, dtype=np.int64)
     for a in range(3):
         shape[a] = int((g_hi[a] - g_lo[a]) / h) + 1
     total = shape[0] * shape[1] * shape[2]
-    # Each bucketed face goes into every bucket its box meets: count, then fill.
-    first = np.empty((bucketed.shape[0], 3), dtype=np.int64)
-    last = np.empty((bucketed.shape[0], 3), dtype=np.int64)
-    for r in range(bucketed.shape[0]):
+    # Count, then fill.
+    first = np.empty((faces.shape[0], 3), dtype=np.int64)
+    last = np.empty((faces.shape[0], 3), dtype=np.int64)
+    for r in range(faces.shape[0]):
         for a in range(3):
-            first[r, a] = _cell(lo[bucketed[r], a], g_lo[a], h, shape[a])
-            last[r, a] = _cell(hi[bucketed[r], a], g_lo[a], h, shape[a])
+            first[r, a] = _cell(lo[faces[r], a], g_lo[a], h, shape[a])
+            last[r, a] = _cell(hi[faces[r], a], g_lo[a], h, shape[a])
     start = np.zeros(total + 1, dtype=np.int64)
-    _spread(bucketed, first, last, shape, start[1:], np.empty(0, dtype=np.int64))
+    _spread(faces, first, last, shape, start[1:], np.empty(0, dtype=np.int64))
     for b in range(total):
         start[b + 1] += start[b]
     slots = np.empty(start[total], dtype=np.int64)
-    _spread(bucketed, first, last, shape, start[:-1].copy(), slots)
+    _spread(faces, first, last, shape, start[:-1].copy(), slots)
+    return g_lo, g_hi, h, shape, start, slots
+
+
+@njit(cache=True)
+def _at_home(lo: np.ndarray, hi: np.ndarray, q: int, r: int, g_lo: np.ndarray, h: float,
+             shape: np.ndarray, b0: int, b1: int, b2: int) -> bool:
+    """Whether the boxes of faces ``q`` and ``r`` overlap and bucket (b0, b1, b2) is the
+    pair's home, the one holding the low corner of their overlap: a pair in several buckets
+    is tested in that one only."""
+    for a in range(3):
+        low = max(lo[q, a], lo[r, a])
+        if low > min(hi[q, a], hi[r, a]) or _cell(low, g_lo[a], h, shape[a]) != (
+                b0 if a == 0 else (b1 if a == 1 else b2)):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                  changed: np.ndarray, fans: np.ndarray) -> np.ndarray:
+    """The crossing pairs of :func:`crossing_pairs` (boxes ``lo``, ``hi`` of every face),
+    with every face bucketed: each pair of faces in a bucket, at least one ``changed``, is
+    tested there if it is the pair's home (:func:`_at_home`), and not at all if the two meet
+    at a vertex of ``fans``."""
+    g_lo, _, h, shape, start, slots = _face_grid(lo, hi, np.arange(f.shape[0]))
     found = np.empty((16, 2), dtype=np.int64)
     count = 0
-    for q in queried:
-        c0, c1, c2 = f[q, 0], f[q, 1], f[q, 2]
+    for b in range(start.shape[0] - 1):
+        if start[b + 1] - start[b] < 2:
+            continue
+        b0 = b // (shape[1] * shape[2])
+        b1 = (b // shape[2]) % shape[1]
+        b2 = b % shape[2]
+        for s in range(start[b], start[b + 1] - 1):
+            q = slots[s]
+            c0, c1, c2 = f[q, 0], f[q, 1], f[q, 2]
+            for u in range(s + 1, start[b + 1]):
+                r = slots[u]  # r > q: a bucket holds its faces in order
+                if not (changed[q] or changed[r]):
+                    continue
+                if _meet_in_fan(f, fans, r, c0, c1, c2):
+                    continue  # cannot cross: the most common pair, ruled out first
+                # _at_home, written out: called here, it doubles the time of this loop.
+                overlap = True
+                home = True
+                for a in range(3):
+                    low = max(lo[q, a], lo[r, a])
+                    if low > min(hi[q, a], hi[r, a]):
+                        overlap = False
+                        break
+                    if _cell(low, g_lo[a], h, shape[a]) != (
+                            b0 if a == 0 else (b1 if a == 1 else b2)):
+                        home = False
+                if overlap and home and _cross(v, f, q, r):
+                    found, count = _found(found, count, q, r)
+    return found[:count].copy()
+
+
+@njit(cache=True)
+def _query_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 bucketed: np.ndarray, changed: np.ndarray) -> np.ndarray:
+    """The crossing pairs of :func:`crossing_pairs` (boxes ``lo``, ``hi`` of every face) for
+    a few ``changed`` faces, ``bucketed``: they go into the grid, and every face is tested
+    against those in the buckets its box meets, in the pair's home bucket only
+    (:func:`_at_home`). Two changed faces are tested once, from the lower."""
+    if bucketed.shape[0] == 0:
+        return np.empty((0, 2), dtype=np.int64)
+    g_lo, g_hi, h, shape, start, slots = _face_grid(lo, hi, bucketed)
+    found = np.empty((16, 2), dtype=np.int64)
+    count = 0
+    for q in range(f.shape[0]):
         if (hi[q, 0] < g_lo[0] or lo[q, 0] > g_hi[0] or hi[q, 1] < g_lo[1]
                 or lo[q, 1] > g_hi[1] or hi[q, 2] < g_lo[2] or lo[q, 2] > g_hi[2]):
             continue  # beside every bucketed face
@@ -847,31 +906,25 @@ def _box_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                     b = (b0 * shape[1] + b1) * shape[2] + b2
                     for s in range(start[b], start[b + 1]):
                         r = slots[s]
-                        if r == q or (changed[q] and changed[r] and q > r):
-                            continue  # each pair once
-                        if _meet_in_fan(f, fans, r, c0, c1, c2):
-                            continue  # cannot cross: the most common pair, ruled out first
-                        overlap = True
-                        home = True
-                        for a in range(3):
-                            low = max(lo[q, a], lo[r, a])
-                            if low > min(hi[q, a], hi[r, a]):
-                                overlap = False
-                                break
-                            if _cell(low, g_lo[a], h, shape[a]) != (
-                                    b0 if a == 0 else (b1 if a == 1 else b2)):
-                                home = False
-                        if not overlap or not home:
-                            continue
-                        if _cross(v, f, q, r):
-                            if count == found.shape[0]:
-                                grown = np.empty((2 * count, 2), dtype=np.int64)
-                                grown[:count] = found
-                                found = grown
-                            found[count, 0] = min(q, r)
-                            found[count, 1] = max(q, r)
-                            count += 1
+                        if r == q or (changed[q] and q > r):
+                            continue  # each pair once (every bucketed face is changed)
+                        if (_at_home(lo, hi, q, r, g_lo, h, shape, b0, b1, b2)
+                                and _cross(v, f, q, r)):
+                            found, count = _found(found, count, q, r)
     return found[:count].copy()
+
+
+@njit(cache=True)
+def _found(found: np.ndarray, count: int, q: int, r: int) -> tuple[np.ndarray, int]:
+    """``found`` (room grown if full) with the pair (low, high) of ``q`` and ``r`` added at
+    ``count``, and the new count."""
+    if count == found.shape[0]:
+        grown = np.empty((2 * count, 2), dtype=np.int64)
+        grown[:count] = found
+        found = grown
+    found[count, 0] = min(q, r)
+    found[count, 1] = max(q, r)
+    return found, count + 1
 
 
 @njit(cache=True)
