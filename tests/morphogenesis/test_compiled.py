@@ -258,3 +258,19 @@ def test_the_compiled_vertex_normals_are_scipys_to_the_last_bit():
         acc = incidence @ crosses  # as tissue.vertex_normals did with SciPy
         expected = acc / norms(acc)[:, None].clip(1e-300)
         assert np.array_equal(vertex_normals(crosses, incidence), expected), sigma
+
+
+def test_the_compiled_cell_directions_are_numpys_to_the_last_bit():
+    from toolkit.morphogenesis.kernels import cell_directions
+
+    rng = np.random.default_rng(15)
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    faces = np.asarray(sphere.faces, dtype=np.int64)
+    for spread in (1e-3, 0.3, 3.0):
+        material = sphere.vertices + rng.normal(scale=spread, size=sphere.vertices.shape)
+        material /= norms(material)[:, None]
+        material[faces[0]] = [[1.0, 0, 0], [-1.0, 0, 0], [0, 0, 0]]  # corners that cancel
+        # As morphogens.secretion computed it in NumPy.
+        expected = material[faces].sum(axis=1)
+        expected /= norms(expected)[:, None].clip(1e-12)
+        assert np.array_equal(cell_directions(material, faces), expected), spread

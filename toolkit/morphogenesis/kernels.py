@@ -1288,6 +1288,25 @@ def surface_gradient(v: np.ndarray, f: np.ndarray, face_crosses: np.ndarray,
     return out
 
 
+@njit(cache=True)
+def cell_directions(material: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(m, 3) each cell's unit material direction, the sum of its corners' (first two
+    first, as NumPy's sum over them adds) over its length (at least 1e-12), as
+    :func:`toolkit.morphogenesis.morphogens.secretion` computed it."""
+    m = f.shape[0]
+    out = np.empty((m, 3))
+    for t in range(m):
+        a, b, c = f[t, 0], f[t, 1], f[t, 2]
+        d0 = (material[a, 0] + material[b, 0]) + material[c, 0]
+        d1 = (material[a, 1] + material[b, 1]) + material[c, 1]
+        d2 = (material[a, 2] + material[b, 2]) + material[c, 2]
+        length = max(np.sqrt(_dot3(d0, d1, d2, d0, d1, d2)), 1e-12)
+        out[t, 0] = d0 / length
+        out[t, 1] = d1 / length
+        out[t, 2] = d2 / length
+    return out
+
+
 # -- rearrangement (toolkit.morphogenesis.division) ------------------------------------------
 
 

@@ -28,8 +28,11 @@ def secretion(tissue: Tissue, genotype: Genotype) -> np.ndarray:
     rate = np.zeros((m, len(genotype.species)))
     if not genotype.sources:
         return rate
-    cell_dirs = tissue.material[tissue.faces].sum(axis=1)
-    cell_dirs /= norms(cell_dirs)[:, None].clip(1e-12)
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+    cell_dirs = kernels.cell_directions(
+        np.ascontiguousarray(tissue.material, dtype=np.float64),
+        np.ascontiguousarray(tissue.faces, dtype=np.int64))
     directions = np.array([s.direction for s in genotype.sources])
     cosines = cell_dirs @ directions.T
     for k, source in enumerate(genotype.sources):
