@@ -274,3 +274,19 @@ def test_the_compiled_cell_directions_are_numpys_to_the_last_bit():
         expected = material[faces].sum(axis=1)
         expected /= norms(expected)[:, None].clip(1e-12)
         assert np.array_equal(cell_directions(material, faces), expected), spread
+
+
+def test_the_compiled_volumes_and_moment_are_numpys_to_the_last_bit():
+    from toolkit.morphogenesis.kernels import six_volumes
+
+    rng = np.random.default_rng(16)
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    faces = np.asarray(sphere.faces, dtype=np.int64)
+    for sigma, shift in ((0.0, 0.0), (1e-3, 5.0), (0.3, -2.0)):
+        v = sphere.vertices + shift + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        # As polarity.body computed them in NumPy.
+        a, b, c = v[faces[:, 0]], v[faces[:, 1]], v[faces[:, 2]]
+        six = np.einsum("ij,ij->i", a, np.cross(b, c))
+        volumes, moment = six_volumes(v, faces)
+        assert np.array_equal(volumes, six), sigma
+        assert np.array_equal(moment, (six[:, None] * (a + b + c)).sum(axis=0)), sigma

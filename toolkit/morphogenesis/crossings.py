@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from toolkit.morphogenesis.tissue import cross, face_cross
+from toolkit.morphogenesis.tissue import face_cross
 from toolkit.morphogenesis.topology import Topology
 
 ATTEMPTS = 8
@@ -113,5 +113,8 @@ def uncrossed(start: np.ndarray, end: np.ndarray, faces: np.ndarray, topology: T
 
 
 def _volume(vertices: np.ndarray, faces: np.ndarray) -> float:
-    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    return float(np.einsum("ij,ij->i", a, cross(b, c)).sum()) / 6.0
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+    six_volumes, _ = kernels.six_volumes(np.ascontiguousarray(vertices, dtype=np.float64),
+                                         np.ascontiguousarray(faces, dtype=np.int64))
+    return float(six_volumes.sum()) / 6.0

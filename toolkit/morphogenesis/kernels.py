@@ -1289,6 +1289,28 @@ def surface_gradient(v: np.ndarray, f: np.ndarray, face_crosses: np.ndarray,
 
 
 @njit(cache=True)
+def six_volumes(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(m,) six times the signed volume of each face's tetrahedron with the origin,
+    ``a . (b x c)``, and (3,) the sum over faces of that times ``a + b + c`` (in face order),
+    as :func:`toolkit.morphogenesis.polarity.body` computed them in NumPy."""
+    m = f.shape[0]
+    out = np.empty(m)
+    moment = np.zeros(3)
+    for t in range(m):
+        a, b, c = f[t, 0], f[t, 1], f[t, 2]
+        x0 = v[b, 1] * v[c, 2] - v[b, 2] * v[c, 1]
+        x1 = v[b, 2] * v[c, 0] - v[b, 0] * v[c, 2]
+        x2 = v[b, 0] * v[c, 1] - v[b, 1] * v[c, 0]
+        six = _dot3(v[a, 0], v[a, 1], v[a, 2], x0, x1, x2)
+        out[t] = six
+        for k in range(3):
+            term = six * ((v[a, k] + v[b, k]) + v[c, k])
+            # NumPy's sum starts from the first term, not from zero (which turns -0.0 to 0.0).
+            moment[k] = term if t == 0 else moment[k] + term
+    return out, moment
+
+
+@njit(cache=True)
 def cell_directions(material: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(m, 3) each cell's unit material direction, the sum of its corners' (first two
     first, as NumPy's sum over them adds) over its length (at least 1e-12), as

@@ -89,10 +89,12 @@ def body(tissue: Tissue) -> tuple[np.ndarray, float]:
     known = _BODIES.get(v, f)
     if known is not None:
         return known
-    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    six_volumes = np.einsum("ij,ij->i", a, cross(b, c))
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+    six_volumes, moment = kernels.six_volumes(np.ascontiguousarray(v, dtype=np.float64),
+                                              np.ascontiguousarray(f, dtype=np.int64))
     volume = six_volumes.sum() / 6.0
-    centre = (six_volumes[:, None] * (a + b + c)).sum(axis=0) / (24.0 * volume)
+    centre = moment / (24.0 * volume)
     return _BODIES.put((v, f), (centre, float(np.cbrt(3.0 * volume / (4.0 * np.pi)))))
 
 
