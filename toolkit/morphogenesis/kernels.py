@@ -22,6 +22,16 @@ The connectivity of a mesh (:func:`topology`, for
 :meth:`toolkit.morphogenesis.topology.Topology.of`) is integer work: counting sorts instead
 of NumPy's sorts and SciPy's sparse constructors, with the same arrays as the result.
 
+The exact crossing test (:func:`crossing_pairs`) pairs cells whose boxes share a bucket and
+skips those that meet at a vertex whose fan is the graph of a function over a plane
+(:func:`_graph_fans`): such cells cannot cross, and they are most of the pairs.
+
+The cycle's per-cell and per-vertex passes (face cross products and normals, area-weighted
+averages, cell sizes, curvature, the settling steps, the tangential gradient, the swap and
+sliver tests, the body's volume) are compiled too, each computing what its NumPy code
+computed, in the same order of operations, so that no embryo changed when it was compiled
+(``tests/morphogenesis/test_compiled.py`` holds each to its NumPy version bit for bit).
+
 The morphogens' diffusion step (:func:`flux_laplacian`, :func:`conjugate_gradient`) sums
 as NumPy and SciPy summed it: a row of three left to right, a sparse row in stored order,
 and a long dot product as ``np.einsum`` does on NumPy's baseline SIMD (:func:`_dot`), so
