@@ -3,10 +3,21 @@ so that compiling a stage changes no embryo (diffusion's and clearance's are hel
 in test_morphogens and test_clearance)."""
 
 import numpy as np
+import pytest
 import trimesh
 
 from toolkit.morphogenesis.tissue import cross, norms
 from toolkit.morphogenesis.topology import Topology
+
+
+@pytest.fixture(scope="module")
+def sphere() -> tuple[np.ndarray, np.ndarray, Topology]:
+    """An icosphere of 5,120 cells: its vertices, faces and topology. Each test jitters it
+    from smooth to crumpled (cells folded over among them)."""
+    ico = trimesh.creation.icosphere(subdivisions=4)
+    vertices = np.asarray(ico.vertices, dtype=np.float64)
+    faces = np.asarray(ico.faces, dtype=np.int64)
+    return vertices, faces, Topology.of(faces, len(vertices))
 
 
 def _reference_face_to_vertex(values, areas, incidence):
@@ -34,29 +45,26 @@ def _reference_swap_geometry(v: np.ndarray, f: np.ndarray, topology: Topology
     return unit_normal, excess, np.einsum("ij,ij->i", unit_normal[fa], unit_normal[fb])
 
 
-def test_the_compiled_swap_geometry_is_numpys_to_the_last_bit():
+def test_the_compiled_swap_geometry_is_numpys_to_the_last_bit(sphere):
     from toolkit.morphogenesis.kernels import swap_geometry
 
     rng = np.random.default_rng(5)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
-    topology = Topology.of(faces, len(sphere.vertices))
+    start, faces, topology = sphere
     # From smooth to crumpled, with cells folded over and nearly flat ones among them.
     for sigma in (0.0, 1e-3, 0.05, 0.3):
-        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        v = start + rng.normal(scale=sigma, size=start.shape)
         got = swap_geometry(v, faces, topology.edge_faces, topology.edge_slots)
         for ours, numpys in zip(got, _reference_swap_geometry(v, faces, topology), strict=True):
             assert np.array_equal(ours, numpys), sigma
 
 
-def test_the_compiled_smallest_angles_are_numpys_to_the_last_bit():
+def test_the_compiled_smallest_angles_are_numpys_to_the_last_bit(sphere):
     from toolkit.morphogenesis.kernels import smallest_angle_cosines
 
     rng = np.random.default_rng(6)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
+    start, faces, _ = sphere
     for sigma in (0.0, 1e-3, 0.05, 0.3):
-        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        v = start + rng.normal(scale=sigma, size=start.shape)
         # As division.extrude_squeezed computed it in NumPy.
         sides = np.stack([norms(v[faces[:, (k + 1) % 3]] - v[faces[:, (k + 2) % 3]])
                           for k in range(3)], axis=1)
@@ -89,17 +97,15 @@ def _reference_terminal_edges(wanted: np.ndarray, edge_len: np.ndarray, topology
     return np.unique(longest[candidates][terminal[longest[candidates]]])
 
 
-def test_the_compiled_terminal_edges_are_numpys():
+def test_the_compiled_terminal_edges_are_numpys(sphere):
     from toolkit.morphogenesis.kernels import terminal_edges
 
     rng = np.random.default_rng(7)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
-    topology = Topology.of(faces, len(sphere.vertices))
+    start, faces, topology = sphere
     e = topology.edges
     # A regular sphere first: edges of equal length everywhere, the tie-break decides.
     for sigma in (0.0, 1e-3, 0.05):
-        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        v = start + rng.normal(scale=sigma, size=start.shape)
         edge_len = norms(v[e[:, 0]] - v[e[:, 1]])
         for share in (0.0, 0.01, 0.3, 1.0):
             wanted = rng.random(len(faces)) < share
@@ -109,17 +115,15 @@ def test_the_compiled_terminal_edges_are_numpys():
             assert share == 0.0 or len(found) > 0
 
 
-def test_the_compiled_face_crosses_and_cell_sizes_are_numpys_to_the_last_bit():
+def test_the_compiled_face_crosses_and_cell_sizes_are_numpys_to_the_last_bit(sphere):
     from toolkit.morphogenesis.kernels import face_cross, local_scale
 
     rng = np.random.default_rng(8)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
-    topology = Topology.of(faces, len(sphere.vertices))
+    start, faces, topology = sphere
     e = topology.edges
     for sigma in (0.0, 1e-3, 0.05, 0.3):
-        v = sphere.vertices * 10.0 ** rng.uniform(-3, 3) + rng.normal(
-            scale=sigma, size=sphere.vertices.shape)
+        v = start * 10.0 ** rng.uniform(-3, 3) + rng.normal(
+            scale=sigma, size=start.shape)
         a = v[faces[:, 0]]
         assert np.array_equal(face_cross(v, faces),
                               cross(v[faces[:, 1]] - a, v[faces[:, 2]] - a)), sigma
@@ -129,18 +133,16 @@ def test_the_compiled_face_crosses_and_cell_sizes_are_numpys_to_the_last_bit():
         assert np.array_equal(local_scale(v, e, topology.degree), expected), sigma
 
 
-def test_the_compiled_relaxation_is_numpys_to_the_last_bit():
+def test_the_compiled_relaxation_is_numpys_to_the_last_bit(sphere):
     from toolkit.morphogenesis.kernels import relax
     from toolkit.morphogenesis.tissue import face_cross, vertex_normals
 
     rng = np.random.default_rng(9)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
-    topology = Topology.of(faces, len(sphere.vertices))
-    adjacency, n = topology.adjacency, len(sphere.vertices)
+    start, faces, topology = sphere
+    adjacency, n = topology.adjacency, len(start)
     inv_degree = 1.0 / topology.degree[:, None]
     for sigma, slide, offset in ((0.0, 0.3, 0.0), (0.02, 0.0, 0.0), (0.1, 0.5, 1e-3)):
-        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        v = start + rng.normal(scale=sigma, size=start.shape)
         normals = vertex_normals(face_cross(v, faces), topology.incidence)
         rest_depth = rng.normal(scale=0.01, size=n)
         dents = rng.random(n) < 0.2
@@ -160,16 +162,14 @@ def test_the_compiled_relaxation_is_numpys_to_the_last_bit():
         assert np.array_equal(got, expected), (sigma, slide, offset)
 
 
-def test_the_compiled_unit_normals_and_fold_cosines_are_numpys_to_the_last_bit():
+def test_the_compiled_unit_normals_and_fold_cosines_are_numpys_to_the_last_bit(sphere):
     from toolkit.morphogenesis.kernels import fold_cosines, unit_normals
 
     rng = np.random.default_rng(10)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
-    topology = Topology.of(faces, len(sphere.vertices))
+    start, faces, topology = sphere
     fa, fb = topology.edge_faces[:, 0], topology.edge_faces[:, 1]
     for sigma in (0.0, 1e-3, 0.05, 0.3):
-        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        v = start + rng.normal(scale=sigma, size=start.shape)
         v[faces[0]] = v[faces[0, 0]]  # a cell of no area: its normal stays zero
         a = v[faces[:, 0]]
         n = cross(v[faces[:, 1]] - a, v[faces[:, 2]] - a)
@@ -179,16 +179,14 @@ def test_the_compiled_unit_normals_and_fold_cosines_are_numpys_to_the_last_bit()
                               np.einsum("ij,ij->i", expected[fa], expected[fb])), sigma
 
 
-def test_the_compiled_umbrella_curvature_is_numpys_to_the_last_bit():
+def test_the_compiled_umbrella_curvature_is_numpys_to_the_last_bit(sphere):
     from toolkit.morphogenesis.tissue import face_cross, umbrella_curvature, vertex_normals
 
     rng = np.random.default_rng(11)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
-    topology = Topology.of(faces, len(sphere.vertices))
-    e, n = topology.edges, len(sphere.vertices)
+    start, faces, topology = sphere
+    e, n = topology.edges, len(start)
     for sigma in (0.0, 1e-3, 0.05, 0.3):
-        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        v = start + rng.normal(scale=sigma, size=start.shape)
         # As tissue.umbrella_curvature computed it in NumPy.
         lap = topology.adjacency @ v / topology.degree[:, None] - v
         normal = vertex_normals(face_cross(v, faces), topology.incidence)
@@ -199,7 +197,7 @@ def test_the_compiled_umbrella_curvature_is_numpys_to_the_last_bit():
         assert np.array_equal(umbrella_curvature(v, faces, topology), expected), sigma
 
 
-def test_the_compiled_surface_gradient_is_numpys_to_the_last_bit():
+def test_the_compiled_surface_gradient_is_numpys_to_the_last_bit(sphere):
     from toolkit.mesh import Mesh
     from toolkit.morphogenesis.mechanics import surface_gradient
     from toolkit.morphogenesis.tissue import Tissue, face_cross, vertex_normals
@@ -207,11 +205,9 @@ def test_the_compiled_surface_gradient_is_numpys_to_the_last_bit():
     face_to_vertex = _reference_face_to_vertex
 
     rng = np.random.default_rng(12)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
-    topology = Topology.of(faces, len(sphere.vertices))
+    start, faces, topology = sphere
     for sigma in (0.0, 1e-3, 0.05, 0.3):
-        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        v = start + rng.normal(scale=sigma, size=start.shape)
         values = rng.normal(size=len(faces)) * 10.0 ** rng.uniform(-3, 3)
         # As mechanics.surface_gradient computed it in NumPy.
         twice_area_normal = face_cross(v, faces)
@@ -230,44 +226,41 @@ def test_the_compiled_surface_gradient_is_numpys_to_the_last_bit():
         assert np.array_equal(surface_gradient(tissue, topology, values), expected), sigma
 
 
-def test_the_compiled_face_to_vertex_average_is_scipys_to_the_last_bit():
+def test_the_compiled_face_to_vertex_average_is_scipys_to_the_last_bit(sphere):
     from toolkit.morphogenesis.tissue import face_to_vertex
 
     rng = np.random.default_rng(13)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
-    incidence = Topology.of(faces, len(sphere.vertices)).incidence
+    start, faces, topology = sphere
+    incidence = topology.incidence
     for shape in ((len(faces),), (len(faces), 1), (len(faces), 3)):
         values = rng.normal(size=shape) * 10.0 ** rng.uniform(-6, 6, shape)
         areas = rng.uniform(1e-3, 1.0, len(faces))
         got = face_to_vertex(values, areas, incidence)
-        assert got.shape == (len(sphere.vertices), *shape[1:])
+        assert got.shape == (len(start), *shape[1:])
         assert np.array_equal(got, _reference_face_to_vertex(values, areas, incidence)), shape
 
 
-def test_the_compiled_vertex_normals_are_scipys_to_the_last_bit():
+def test_the_compiled_vertex_normals_are_scipys_to_the_last_bit(sphere):
     from toolkit.morphogenesis.tissue import face_cross, vertex_normals
 
     rng = np.random.default_rng(14)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
-    incidence = Topology.of(faces, len(sphere.vertices)).incidence
+    start, faces, topology = sphere
+    incidence = topology.incidence
     for sigma in (0.0, 1e-3, 0.05, 0.3):
-        v = sphere.vertices + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        v = start + rng.normal(scale=sigma, size=start.shape)
         crosses = face_cross(v, faces)
         acc = incidence @ crosses  # as tissue.vertex_normals did with SciPy
         expected = acc / norms(acc)[:, None].clip(1e-300)
         assert np.array_equal(vertex_normals(crosses, incidence), expected), sigma
 
 
-def test_the_compiled_cell_directions_are_numpys_to_the_last_bit():
+def test_the_compiled_cell_directions_are_numpys_to_the_last_bit(sphere):
     from toolkit.morphogenesis.kernels import cell_directions
 
     rng = np.random.default_rng(15)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
+    start, faces, _ = sphere
     for spread in (1e-3, 0.3, 3.0):
-        material = sphere.vertices + rng.normal(scale=spread, size=sphere.vertices.shape)
+        material = start + rng.normal(scale=spread, size=start.shape)
         material /= norms(material)[:, None]
         material[faces[0]] = [[1.0, 0, 0], [-1.0, 0, 0], [0, 0, 0]]  # corners that cancel
         # As morphogens.secretion computed it in NumPy.
@@ -276,14 +269,13 @@ def test_the_compiled_cell_directions_are_numpys_to_the_last_bit():
         assert np.array_equal(cell_directions(material, faces), expected), spread
 
 
-def test_the_compiled_volumes_and_moment_are_numpys_to_the_last_bit():
+def test_the_compiled_volumes_and_moment_are_numpys_to_the_last_bit(sphere):
     from toolkit.morphogenesis.kernels import six_volumes
 
     rng = np.random.default_rng(16)
-    sphere = trimesh.creation.icosphere(subdivisions=4)
-    faces = np.asarray(sphere.faces, dtype=np.int64)
+    start, faces, _ = sphere
     for sigma, shift in ((0.0, 0.0), (1e-3, 5.0), (0.3, -2.0)):
-        v = sphere.vertices + shift + rng.normal(scale=sigma, size=sphere.vertices.shape)
+        v = start + shift + rng.normal(scale=sigma, size=start.shape)
         # As polarity.body computed them in NumPy.
         a, b, c = v[faces[:, 0]], v[faces[:, 1]], v[faces[:, 2]]
         six = np.einsum("ij,ij->i", a, np.cross(b, c))

@@ -266,14 +266,7 @@ def build_cones(normals: np.ndarray, start: np.ndarray, order: np.ndarray
     for c in range(b):
         if start[c + 1] == start[c]:
             continue
-        u0 = 0.0
-        u1 = 0.0
-        u2 = 0.0
-        for s in range(start[c], start[c + 1]):
-            j = order[s]
-            u0 += normals[j, 0]
-            u1 += normals[j, 1]
-            u2 += normals[j, 2]
+        u0, u1, u2 = _row_sum(normals, start, order, c)
         length = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
         if length < 1e-6:
             continue
@@ -1068,16 +1061,39 @@ def face_cross(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def _put_unit(out: np.ndarray, t: int, d0: float, d1: float, d2: float, floor: float
+              ) -> None:
+    """Row ``t`` of ``out``: (d0, d1, d2) over its length (at least ``floor``), as NumPy's
+    ``d / norms(d)[:, None].clip(floor)`` gives it."""
+    length = max(np.sqrt(_dot3(d0, d1, d2, d0, d1, d2)), floor)
+    out[t, 0] = d0 / length
+    out[t, 1] = d1 / length
+    out[t, 2] = d2 / length
+
+
+@njit(cache=True)
+def _row_sum(x: np.ndarray, indptr: np.ndarray, indices: np.ndarray, i: int
+             ) -> tuple[float, float, float]:
+    """The rows of the (k, 3) ``x`` that row ``i`` of a CSR pattern names, summed in stored
+    order from zero: SciPy's product of a 0/1 sparse matrix with ``x``, for that row."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    for jj in range(indptr[i], indptr[i + 1]):
+        j = indices[jj]
+        s0 += x[j, 0]
+        s1 += x[j, 1]
+        s2 += x[j, 2]
+    return s0, s1, s2
+
+
+@njit(cache=True)
 def unit_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(m, 3) each face's unit normal (zero's stays zero), as
     :func:`toolkit.morphogenesis.mechanics.within` computed it in NumPy."""
     out = face_cross(v, f)
     for t in range(f.shape[0]):
-        n0, n1, n2 = out[t, 0], out[t, 1], out[t, 2]
-        length = max(np.sqrt(_dot3(n0, n1, n2, n0, n1, n2)), 1e-300)
-        out[t, 0] = n0 / length
-        out[t, 1] = n1 / length
-        out[t, 2] = n2 / length
+        _put_unit(out, t, out[t, 0], out[t, 1], out[t, 2], 1e-300)
     return out
 
 
@@ -1101,18 +1117,8 @@ def vertex_normals(face_crosses: np.ndarray, inc_indptr: np.ndarray, inc_indices
     n = inc_indptr.shape[0] - 1
     out = np.empty((n, 3))
     for i in range(n):
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        for jj in range(inc_indptr[i], inc_indptr[i + 1]):
-            t = inc_indices[jj]
-            s0 += face_crosses[t, 0]
-            s1 += face_crosses[t, 1]
-            s2 += face_crosses[t, 2]
-        length = max(np.sqrt(_dot3(s0, s1, s2, s0, s1, s2)), 1e-300)
-        out[i, 0] = s0 / length
-        out[i, 1] = s1 / length
-        out[i, 2] = s2 / length
+        s0, s1, s2 = _row_sum(face_crosses, inc_indptr, inc_indices, i)
+        _put_unit(out, i, s0, s1, s2, 1e-300)
     return out
 
 
@@ -1178,14 +1184,7 @@ def relax(v: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.ndarray,
     after = np.empty_like(v)
     for _ in range(iterations):
         for i in range(n):
-            s0 = 0.0
-            s1 = 0.0
-            s2 = 0.0
-            for jj in range(adj_indptr[i], adj_indptr[i + 1]):
-                j = adj_indices[jj]
-                s0 += v[j, 0]
-                s1 += v[j, 1]
-                s2 += v[j, 2]
+            s0, s1, s2 = _row_sum(v, adj_indptr, adj_indices, i)
             w = inv_degree[i]
             l0 = s0 * w - v[i, 0]
             l1 = s1 * w - v[i, 1]
@@ -1214,14 +1213,7 @@ def umbrella_curvature(v: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.nd
     n = v.shape[0]
     out = np.empty(n)
     for i in range(n):
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        for jj in range(adj_indptr[i], adj_indptr[i + 1]):
-            j = adj_indices[jj]
-            s0 += v[j, 0]
-            s1 += v[j, 1]
-            s2 += v[j, 2]
+        s0, s1, s2 = _row_sum(v, adj_indptr, adj_indices, i)
         d = degree[i]
         depth = _dot3(s0 / d - v[i, 0], s1 / d - v[i, 1], s2 / d - v[i, 2],
                       normals[i, 0], normals[i, 1], normals[i, 2])
@@ -1332,10 +1324,7 @@ def cell_directions(material: np.ndarray, f: np.ndarray) -> np.ndarray:
         d0 = (material[a, 0] + material[b, 0]) + material[c, 0]
         d1 = (material[a, 1] + material[b, 1]) + material[c, 1]
         d2 = (material[a, 2] + material[b, 2]) + material[c, 2]
-        length = max(np.sqrt(_dot3(d0, d1, d2, d0, d1, d2)), 1e-12)
-        out[t, 0] = d0 / length
-        out[t, 1] = d1 / length
-        out[t, 2] = d2 / length
+        _put_unit(out, t, d0, d1, d2, 1e-12)
     return out
 
 
