@@ -59,13 +59,18 @@ def study(tmp_path, tmp_path_factory):
 
 def part_way(browser, url: str, participant: str, data: Path, rows: int
              ) -> tuple[Participant, Path]:
-    """A participant's page, answered until ``rows`` trials are on the server's disk; with
-    the data file."""
+    """A participant's page, answered until ``rows`` trials are on the server's disk and the
+    server has finished writing them; with the data file."""
     person = Participant(browser, f"{url}?participant={participant}")
     person.run(until=lambda s: s.get("saved", 0) >= rows)
     (csv_path,) = [p for p in data.glob(f"{participant}_*.csv")
                    if not p.name.endswith("_keys.csv")]
-    wait_for(lambda: len(csv_rows(csv_path)) >= rows, 10, f"{rows} rows on disk")
+    # The log line is the last thing the server writes for a trial: once it is there, the
+    # row, the key presses and the sidecar are all on disk.
+    log_path = csv_path.with_suffix(".log")
+    wait_for(lambda: log_path.exists()
+             and log_path.read_text(encoding="utf-8").count(" saved ") >= rows, 10,
+             f"{rows} trials saved in {log_path.name}")
     return person, csv_path
 
 
