@@ -1236,19 +1236,8 @@ def surface_gradient(v: np.ndarray, f: np.ndarray, face_crosses: np.ndarray,
     for t in range(m):
         c0, c1, c2 = face_crosses[t, 0], face_crosses[t, 1], face_crosses[t, 2]
         double_area[t] = np.sqrt(_dot3(c0, c1, c2, c0, c1, c2))
-    # The field at the vertices: area-weighted over each vertex's cells.
-    weight = np.empty(n)
-    at_vertex = np.empty(n)
-    for i in range(n):
-        w = 0.0
-        wv = 0.0
-        for jj in range(inc_indptr[i], inc_indptr[i + 1]):
-            t = inc_indices[jj]
-            area = 0.5 * double_area[t]
-            w += area
-            wv += values[t] * area
-        weight[i] = w
-        at_vertex[i] = wv / w
+    areas = 0.5 * double_area
+    at_vertex = face_to_vertex(values.reshape((m, 1)), areas, inc_indptr, inc_indices)[:, 0]
     # Linear interpolation over each cell: grad = sum_i u_i (n x e_i) / (2A), where e_i is
     # the edge opposite corner i, oriented counter-clockwise.
     grad = np.zeros((m, 3))
@@ -1270,23 +1259,13 @@ def surface_gradient(v: np.ndarray, f: np.ndarray, face_crosses: np.ndarray,
         grad[t, 0] = g0 / size
         grad[t, 1] = g1 / size
         grad[t, 2] = g2 / size
-    out = np.empty((n, 3))
+    out = face_to_vertex(grad, areas, inc_indptr, inc_indices)
     for i in range(n):
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        for jj in range(inc_indptr[i], inc_indptr[i + 1]):
-            t = inc_indices[jj]
-            area = 0.5 * double_area[t]
-            s0 += grad[t, 0] * area
-            s1 += grad[t, 1] * area
-            s2 += grad[t, 2] * area
-        w = weight[i]
-        s0, s1, s2 = s0 / w, s1 / w, s2 / w
-        along = _dot3(s0, s1, s2, normals[i, 0], normals[i, 1], normals[i, 2])
-        out[i, 0] = s0 - along * normals[i, 0]
-        out[i, 1] = s1 - along * normals[i, 1]
-        out[i, 2] = s2 - along * normals[i, 2]
+        along = _dot3(out[i, 0], out[i, 1], out[i, 2], normals[i, 0], normals[i, 1],
+                      normals[i, 2])
+        out[i, 0] -= along * normals[i, 0]
+        out[i, 1] -= along * normals[i, 1]
+        out[i, 2] -= along * normals[i, 2]
     return out
 
 
