@@ -788,12 +788,15 @@ def _graph_fans(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _face_grid(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray]:
+def _face_grid(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray, most: int
+               ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray,
+                          np.ndarray]:
     """A grid of buckets about as wide as the mean box of ``faces`` (boxes ``lo``, ``hi``),
-    fewer than four per face, each face in every bucket its box meets. Returns the grid's
+    wider if it would take more than ``most`` buckets, each face in every bucket its box
+    meets. Returns the grid's
     corners (3,) and (3,), the bucket side, its shape (3,), the first slot of each bucket
-    (b + 1,) and the face in each slot, in the order of ``faces`` within each bucket."""
+    (b + 1,), the face in each slot, in the order of ``faces`` within each bucket, and the
+    bucket of each face's low corner (k, 3) along each axis."""
     g_lo = np.empty(3)
     g_hi = np.empty(3)
     for a in range(3):
@@ -807,7 +810,7 @@ def _face_grid(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray
             g_hi[a] = max(g_hi[a], hi[t, a])
     h = max(mean_side / (3.0 * faces.shape[0]), 1e-300)
     while ((g_hi[0] - g_lo[0]) / h + 1.0) * ((g_hi[1] - g_lo[1]) / h + 1.0) * (
-            (g_hi[2] - g_lo[2]) / h + 1.0) > 4.0 * faces.shape[0] + 64.0:
+            (g_hi[2] - g_lo[2]) / h + 1.0) > most:
         h *= 1.25
     shape = np.empty(3, dtype=np.int64)
     for a in range(3):
@@ -826,7 +829,7 @@ def _face_grid(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray
         start[b + 1] += start[b]
     slots = np.empty(start[total], dtype=np.int64)
     _spread(faces, first, last, shape, start[:-1].copy(), slots)
-    return g_lo, g_hi, h, shape, start, slots
+    return g_lo, g_hi, h, shape, start, slots, first
 
 
 @njit(cache=True)
@@ -850,7 +853,8 @@ def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     with every face bucketed: each pair of faces in a bucket, at least one ``changed``, is
     tested there if it is the pair's home (:func:`_at_home`), and not at all if the two meet
     at a vertex of ``fans``."""
-    g_lo, _, h, shape, start, slots = _face_grid(lo, hi, np.arange(f.shape[0]))
+    _, _, _, shape, start, slots, first = _face_grid(lo, hi, np.arange(f.shape[0]),
+                                                   4 * f.shape[0] + 64)
     found = np.empty((16, 2), dtype=np.int64)
     count = 0
     for b in range(start.shape[0] - 1):
@@ -869,17 +873,14 @@ def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 if _meet_in_fan(f, fans, r, c0, c1, c2):
                     continue  # cannot cross: the most common pair, ruled out first
                 # _at_home, written out: called here, it doubles the time of this loop.
-                overlap = True
-                home = True
-                for a in range(3):
-                    low = max(lo[q, a], lo[r, a])
-                    if low > min(hi[q, a], hi[r, a]):
-                        overlap = False
-                        break
-                    if _cell(low, g_lo[a], h, shape[a]) != (
-                            b0 if a == 0 else (b1 if a == 1 else b2)):
-                        home = False
-                if overlap and home and _cross(v, f, q, r):
+                # The overlap's low corner lies in the bucket of the higher of the two low
+                # corners, along each axis.
+                if (max(lo[q, 0], lo[r, 0]) <= min(hi[q, 0], hi[r, 0])
+                        and max(lo[q, 1], lo[r, 1]) <= min(hi[q, 1], hi[r, 1])
+                        and max(lo[q, 2], lo[r, 2]) <= min(hi[q, 2], hi[r, 2])
+                        and max(first[q, 0], first[r, 0]) == b0
+                        and max(first[q, 1], first[r, 1]) == b1
+                        and max(first[q, 2], first[r, 2]) == b2 and _cross(v, f, q, r)):
                     found, count = _found(found, count, q, r)
     return found[:count].copy()
 
@@ -893,7 +894,9 @@ def _query_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     (:func:`_at_home`). Two changed faces are tested once, from the lower."""
     if bucketed.shape[0] == 0:
         return np.empty((0, 2), dtype=np.int64)
-    g_lo, g_hi, h, shape, start, slots = _face_grid(lo, hi, bucketed)
+    # As many buckets as for every face: a few faces spread over the body still get buckets
+    # about their own size, so each face meets only the changed faces near it.
+    g_lo, g_hi, h, shape, start, slots, _ = _face_grid(lo, hi, bucketed, 4 * f.shape[0] + 64)
     found = np.empty((16, 2), dtype=np.int64)
     count = 0
     for q in range(f.shape[0]):
