@@ -852,35 +852,46 @@ def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     """The crossing pairs of :func:`crossing_pairs` (boxes ``lo``, ``hi`` of every face),
     with every face bucketed: each pair of faces in a bucket, at least one ``changed``, is
     tested there if it is the pair's home (:func:`_at_home`), and not at all if the two meet
-    at a vertex of ``fans``."""
+    at a vertex of ``fans``.
+
+    Both faces of a pair in a bucket reach it, so the bucket is the pair's home, the one of
+    the higher of their low corners along each axis, exactly when along each axis one of
+    them starts in it: a mask of the axes a face starts along, per face of the bucket,
+    rules out the pairs whose home is another without reading either face."""
     _, _, _, shape, start, slots, first = _face_grid(lo, hi, np.arange(f.shape[0]),
                                                    4 * f.shape[0] + 64)
     found = np.empty((16, 2), dtype=np.int64)
     count = 0
+    most = 0
+    for b in range(start.shape[0] - 1):
+        most = max(most, start[b + 1] - start[b])
+    starts = np.empty(most, dtype=np.int64)
     for b in range(start.shape[0] - 1):
         if start[b + 1] - start[b] < 2:
             continue
         b0 = b // (shape[1] * shape[2])
         b1 = (b // shape[2]) % shape[1]
         b2 = b % shape[2]
+        for s in range(start[b], start[b + 1]):
+            r = slots[s]
+            starts[s - start[b]] = ((first[r, 0] == b0) | ((first[r, 1] == b1) << 1)
+                                    | ((first[r, 2] == b2) << 2))
         for s in range(start[b], start[b + 1] - 1):
             q = slots[s]
             c0, c1, c2 = f[q, 0], f[q, 1], f[q, 2]
+            starts_q = starts[s - start[b]]
             for u in range(s + 1, start[b + 1]):
+                if starts_q | starts[u - start[b]] != 7:
+                    continue  # tested in its home bucket
                 r = slots[u]  # r > q: a bucket holds its faces in order
                 if not (changed[q] or changed[r]):
                     continue
                 if _meet_in_fan(f, fans, r, c0, c1, c2):
                     continue  # cannot cross: the most common pair, ruled out first
-                # _at_home, written out: called here, it doubles the time of this loop.
-                # The overlap's low corner lies in the bucket of the higher of the two low
-                # corners, along each axis.
                 if (max(lo[q, 0], lo[r, 0]) <= min(hi[q, 0], hi[r, 0])
                         and max(lo[q, 1], lo[r, 1]) <= min(hi[q, 1], hi[r, 1])
                         and max(lo[q, 2], lo[r, 2]) <= min(hi[q, 2], hi[r, 2])
-                        and max(first[q, 0], first[r, 0]) == b0
-                        and max(first[q, 1], first[r, 1]) == b1
-                        and max(first[q, 2], first[r, 2]) == b2 and _cross(v, f, q, r)):
+                        and _cross(v, f, q, r)):
                     found, count = _found(found, count, q, r)
     return found[:count].copy()
 
