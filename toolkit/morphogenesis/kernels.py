@@ -856,44 +856,95 @@ def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
 
     Both faces of a pair in a bucket reach it, so the bucket is the pair's home, the one of
     the higher of their low corners along each axis, exactly when along each axis one of
-    them starts in it: a mask of the axes a face starts along, per face of the bucket,
-    rules out the pairs whose home is another without reading either face."""
+    them starts in it: a mask of the axes a face starts along rules out the pairs whose home
+    is another. A bucket is wider than most faces (the grid's buckets fill the body's box,
+    not its surface), and most pairs in it lie apart: sorted by their low corners along the
+    axis the bucket's faces spread along most, each face meets only those that start
+    before it ends (a sweep), and the rest are never read.
+    """
     _, _, _, shape, start, slots, first = _face_grid(lo, hi, np.arange(f.shape[0]),
-                                                   4 * f.shape[0] + 64)
+                                                   2 * f.shape[0] + 64)
     found = np.empty((16, 2), dtype=np.int64)
     count = 0
     most = 0
     for b in range(start.shape[0] - 1):
         most = max(most, start[b + 1] - start[b])
+    faces = np.empty(most, dtype=np.int64)  # the bucket's, in sweep order
+    keys = np.empty(most)
     starts = np.empty(most, dtype=np.int64)
     for b in range(start.shape[0] - 1):
         if start[b + 1] - start[b] < 2:
             continue
-        b0 = b // (shape[1] * shape[2])
-        b1 = (b // shape[2]) % shape[1]
-        b2 = b % shape[2]
-        for s in range(start[b], start[b + 1]):
-            r = slots[s]
-            starts[s - start[b]] = ((first[r, 0] == b0) | ((first[r, 1] == b1) << 1)
-                                    | ((first[r, 2] == b2) << 2))
-        for s in range(start[b], start[b + 1] - 1):
-            q = slots[s]
+        axis = _spread_axis(lo, slots[start[b]:start[b + 1]])
+        home = (b // (shape[1] * shape[2]), (b // shape[2]) % shape[1], b % shape[2])
+        size = _sweep_order(lo, first, slots[start[b]:start[b + 1]], axis, home, faces, keys,
+                            starts)
+        x = (axis + 1) % 3
+        y = (axis + 2) % 3
+        for s in range(size - 1):
+            q = faces[s]
+            end = hi[q, axis]
             c0, c1, c2 = f[q, 0], f[q, 1], f[q, 2]
-            starts_q = starts[s - start[b]]
-            for u in range(s + 1, start[b + 1]):
-                if starts_q | starts[u - start[b]] != 7:
+            for u in range(s + 1, size):
+                if keys[u] > end:
+                    break  # this face and all after it start beyond q's box
+                if starts[s] | starts[u] != 7:
                     continue  # tested in its home bucket
-                r = slots[u]  # r > q: a bucket holds its faces in order
+                r = faces[u]
                 if not (changed[q] or changed[r]):
                     continue
+                if (max(lo[q, x], lo[r, x]) > min(hi[q, x], hi[r, x])
+                        or max(lo[q, y], lo[r, y]) > min(hi[q, y], hi[r, y])):
+                    continue
                 if _meet_in_fan(f, fans, r, c0, c1, c2):
-                    continue  # cannot cross: the most common pair, ruled out first
-                if (max(lo[q, 0], lo[r, 0]) <= min(hi[q, 0], hi[r, 0])
-                        and max(lo[q, 1], lo[r, 1]) <= min(hi[q, 1], hi[r, 1])
-                        and max(lo[q, 2], lo[r, 2]) <= min(hi[q, 2], hi[r, 2])
-                        and _cross(v, f, q, r)):
+                    continue  # cannot cross
+                if _cross(v, f, min(q, r), max(q, r)):
                     found, count = _found(found, count, q, r)
     return found[:count].copy()
+
+
+@njit(cache=True)
+def _spread_axis(lo: np.ndarray, faces: np.ndarray) -> int:
+    """The axis along which the low corners of ``faces`` spread most."""
+    widest = -1.0
+    best = 0
+    for a in range(3):
+        least = lo[faces[0], a]
+        greatest = least
+        for r in faces:
+            least = min(least, lo[r, a])
+            greatest = max(greatest, lo[r, a])
+        if greatest - least > widest:
+            widest = greatest - least
+            best = a
+    return best
+
+
+@njit(cache=True)
+def _sweep_order(lo: np.ndarray, first: np.ndarray, bucket: np.ndarray, axis: int,
+                 home: tuple[int, int, int], faces: np.ndarray, keys: np.ndarray,
+                 starts: np.ndarray) -> int:
+    """Put the faces of ``bucket`` (grid cell ``home``; ``first``: each face's first bucket
+    along each axis) into ``faces`` in order of their low corners along ``axis`` (ties: as
+    in ``bucket``), with those corners in ``keys`` and, in ``starts``, the mask of the axes
+    along which each starts in this bucket; returns their count.
+
+    Buckets hold a few faces each: an insertion sort is quickest."""
+    for s in range(bucket.shape[0]):
+        r = bucket[s]
+        key = lo[r, axis]
+        mask = ((first[r, 0] == home[0]) | ((first[r, 1] == home[1]) << 1)
+                | ((first[r, 2] == home[2]) << 2))
+        t = s
+        while t > 0 and keys[t - 1] > key:
+            faces[t] = faces[t - 1]
+            keys[t] = keys[t - 1]
+            starts[t] = starts[t - 1]
+            t -= 1
+        faces[t] = r
+        keys[t] = key
+        starts[t] = mask
+    return bucket.shape[0]
 
 
 @njit(cache=True)
