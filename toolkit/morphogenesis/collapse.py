@@ -66,9 +66,10 @@ class VertexFaces:
     """
 
     def __init__(self, faces: np.ndarray, n: int) -> None:
-        corners = faces.ravel()
-        self._cells = np.argsort(corners, kind="stable") // 3
-        self._first = np.concatenate([[0], np.cumsum(np.bincount(corners, minlength=n))])
+        from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+        self._first, self._cells = kernels.vertex_cells(
+            np.ascontiguousarray(faces, dtype=np.int64), n)
         self._sets: dict[int, set[int]] = {}
 
     def initial(self, x: int) -> np.ndarray:

@@ -559,6 +559,13 @@ def _by_rows(rows: np.ndarray, cols: np.ndarray, n_rows: int) -> tuple[np.ndarra
 
 
 @njit(cache=True)
+def vertex_cells(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR ``indptr`` (n + 1,) and ``indices`` (int32) of the cells around each of ``n``
+    vertices, ascending."""
+    return _by_rows(faces.ravel(), np.arange(faces.size) // 3, n)
+
+
+@njit(cache=True)
 def _key_order(low: np.ndarray, high: np.ndarray, n: int) -> np.ndarray:
     """``np.argsort(low * n + high)`` for distinct pairs (``low < n``): a counting sort by
     ``low``, then each low's few entries sorted by ``high`` in place."""
@@ -658,11 +665,7 @@ def topology(faces: np.ndarray, n: int) -> tuple[bool, np.ndarray, np.ndarray, n
         rows[e + t] = edges[t, 0]
         cols[e + t] = edges[t, 1]
     adj_indptr, adj_indices = _by_rows(rows, cols, n)
-    corner_faces = np.empty(3 * m, dtype=np.int64)
-    for f in range(m):
-        for j in range(3):
-            corner_faces[3 * f + j] = f
-    inc_indptr, inc_indices = _by_rows(faces.ravel(), corner_faces, n)
+    inc_indptr, inc_indices = vertex_cells(faces, n)
     return True, edges, edge_of, halves, adj_indptr, adj_indices, inc_indptr, inc_indices
 
 
