@@ -878,10 +878,11 @@ def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     for b in range(start.shape[0] - 1):
         if start[b + 1] - start[b] < 2:
             continue
-        axis = _spread_axis(lo, slots[start[b]:start[b + 1]])
+        bucket = slots[start[b]:start[b + 1]]
+        axis = _spread_axis(lo, bucket)
         home = (b // (shape[1] * shape[2]), (b // shape[2]) % shape[1], b % shape[2])
-        size = _sweep_order(lo, first, slots[start[b]:start[b + 1]], axis, home, faces, keys,
-                            starts)
+        _sweep_order(lo, first, bucket, axis, home, faces, keys, starts)
+        size = bucket.shape[0]
         x = (axis + 1) % 3
         y = (axis + 2) % 3
         for s in range(size - 1):
@@ -926,11 +927,11 @@ def _spread_axis(lo: np.ndarray, faces: np.ndarray) -> int:
 @njit(cache=True)
 def _sweep_order(lo: np.ndarray, first: np.ndarray, bucket: np.ndarray, axis: int,
                  home: tuple[int, int, int], faces: np.ndarray, keys: np.ndarray,
-                 starts: np.ndarray) -> int:
+                 starts: np.ndarray) -> None:
     """Put the faces of ``bucket`` (grid cell ``home``; ``first``: each face's first bucket
     along each axis) into ``faces`` in order of their low corners along ``axis`` (ties: as
     in ``bucket``), with those corners in ``keys`` and, in ``starts``, the mask of the axes
-    along which each starts in this bucket; returns their count.
+    along which each starts in this bucket.
 
     Buckets hold a few faces each: an insertion sort is quickest."""
     for s in range(bucket.shape[0]):
@@ -947,7 +948,6 @@ def _sweep_order(lo: np.ndarray, first: np.ndarray, bucket: np.ndarray, axis: in
         faces[t] = r
         keys[t] = key
         starts[t] = mask
-    return bucket.shape[0]
 
 
 @njit(cache=True)
