@@ -1503,24 +1503,30 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
     """``np.einsum("i,i->", a, b)`` to the last bit. NumPy's baseline SIMD kernel keeps two
     lanes (even and odd elements), adds blocks of eight from the last pair down, then the
     rest pair by pair, and sums the lanes; einsum calls it on :data:`EINSUM_BUFFER` elements
-    at a time and adds each chunk's sum to the total."""
+    at a time and adds each chunk's sum to the total.
+
+    The blocks are read as rows of an (blocks, 8) view: indexed by a loop counter and a
+    constant, each row compiles to paired (SIMD) products and sums, the same operations in
+    the same order, in half the time of indexing the flat array."""
     n = a.shape[0]
     total = 0.0
     for first in range(0, n, EINSUM_BUFFER):
         last = min(first + EINSUM_BUFFER, n)
+        blocks = (last - first) // 8
+        rows_a = a[first:first + 8 * blocks].reshape((blocks, 8))
+        rows_b = b[first:first + 8 * blocks].reshape((blocks, 8))
         even = 0.0
         odd = 0.0
-        i = first
-        while last - i >= 8:
-            t0 = a[i + 6] * b[i + 6] + even
-            t1 = a[i + 7] * b[i + 7] + odd
-            t0 = a[i + 4] * b[i + 4] + t0
-            t1 = a[i + 5] * b[i + 5] + t1
-            t0 = a[i + 2] * b[i + 2] + t0
-            t1 = a[i + 3] * b[i + 3] + t1
-            even = a[i] * b[i] + t0
-            odd = a[i + 1] * b[i + 1] + t1
-            i += 8
+        for k in range(blocks):
+            t0 = rows_a[k, 6] * rows_b[k, 6] + even
+            t1 = rows_a[k, 7] * rows_b[k, 7] + odd
+            t0 = rows_a[k, 4] * rows_b[k, 4] + t0
+            t1 = rows_a[k, 5] * rows_b[k, 5] + t1
+            t0 = rows_a[k, 2] * rows_b[k, 2] + t0
+            t1 = rows_a[k, 3] * rows_b[k, 3] + t1
+            even = rows_a[k, 0] * rows_b[k, 0] + t0
+            odd = rows_a[k, 1] * rows_b[k, 1] + t1
+        i = first + 8 * blocks
         while i < last:
             even = a[i] * b[i] + even
             if i + 1 < last:
