@@ -111,14 +111,17 @@ def build_grid(points: np.ndarray, size: float, most_buckets: int
 
 
 @njit(cache=True)
-def _insert(d2: float, j: int, best_d2: np.ndarray, best_j: np.ndarray, count: int) -> int:
-    """Insert (d2, j) into the ascending list of the ``count`` best (ties: lower index first),
-    keeping at most ``len(best_d2)``; returns the new count."""
+def _insert(d2: float, j: int, key: np.ndarray, best_d2: np.ndarray, best_j: np.ndarray,
+            count: int) -> int:
+    """Insert (d2, j) into the ascending list of the ``count`` best (ties: lower ``key[j]``
+    first), keeping at most ``len(best_d2)``; returns the new count."""
     k = best_d2.shape[0]
-    if count == k and (d2 > best_d2[k - 1] or (d2 == best_d2[k - 1] and j > best_j[k - 1])):
+    if count == k and (d2 > best_d2[k - 1]
+                       or (d2 == best_d2[k - 1] and key[j] > key[best_j[k - 1]])):
         return count
     pos = count if count < k else k - 1
-    while pos > 0 and (best_d2[pos - 1] > d2 or (best_d2[pos - 1] == d2 and best_j[pos - 1] > j)):
+    while pos > 0 and (best_d2[pos - 1] > d2
+                       or (best_d2[pos - 1] == d2 and key[best_j[pos - 1]] > key[j])):
         best_d2[pos] = best_d2[pos - 1]
         best_j[pos] = best_j[pos - 1]
         pos -= 1
@@ -143,9 +146,9 @@ def _gap(q: float, b: int, lo: float, h: float) -> float:
 @njit(cache=True)
 def _nearest_within(q0: float, q1: float, q2: float, radius: float, lo: np.ndarray,
                     shape: np.ndarray, h: float, start: np.ndarray, order: np.ndarray,
-                    sorted_points: np.ndarray, skip: np.ndarray, stamp: int,
+                    sorted_points: np.ndarray, key: np.ndarray, skip: np.ndarray, stamp: int,
                     best_d2: np.ndarray, best_j: np.ndarray, count: int) -> int:
-    """Insert into the ``count`` best so far (ascending ``best_d2``, ties: lower index) every
+    """Insert into the ``count`` best so far (ascending ``best_d2``, ties: lower ``key``) every
     point within ``radius`` of ``q`` (and perhaps a few just beyond, within rounding) whose
     ``skip`` is not ``stamp`` (those are in already), keeping the ``len(best_d2)`` nearest;
     returns how many there are. With the best full, no point beyond the furthest of them is
@@ -179,15 +182,16 @@ def _nearest_within(q0: float, q1: float, q2: float, radius: float, lo: np.ndarr
                     if dd <= bound_d2 and (count < k or dd <= best_d2[k - 1]):
                         j = order[s]
                         if skip[j] != stamp:
-                            count = _insert(dd, j, best_d2, best_j, count)
+                            count = _insert(dd, j, key, best_d2, best_j, count)
     return count
 
 
 @njit(cache=True)
 def _nearest(q0: float, q1: float, q2: float, first: int, first_d2: float, lo: np.ndarray,
              shape: np.ndarray, h: float, start: np.ndarray, order: np.ndarray,
-             sorted_points: np.ndarray) -> int:
-    """The point nearest ``q``, given one point ``first`` at squared distance ``first_d2``:
+             sorted_points: np.ndarray, key: np.ndarray) -> int:
+    """The point nearest ``q`` (ties: lower ``key``), given one point ``first`` at squared
+    distance ``first_d2``:
     only the buckets within that distance are searched, those next to ``q`` first (a point
     found there shrinks the search; the answer does not depend on the order)."""
     c0 = min(max(int(np.floor((q0 - lo[0]) / h)), 0), shape[0] - 1)
@@ -196,22 +200,22 @@ def _nearest(q0: float, q1: float, q2: float, first: int, first_d2: float, lo: n
     best_j, best_d2 = _nearest_in(q0, q1, q2, max(c0 - 1, 0), min(c0 + 1, shape[0] - 1),
                                   max(c1 - 1, 0), min(c1 + 1, shape[1] - 1), max(c2 - 1, 0),
                                   min(c2 + 1, shape[2] - 1), first, first_d2, lo, shape, h,
-                                  start, order, sorted_points)
+                                  start, order, sorted_points, key)
     bound = np.sqrt(best_d2) * (1.0 + _SLACK) + _SLACK * h
     l0, h0 = _box(q0, bound, lo[0], h, shape[0])
     l1, h1 = _box(q1, bound, lo[1], h, shape[1])
     l2, h2 = _box(q2, bound, lo[2], h, shape[2])
     return _nearest_in(q0, q1, q2, l0, h0, l1, h1, l2, h2, best_j, best_d2, lo, shape, h,
-                       start, order, sorted_points)[0]
+                       start, order, sorted_points, key)[0]
 
 
 @njit(cache=True)
 def _nearest_in(q0: float, q1: float, q2: float, l0: int, h0: int, l1: int, h1: int, l2: int,
                 h2: int, best_j: int, best_d2: float, lo: np.ndarray, shape: np.ndarray,
-                h: float, start: np.ndarray, order: np.ndarray, sorted_points: np.ndarray
-                ) -> tuple[int, float]:
+                h: float, start: np.ndarray, order: np.ndarray, sorted_points: np.ndarray,
+                key: np.ndarray) -> tuple[int, float]:
     """The nearest of ``best_j`` (at squared distance ``best_d2``) and the points of buckets
-    ``l0..h0`` by ``l1..h1`` by ``l2..h2`` (ties: the lower index), and its squared distance;
+    ``l0..h0`` by ``l1..h1`` by ``l2..h2`` (ties: the lower ``key``), and its squared distance;
     buckets no nearer than the best so far are skipped."""
     slack_d2 = _SLACK * h * h
     for b0 in range(l0, h0 + 1):
@@ -233,7 +237,7 @@ def _nearest_in(q0: float, q1: float, q2: float, l0: int, h0: int, l1: int, h1: 
                     dd = d0 * d0 + d1 * d1 + d2 * d2
                     if dd <= best_d2:
                         j = order[s]
-                        if dd < best_d2 or j < best_j:
+                        if dd < best_d2 or key[j] < key[best_j]:
                             best_d2 = dd
                             best_j = j
     return best_j, best_d2
@@ -335,12 +339,13 @@ def _may_face(q0: float, q1: float, q2: float, bound: float, n0: float, n1: floa
 def _ahead(vertices: np.ndarray, normals: np.ndarray, i: int, sign: float, reach: float,
            grid: tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray],
            coarse: tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray],
-           axis: np.ndarray, below: np.ndarray, screen: bool) -> float:
+           axis: np.ndarray, below: np.ndarray, screen: bool, key: np.ndarray) -> float:
     """Distance along ``sign`` times its normal from vertex ``i`` to the facing wall that the
     vertex nearest the point ``reach`` ahead belongs to; ``inf`` if there is none.
 
     With ``screen``, the coarse grid's normal cones first rule out (most) probes whose ball
-    holds no facing vertex."""
+    holds no facing vertex. Of two vertices equally near the probe, the lower ``key`` is
+    nearest."""
     s0 = sign * normals[i, 0]
     s1 = sign * normals[i, 1]
     s2 = sign * normals[i, 2]
@@ -358,7 +363,7 @@ def _ahead(vertices: np.ndarray, normals: np.ndarray, i: int, sign: float, reach
                          vertices, normals, c_lo, c_shape, c_h, c_start, c_order, c_points,
                          axis, below):
             return np.inf
-    j = _nearest(q0, q1, q2, i, first_d2, lo, shape, h, start, order, sorted_points)
+    j = _nearest(q0, q1, q2, i, first_d2, lo, shape, h, start, order, sorted_points, key)
     # einsum's order for three terms: (x0*y0 + x2*y2) + x1*y1.
     along = ((vertices[j, 0] - v0) * s0 + (vertices[j, 2] - v2) * s2) + (
         vertices[j, 1] - v1) * s1
@@ -395,9 +400,11 @@ def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
     hit = np.empty(m, dtype=np.int64)
     along = np.empty(m)
     count = 0
+    key = np.arange(vertices.shape[0])
     for t in range(m):
         i = among[t]
-        x = _ahead(vertices, normals, i, 1.0, reach[i], grid, coarse, axis, below, screen)
+        x = _ahead(vertices, normals, i, 1.0, reach[i], grid, coarse, axis, below, screen,
+                   key)
         if x < np.inf:
             hit[count] = i
             along[count] = x
@@ -412,10 +419,11 @@ bound the search for its nearest better than the step does (speed only, not resu
 
 @njit(cache=True)
 def _two_rings(i: int, vertices: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.ndarray,
-               mark: np.ndarray, best_d2: np.ndarray, best_j: np.ndarray) -> int:
+               key: np.ndarray, mark: np.ndarray, best_d2: np.ndarray, best_j: np.ndarray
+               ) -> int:
     """Mark vertex ``i`` and its two rings of neighbours with ``i`` in ``mark``, and insert
-    each into the (empty) best list ``best_d2``, ``best_j`` (no room: none); returns its
-    count."""
+    each into the (empty) best list ``best_d2``, ``best_j`` (ties: lower ``key``; no room:
+    none); returns its count."""
     count = 0
     v0, v1, v2 = vertices[i, 0], vertices[i, 1], vertices[i, 2]
     for r in range(-1, adj_indptr[i + 1] - adj_indptr[i]):
@@ -428,7 +436,8 @@ def _two_rings(i: int, vertices: np.ndarray, adj_indptr: np.ndarray, adj_indices
                     e0 = vertices[b, 0] - v0
                     e1 = vertices[b, 1] - v1
                     e2 = vertices[b, 2] - v2
-                    count = _insert(e0 * e0 + e1 * e1 + e2 * e2, b, best_d2, best_j, count)
+                    count = _insert(e0 * e0 + e1 * e1 + e2 * e2, b, key, best_d2, best_j,
+                                    count)
     return count
 
 
@@ -467,11 +476,55 @@ def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
     shares are those that every wall, looked for in full, would give, to the last bit.
     """
     n = vertices.shape[0]
-    grid = build_grid(vertices, size, 4 * n + 64)
-    lo, shape, h, start, order, sorted_points = grid
+    lo, shape, h, start, order, sorted_points = build_grid(vertices, size, 4 * n + 64)
     mean_scale = 0.0
     for i in range(n):
         mean_scale += scale[i] / n
+    # The vertices taken in bucket order and numbered by slot, so that the data of
+    # neighbouring vertices lie together in memory; ``order`` still breaks ties.
+    by_slot = (lo, shape, h, start, np.arange(n), sorted_points)
+    adj_by_slot = _renumbered(adj_indptr, adj_indices, order)
+    shares, held = _shares(sorted_points, normals[order], scale[order], adj_by_slot[0],
+                           adj_by_slot[1], step[order], k, probe, size, share, corner_slack,
+                           mean_scale, by_slot, order)
+    factor = np.empty(n)
+    factor[order] = shares
+    return factor, held
+
+
+@njit(cache=True)
+def _renumbered(indptr: np.ndarray, indices: np.ndarray, order: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The CSR adjacency ``indptr``, ``indices`` of the vertices ``order[0]``, ``order[1]``,
+    ... numbered 0, 1, ...: row ``t`` holds vertex ``order[t]``'s neighbours, in its order,
+    each by its new number."""
+    n = order.shape[0]
+    number = np.empty(n, dtype=np.int64)
+    for t in range(n):
+        number[order[t]] = t
+    new_indptr = np.empty(n + 1, dtype=np.int64)
+    new_indptr[0] = 0
+    for t in range(n):
+        v = order[t]
+        new_indptr[t + 1] = new_indptr[t] + indptr[v + 1] - indptr[v]
+    new_indices = np.empty(new_indptr[n], dtype=np.int64)
+    for t in range(n):
+        v = order[t]
+        for e in range(indptr[v], indptr[v + 1]):
+            new_indices[new_indptr[t] + e - indptr[v]] = number[indices[e]]
+    return new_indptr, new_indices
+
+
+@njit(cache=True)
+def _shares(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
+            adj_indptr: np.ndarray, adj_indices: np.ndarray, step: np.ndarray, k: int,
+            probe: float, size: float, share: float, corner_slack: float, mean_scale: float,
+            grid: tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray],
+            key: np.ndarray) -> tuple[np.ndarray, bool]:
+    """:func:`held_back`'s shares, for vertices numbered in the order of ``grid``'s buckets
+    (its slots: ``vertices`` are its sorted points), ties going to the lower ``key``."""
+    n = vertices.shape[0]
+    lo, shape, h, start, order, sorted_points = grid
     coarse, axis, below, screen = _screen(vertices, normals, max(size, probe * mean_scale))
     c_lo, c_shape, c_h, c_start, c_order, c_points = coarse
     factor = np.ones(n)
@@ -479,8 +532,8 @@ def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
     mark = np.full(n, -1, dtype=np.int64)
     best_d2 = np.empty(k)
     best_j = np.empty(k, dtype=np.int64)
-    # Vertices in bucket order: neighbouring queries read the same buckets.
-    for i in order:
+    # In bucket order: neighbouring queries read the same buckets.
+    for i in range(n):
         s0, s1, s2 = step[i, 0], step[i, 1], step[i, 2]
         length = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
         if not length > 0.0:
@@ -494,12 +547,13 @@ def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
         count = 0
         rings = reach > RINGS * scale[i]
         if rings:
-            count = _two_rings(i, vertices, adj_indptr, adj_indices, mark, best_d2, best_j)
+            count = _two_rings(i, vertices, adj_indptr, adj_indices, key, mark, best_d2,
+                               best_j)
         count = _nearest_within(v0, v1, v2, reach, lo, shape, h, start, order, sorted_points,
-                                mark, i, best_d2, best_j, count)
+                                key, mark, i, best_d2, best_j, count)
         if count > 1:  # the vertex itself is always one
             if not rings:
-                _two_rings(i, vertices, adj_indptr, adj_indices, mark, best_d2[:0],
+                _two_rings(i, vertices, adj_indptr, adj_indices, key, mark, best_d2[:0],
                            best_j[:0])
             for slot in range(count):
                 j = best_j[slot]
@@ -532,7 +586,8 @@ def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
                         normals[i, 1], normals[i, 2], vertices, normals, c_lo, c_shape, c_h,
                         c_start, c_order, c_points, axis, below):
                     continue
-            gap = _ahead(vertices, normals, i, sign, far, grid, coarse, axis, below, screen)
+            gap = _ahead(vertices, normals, i, sign, far, grid, coarse, axis, below, screen,
+                         key)
             limit = share * max(gap - slack, 0.0)
             if toward > limit:
                 factor[i] = min(factor[i], limit / toward)
