@@ -930,6 +930,7 @@ def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     faces = np.empty(most, dtype=np.int64)  # the bucket's, in sweep order
     keys = np.empty(most)
     starts = np.empty(most, dtype=np.int64)
+    near = np.empty(most, dtype=np.int64)  # the faces a face is tested against
     for b in range(start.shape[0] - 1):
         if start[b + 1] - start[b] < 2:
             continue
@@ -943,18 +944,22 @@ def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         for s in range(size - 1):
             q = faces[s]
             end = hi[q, axis]
-            c0, c1, c2 = f[q, 0], f[q, 1], f[q, 2]
+            q_lo_x, q_hi_x, q_lo_y, q_hi_y = lo[q, x], hi[q, x], lo[q, y], hi[q, y]
+            # The faces that start before q's box ends, kept if the pair is at home here,
+            # has a changed face and overlaps along the other two axes: one sum of all the
+            # tests, not a branch per test (which way each goes cannot be foretold).
+            kept = 0
             for u in range(s + 1, size):
                 if keys[u] > end:
                     break  # this face and all after it start beyond q's box
-                if starts[s] | starts[u] != 7:
-                    continue  # tested in its home bucket
                 r = faces[u]
-                if not (changed[q] or changed[r]):
-                    continue
-                if (max(lo[q, x], lo[r, x]) > min(hi[q, x], hi[r, x])
-                        or max(lo[q, y], lo[r, y]) > min(hi[q, y], hi[r, y])):
-                    continue
+                near[kept] = r
+                kept += (((starts[s] | starts[u]) == 7) & (changed[q] | changed[r])
+                         & (max(q_lo_x, lo[r, x]) <= min(q_hi_x, hi[r, x]))
+                         & (max(q_lo_y, lo[r, y]) <= min(q_hi_y, hi[r, y])))
+            c0, c1, c2 = f[q, 0], f[q, 1], f[q, 2]
+            for t in range(kept):
+                r = near[t]
                 if _meet_in_fan(f, fans, r, c0, c1, c2):
                     continue  # cannot cross
                 if _cross(v, f, min(q, r), max(q, r)):
