@@ -282,3 +282,27 @@ def test_the_compiled_volumes_and_moment_are_numpys_to_the_last_bit(sphere):
         volumes, moment = six_volumes(v, faces)
         assert np.array_equal(volumes, six), sigma
         assert np.array_equal(moment, (six[:, None] * (a + b + c)).sum(axis=0)), sigma
+
+
+def test_known_cells_are_those_whose_sorted_corner_keys_numpy_finds(sphere):
+    from toolkit.morphogenesis.kernels import known_cells
+
+    rng = np.random.default_rng(8)
+    _, faces, _ = sphere
+    n = int(faces.max()) + 1
+    # Old cells in every corner order, cells with a corner swapped for another vertex,
+    # cells with a repeated corner, and cells made of three random vertices.
+    turned = rng.permuted(faces, axis=1)
+    swapped = faces.copy()
+    swapped[:, rng.integers(0, 3)] = rng.integers(0, n, len(faces))
+    repeated = faces.copy()
+    repeated[:, 1] = repeated[:, 0]
+    cells = np.concatenate([turned, swapped, repeated, rng.integers(0, n, (500, 3))])
+
+    def keys(f):
+        s = np.sort(f, axis=1).astype(np.int64)
+        return (s[:, 0] * n + s[:, 1]) * n + s[:, 2]
+
+    got = known_cells(faces, n, cells)
+    assert np.array_equal(got, np.isin(keys(cells), keys(faces)))
+    assert got[:len(faces)].all() and not got[2 * len(faces):3 * len(faces)].any()

@@ -36,16 +36,18 @@ def _uncrossed(tissue: Tissue, items: np.ndarray,
     The items are cells, or with ``corners`` vertices; one is left out when it, or with
     ``corners`` one of its cells, has a corner that a crossing cell has.
     """
+    from toolkit.morphogenesis import kernels  # numba loads with the first embryo
     from toolkit.morphogenesis.crossings import crossing_pairs
 
     faces = tissue.faces
-    old_keys = _keys(faces, len(tissue.vertices))
     while len(items):
         new, was = change(tissue, items)
         moved = np.any(new.vertices != tissue.vertices[was], axis=1)
         # A cell changed if a corner moved or its corners are not an old cell's.
         changed = moved[new.faces].any(axis=1)
-        changed |= ~np.isin(_keys(was[new.faces], len(tissue.vertices)), old_keys)
+        changed |= ~kernels.known_cells(np.ascontiguousarray(faces, dtype=np.int64),
+                                        len(tissue.vertices),
+                                        np.ascontiguousarray(was[new.faces], dtype=np.int64))
         pairs = crossing_pairs(new.vertices, new.faces, changed)
         if len(pairs) == 0:
             return new
@@ -86,12 +88,6 @@ class VertexFaces:
 
     def __setitem__(self, x: int, cells: set[int]) -> None:
         self._sets[int(x)] = cells
-
-
-def _keys(faces: np.ndarray, n: int) -> np.ndarray:
-    """(m,) int64 key of each face's set of corners."""
-    s = np.sort(faces, axis=1).astype(np.int64)
-    return (s[:, 0] * n + s[:, 1]) * n + s[:, 2]
 
 
 def _collapse_cells(tissue: Tissue, cells: np.ndarray, edge: int = 0

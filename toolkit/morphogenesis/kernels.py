@@ -621,6 +621,35 @@ def vertex_cells(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True)
+def _sorted3(a: int, b: int, c: int) -> tuple[int, int, int]:
+    """``a``, ``b``, ``c`` in ascending order."""
+    if a > b:
+        a, b = b, a
+    if b > c:
+        b, c = c, b
+    if a > b:
+        a, b = b, a
+    return a, b, c
+
+
+@njit(cache=True)
+def known_cells(faces: np.ndarray, n: int, cells: np.ndarray) -> np.ndarray:
+    """(k,) bool: whether the corners of each of ``cells`` (k, 3) are those of one of
+    ``faces`` (m, 3), as sets of vertices (below ``n``). The cells around each vertex are
+    looked through, not the sorted keys of every face."""
+    indptr, around = vertex_cells(faces, n)
+    known = np.zeros(cells.shape[0], dtype=np.bool_)
+    for t in range(cells.shape[0]):
+        a, b, c = _sorted3(cells[t, 0], cells[t, 1], cells[t, 2])
+        for s in range(indptr[a], indptr[a + 1]):
+            f = around[s]
+            if _sorted3(faces[f, 0], faces[f, 1], faces[f, 2]) == (a, b, c):
+                known[t] = True
+                break
+    return known
+
+
+@njit(cache=True)
 def _key_order(low: np.ndarray, high: np.ndarray, n: int) -> np.ndarray:
     """``np.argsort(low * n + high)`` for distinct pairs (``low < n``): a counting sort by
     ``low``, then each low's few entries sorted by ``high`` in place."""
