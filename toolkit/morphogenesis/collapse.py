@@ -10,7 +10,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from toolkit.morphogenesis.tissue import Tissue, norms
+from toolkit.morphogenesis.tissue import Tissue, norms, row_any
 
 
 def collapse_cells(tissue: Tissue, cells: np.ndarray, edge: int = 0) -> Tissue:
@@ -42,9 +42,9 @@ def _uncrossed(tissue: Tissue, items: np.ndarray,
     faces = tissue.faces
     while len(items):
         new, was = change(tissue, items)
-        moved = np.any(new.vertices != tissue.vertices[was], axis=1)
+        moved = row_any(new.vertices != tissue.vertices[was])
         # A cell changed if a corner moved or its corners are not an old cell's.
-        changed = moved[new.faces].any(axis=1)
+        changed = row_any(moved[new.faces])
         changed |= ~kernels.known_cells(np.ascontiguousarray(faces, dtype=np.int64),
                                         len(tissue.vertices),
                                         np.ascontiguousarray(was[new.faces], dtype=np.int64))
@@ -53,7 +53,7 @@ def _uncrossed(tissue: Tissue, items: np.ndarray,
             return new
         near = np.zeros(len(tissue.vertices), dtype=bool)
         near[was[new.faces[pairs.ravel()]].ravel()] = True
-        beside = near[faces].any(axis=1)
+        beside = row_any(near[faces])
         items = (items[~np.isin(items, faces[beside])] if corners
                  else items[~beside[items]])
     return tissue

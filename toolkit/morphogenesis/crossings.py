@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from toolkit.morphogenesis.tissue import face_cross
+from toolkit.morphogenesis.tissue import face_cross, row_any
 from toolkit.morphogenesis.topology import Topology
 
 ATTEMPTS = 8
@@ -73,11 +73,11 @@ def uncrossed(start: np.ndarray, end: np.ndarray, faces: np.ndarray, topology: T
     not have count, so with a sound ``start`` the result is sound.
     """
     step = end - start
-    moves = np.any(step != 0.0, axis=1)
+    moves = row_any(step != 0.0)
     moving = np.flatnonzero(moves)
     if len(moving) == 0:
         return end
-    changed = moves[faces].any(axis=1)
+    changed = row_any(moves[faces])
     normals = face_cross(start, faces)
     before: set[tuple[int, int]] | None = None
     factor = np.ones(len(start))
@@ -106,7 +106,7 @@ def uncrossed(start: np.ndarray, end: np.ndarray, faces: np.ndarray, topology: T
         # Only the cells around the held moves moved again: the pairs of two others stand.
         again = np.zeros(len(start), dtype=bool)
         again[moving[held[moving] > 0]] = True
-        retest = again[faces].any(axis=1)
+        retest = row_any(again[faces])
         kept = pairs[~(retest[pairs[:, 0]] | retest[pairs[:, 1]])]
         pairs = np.concatenate([kept, crossing_pairs(moved, faces, retest, topology)])
     return start.copy()

@@ -25,6 +25,8 @@ from toolkit.morphogenesis.tissue import (
     cross,
     face_cross,
     norms,
+    row_max,
+    row_min,
     vertex_normals,
 )
 from toolkit.morphogenesis.topology import Topology
@@ -68,7 +70,7 @@ def divide(tissue: Tissue, topology: Topology, genes: Division, rng: np.random.G
     size = division_size(tissue.concentration[:, genes.morphogen], genes, rng)
     edge_len = norms(tissue.vertices[topology.edges[:, 0]]
                               - tissue.vertices[topology.edges[:, 1]])
-    wanted = edge_len[topology.face_edges].max(axis=1) > size
+    wanted = row_max(edge_len[topology.face_edges]) > size
     split = kernels.terminal_edges(wanted, edge_len, topology.face_edges, topology.edge_faces)
     room = max((int(genes.most_cells) - len(tissue.faces)) // 2, 0)  # a split adds two cells
     if len(split) > room:
@@ -142,10 +144,10 @@ def tidy(tissue: Tissue, topology: Topology, divides: bool = True, last: bool = 
         if divides:
             tissue, topology = extrude_squeezed(tissue, topology)
         angles = cell_angles(tissue.vertices, tissue.faces)
-        slivers = angles.min(axis=1) < SQUEEZED
+        slivers = row_min(angles) < SQUEEZED
         if not slivers.any():
             break
-        flattened = np.flatnonzero(slivers & (angles.max(axis=1) > FLATTENED) & divides)
+        flattened = np.flatnonzero(slivers & (row_max(angles) > FLATTENED) & divides)
         if len(flattened):
             longest = topology.face_edges[flattened,
                                           (np.argmax(angles[flattened], axis=1) + 1) % 3]
@@ -154,7 +156,7 @@ def tidy(tissue: Tissue, topology: Topology, divides: bool = True, last: bool = 
             tissue, swapped = rearrange(tissue, topology, only=only)
             if swapped:
                 topology = Topology.of(tissue.faces, len(tissue.vertices))
-                slivers = cell_angles(tissue.vertices, tissue.faces).min(axis=1) < SQUEEZED
+                slivers = row_min(cell_angles(tissue.vertices, tissue.faces)) < SQUEEZED
         corners = np.zeros(len(tissue.vertices))
         corners[tissue.faces[slivers].ravel()] = 1.0
         near = (topology.adjacency @ corners + corners) > 0  # and their neighbours
@@ -182,7 +184,7 @@ def _last_resort(tissue: Tissue, topology: Topology) -> tuple[Tissue, Topology]:
 
     cells = len(tissue.faces)
     for edge in range(3):
-        angles = cell_angles(tissue.vertices, tissue.faces).min(axis=1)
+        angles = row_min(cell_angles(tissue.vertices, tissue.faces))
         left = np.flatnonzero(angles < SLIVER_ANGLE)
         if len(left) == 0:
             break
@@ -276,7 +278,7 @@ def _independent(edges: np.ndarray, wanted: np.ndarray, priority: np.ndarray,
         return wanted
     rank = np.full(len(priority), -1, dtype=np.int64)
     rank[chosen[np.lexsort((chosen, priority[chosen]))]] = np.arange(len(chosen))
-    best = rank[topology.face_edges].max(axis=1)
+    best = row_max(rank[topology.face_edges])
     fa, fb = topology.edge_faces[edges, 0], topology.edge_faces[edges, 1]
     return wanted & (best[fa] == rank[edges]) & (best[fb] == rank[edges])
 

@@ -25,6 +25,7 @@ from toolkit.morphogenesis.tissue import (
     face_cross,
     face_to_vertex,
     norms,
+    row_min,
     umbrella_curvature,
     vertex_normals,
 )
@@ -187,7 +188,7 @@ class RestFrame:
         thinning toward a sliver (:data:`EVEN_OUT`): there it evens out, as dividing
         tissue does, for growth stretches cells that cannot divide."""
         t1, t2 = tangent_frame(tissue.vertices, normals, topology)
-        thinnest = cell_angles(tissue.vertices, tissue.faces).min(axis=1)
+        thinnest = row_min(cell_angles(tissue.vertices, tissue.faces))
         inc = topology.incidence
         at_vertex = np.minimum.reduceat(thinnest[inc.indices], inc.indptr[:-1])
         low, high = EVEN_OUT

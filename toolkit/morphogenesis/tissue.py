@@ -82,6 +82,24 @@ def norms(a: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->i", a, a))
 
 
+# NumPy reduces along a short last axis ten times slower than it combines three columns;
+# the results are the same (``max`` and ``min`` reduce left to right, as these do).
+
+def row_any(a: np.ndarray) -> np.ndarray:
+    """(k,) whether any entry of each row of a (k, 3) array is true."""
+    return a[:, 0] | a[:, 1] | a[:, 2]
+
+
+def row_max(a: np.ndarray) -> np.ndarray:
+    """(k,) the largest entry of each row of a (k, 3) array."""
+    return np.maximum(np.maximum(a[:, 0], a[:, 1]), a[:, 2])
+
+
+def row_min(a: np.ndarray) -> np.ndarray:
+    """(k,) the smallest entry of each row of a (k, 3) array."""
+    return np.minimum(np.minimum(a[:, 0], a[:, 1]), a[:, 2])
+
+
 Result = TypeVar("Result")
 
 
