@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from toolkit.morphogenesis.tissue import face_cross, row_any
+from toolkit.morphogenesis.tissue import dots, face_cross, row_any
 from toolkit.morphogenesis.topology import Topology
 
 ATTEMPTS = 8
@@ -84,7 +84,7 @@ def uncrossed(start: np.ndarray, end: np.ndarray, faces: np.ndarray, topology: T
     moved = end
     pairs = crossing_pairs(moved, faces, changed, topology)
     for attempt in range(ATTEMPTS + 1):
-        turned = np.flatnonzero(np.einsum("ij,ij->i", normals, face_cross(moved, faces)) <= 0)
+        turned = np.flatnonzero(dots(normals, face_cross(moved, faces)) <= 0)
         if len(pairs) and before is None:
             before = {tuple(p) for p in crossing_pairs(start, faces, changed,
                                                            topology).tolist()}

@@ -23,6 +23,7 @@ from toolkit.morphogenesis.tissue import (
     Tissue,
     cell_angles,
     cross,
+    dots,
     face_cross,
     norms,
     row_max,
@@ -163,7 +164,7 @@ def tidy(tissue: Tissue, topology: Topology, divides: bool = True, last: bool = 
         v = tissue.vertices
         n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
         pull = topology.adjacency @ v / topology.degree[:, None] - v
-        slide = pull - np.einsum("ij,ij->i", pull, n)[:, None] * n
+        slide = pull - dots(pull, n)[:, None] * n
         moved = v + 0.5 * slide * near[:, None]
         tissue = tissue.with_(vertices=uncrossed(v, moved, tissue.faces, topology))
     if divides and last:
@@ -252,7 +253,7 @@ def _swap(tissue: Tissue, topology: Topology, busy: np.ndarray, only: np.ndarray
     # The new cells (a, d, c) and (d, b, c) must face the same way as the old pair.
     facing = unit_normal[fa[e]] + unit_normal[fb[e]]
     for p, q, r in ((a, d, c), (d, b, c)):
-        keep &= np.einsum("ij,ij->i", cross(v[q] - v[p], v[r] - v[p]), facing) > 0
+        keep &= dots(cross(v[q] - v[p], v[r] - v[p]), facing) > 0
     pick = _independent(e, keep, excess, topology)
     # Two swaps must not create the same edge (possible around a vertex of degree 4).
     _, first = np.unique(new_key[pick], return_index=True)

@@ -22,6 +22,7 @@ from toolkit.morphogenesis.tissue import (
     Tissue,
     cell_angles,
     cross,
+    dots,
     face_cross,
     face_to_vertex,
     norms,
@@ -164,7 +165,7 @@ class RestFrame:
         n = vertex_normals(face_cross(v, tissue.faces), topology.incidence)
         lap = topology.adjacency @ v / topology.degree[:, None] - v
         t1, t2 = tangent_frame(v, n, topology)
-        offset = np.stack([np.einsum("ij,ij->i", lap, t1), np.einsum("ij,ij->i", lap, t2)],
+        offset = np.stack([dots(lap, t1), dots(lap, t2)],
                           axis=1) / scale[:, None]
         deepest = np.maximum(DEEPEST, np.abs(tissue.rest) * scale)
         apart = np.full(len(v), np.inf)
@@ -207,7 +208,7 @@ def tangent_frame(vertices: np.ndarray, normals: np.ndarray, topology: Topology
     the adjacency's order), the second across it, so the frame turns with the tissue."""
     first = topology.adjacency.indices[topology.adjacency.indptr[:-1]]
     toward = vertices[first] - vertices
-    t1 = toward - np.einsum("ij,ij->i", toward, normals)[:, None] * normals
+    t1 = toward - dots(toward, normals)[:, None] * normals
     t1 /= norms(t1)[:, None].clip(1e-300)
     return t1, cross(normals, t1)
 
@@ -344,7 +345,7 @@ def within(start: np.ndarray, end: np.ndarray, topology: Topology, faces: np.nda
     for attempt in range(12):
         moved = start + step * factor[:, None]
         after = kernels.unit_normals(moved, faces)
-        bad = np.einsum("ij,ij->i", before, after) < np.cos(np.radians(TURN))
+        bad = dots(before, after) < np.cos(np.radians(TURN))
         folds = (kernels.fold_cosines(after, topology.edge_faces) < fold) & ~folded_before
         bad[topology.edge_faces[folds].ravel()] = True
         if not bad.any():

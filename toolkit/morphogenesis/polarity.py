@@ -27,6 +27,7 @@ from toolkit.morphogenesis.tissue import (
     Recent,
     Tissue,
     cross,
+    dots,
     face_cross,
     face_to_vertex,
     norms,
@@ -145,7 +146,7 @@ def elongate(tissue: Tissue, topology: Topology, genes: Elongation,
     forked = ((norms(tissue.vertices - body_centre) / radius - 1.0 - genes.fork_at)
               / FORK_RAMP).clip(0.0, 1.0)
     across = _across(axis, np.asarray(FORK_PLANE))
-    side = np.tanh(np.einsum("ij,ij->i", tissue.vertices - centre, across)
+    side = np.tanh(dots(tissue.vertices - centre, across)
                    / (FORK_MIDLINE * radius))
     turn = genes.fork * forked
     direction = np.cos(turn)[:, None] * axis + (np.sin(turn) * side)[:, None] * across
@@ -158,7 +159,7 @@ def _across(a: np.ndarray, direction: np.ndarray) -> np.ndarray:
     b = direction[None, :] - (a @ direction)[:, None] * a
     other = np.where(np.abs(a[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]),
                      np.array([[0.0, 1.0, 0.0]]))
-    fallback = other - np.einsum("ij,ij->i", other, a)[:, None] * a
+    fallback = other - dots(other, a)[:, None] * a
     b = np.where(norms(b)[:, None] > 0.1, b, fallback)
     return b / norms(b)[:, None]
 
@@ -190,8 +191,8 @@ def flatten(tissue: Tissue, topology: Topology, genes: Flattening,
     b = _across(a, np.asarray(genes.axis))
     t = cross(a, b)
     offset = tissue.vertices - centre
-    along_b = np.einsum("ij,ij->i", offset, b)
-    across = np.einsum("ij,ij->i", offset, t)
+    along_b = dots(offset, b)
+    across = dots(offset, t)
     half = 0.5 * genes.thickness
     squeeze = genes.squeeze * np.sign(across) * (np.abs(across) - half).clip(0.0)
     acting = (w > 0).astype(np.float64)

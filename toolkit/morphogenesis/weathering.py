@@ -50,7 +50,7 @@ from scipy.spatial import cKDTree
 
 from toolkit.morphogenesis.crossings import uncrossed
 from toolkit.morphogenesis.genotype import Weathering
-from toolkit.morphogenesis.tissue import Tissue, face_cross, norms, vertex_normals
+from toolkit.morphogenesis.tissue import Tissue, dots, face_cross, norms, vertex_normals
 from toolkit.morphogenesis.topology import Topology
 
 MAX_STEP = 0.2
@@ -117,7 +117,7 @@ def weather(tissue: Tissue, topology: Topology, genes: Weathering, rng: Any = No
     # The pull toward the neighbours' centroid: its normal part is the vertex's depth below
     # them (> 0 where convex), its tangential part what would even out the cells around it.
     pull = topology.adjacency @ v / topology.degree[:, None] - v
-    depth = -np.einsum("ij,ij->i", pull, normal)
+    depth = -dots(pull, normal)
     wear = genes.erosion * convex / hardness * (depth > 0)
     fill = genes.sedimentation * concave * (depth < 0)
     # Curvature-driven wear and fill move a vertex toward its neighbours' centroid by the
@@ -127,13 +127,13 @@ def weather(tissue: Tissue, topology: Topology, genes: Weathering, rng: Any = No
     rate = ((wear + fill) / np.abs(depth).clip(1e-300)).clip(0.0, MAX_RATE)
     step = _implicit_step(v, topology, rate) - v
     scale = local_scale(v, topology)
-    speed = np.einsum("ij,ij->i", step, normal) - genes.retreat / hardness
+    speed = dots(step, normal) - genes.retreat / hardness
     speed = speed.clip(-MAX_STEP * scale, MAX_STEP * scale)
     speed = _within_clearance(v, normal, speed, scale)
     # Normal steps crowd cells together where a corner wears away (their normals converge):
     # the tangential part of the pull toward the neighbours' centroid (at least SPREAD of it)
     # spreads them out again without changing the form.
-    tangential = step - np.einsum("ij,ij->i", step, normal)[:, None] * normal
+    tangential = step - dots(step, normal)[:, None] * normal
     spread = (SPREAD - rate).clip(0.0)
     tangential += spread[:, None] * (pull + depth[:, None] * normal)
     tangential = _capped(tangential, MAX_STEP * scale)
@@ -183,9 +183,9 @@ def mean_curvature(vertices: np.ndarray, faces: np.ndarray, topology: Topology
     for k in range(3):
         i, j = faces[:, (k + 1) % 3], faces[:, (k + 2) % 3]   # the edge opposite corner k
         a, b = tri[:, (k + 1) % 3] - tri[:, k], tri[:, (k + 2) % 3] - tri[:, k]
-        cot[:, k] = np.einsum("ij,ij->i", a, b) / double_area
+        cot[:, k] = dots(a, b) / double_area
         edge = tri[:, (k + 2) % 3] - tri[:, (k + 1) % 3]
-        length2[:, k] = np.einsum("ij,ij->i", edge, edge)
+        length2[:, k] = dots(edge, edge)
         pull = 0.5 * cot[:, k, None] * edge
         for axis in range(3):
             laplacian[:, axis] += np.bincount(i, pull[:, axis], n)
@@ -199,7 +199,7 @@ def mean_curvature(vertices: np.ndarray, faces: np.ndarray, topology: Topology
                      np.where(obtuse, face_area / 2.0, face_area / 4.0), voronoi)
     area = np.bincount(faces.ravel(), share.ravel(), n)
     normal = vertex_normals(twice_area_normal, topology.incidence)
-    h = -np.einsum("ij,ij->i", laplacian, normal) / (2.0 * area.clip(1e-300))
+    h = -dots(laplacian, normal) / (2.0 * area.clip(1e-300))
     return h, area
 
 
@@ -242,8 +242,8 @@ def _within_clearance(v: np.ndarray, normal: np.ndarray, speed: np.ndarray, scal
     direction = normal[moving] * np.sign(speed[moving])[:, None]
     reach = 4.0 * scale[moving]
     _, j = cKDTree(v).query(v[moving] + direction * reach[:, None], k=1)
-    along = np.einsum("ij,ij->i", v[j] - v[moving], direction)
-    facing = np.einsum("ij,ij->i", direction, normal[j] * np.sign(speed[moving])[:, None])
+    along = dots(v[j] - v[moving], direction)
+    facing = dots(direction, normal[j] * np.sign(speed[moving])[:, None])
     wall = (facing < -0.3) & (along > 0) & (along < reach)
     out = speed.copy()
     i = moving[wall]
@@ -258,7 +258,7 @@ def _smallest_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     out = np.full(len(faces), -1.0)
     for k in range(3):
         a, b = tri[:, (k + 1) % 3] - tri[:, k], tri[:, (k + 2) % 3] - tri[:, k]
-        cos = np.einsum("ij,ij->i", a, b) / (norms(a) * norms(b)).clip(1e-300)
+        cos = dots(a, b) / (norms(a) * norms(b)).clip(1e-300)
         out = np.maximum(out, cos)
     return out
 
@@ -277,7 +277,7 @@ def _unfolded(v: np.ndarray, step: np.ndarray, faces: np.ndarray, before: np.nda
         moved = v + step
         after = face_cross(moved, faces)
         sharp = _smallest_angles(moved, faces)
-        bad = (np.einsum("ij,ij->i", before, after) < 0.5 * norms(before) * norms(after)) | (
+        bad = (dots(before, after) < 0.5 * norms(before) * norms(after)) | (
             (sharp > floor) & (sharp > sharp_before))
         if not bad.any():
             return moved
