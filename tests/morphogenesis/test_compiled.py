@@ -306,3 +306,25 @@ def test_known_cells_are_those_whose_sorted_corner_keys_numpy_finds(sphere):
     got = known_cells(faces, n, cells)
     assert np.array_equal(got, np.isin(keys(cells), keys(faces)))
     assert got[:len(faces)].all() and not got[2 * len(faces):3 * len(faces)].any()
+
+
+def test_row_wise_dots_and_reductions_are_numpys_to_the_last_bit():
+    from toolkit.morphogenesis.tissue import dots, norms, row_any, row_max, row_min
+
+    rng = np.random.default_rng(9)
+    base = rng.normal(size=(3001, 6)) * 10.0 ** rng.integers(-5, 5, (3001, 1))
+    base[rng.random(base.shape) < 0.2] = 0.0
+    base[rng.random(base.shape) < 0.1] = -0.0
+    other = rng.normal(size=(3001, 6))
+    other[rng.random(other.shape) < 0.3] = -0.0
+    # Rows side by side in memory and not, on either side: einsum sums them differently.
+    for a, b in ((base[:, :3], other[:, 3:]), (base[:, ::2], other[:, :3]),
+                 (base[:, :3], other[:, 1::2]), (np.asfortranarray(base[:, :3]), other[::1, :3]),
+                 (base[::3, 3:], other[::3, :3])):
+        ours, numpys = dots(a, b), np.einsum("ij,ij->i", a, b)
+        assert np.array_equal(ours, numpys)
+        assert np.array_equal(np.signbit(ours), np.signbit(numpys))
+        assert np.array_equal(norms(a), np.sqrt(np.einsum("ij,ij->i", a, a)))
+        assert np.array_equal(row_max(a), a.max(axis=1))
+        assert np.array_equal(row_min(a), a.min(axis=1))
+        assert np.array_equal(row_any(a > 1.0), (a > 1.0).any(axis=1))
