@@ -10,6 +10,9 @@ clear of (:func:`held_back`, :func:`wall_ahead`):
   with no bucket in reach whose cone could face it is answered at once (most are: a smooth
   sheet does not face itself). The others search exactly.
 
+:func:`held_back` takes the vertices in bucket order, numbered by their slot in the grid, so
+that the queries of neighbouring vertices read neighbouring memory.
+
 They return what :class:`scipy.spatial.cKDTree` and NumPy returned before them: distances
 are computed as cKDTree computes them (``sqrt(dx*dx + dy*dy + dz*dz)``, left to right), dot
 products of 3-vectors as ``np.einsum("ij,ij->i")`` does (``(x0*y0 + x2*y2) + x1*y1``), so
