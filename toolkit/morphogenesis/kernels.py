@@ -907,17 +907,17 @@ def _face_grid(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray, most: int
         shape[a] = int((g_hi[a] - g_lo[a]) / h) + 1
     total = shape[0] * shape[1] * shape[2]
     # Count, then fill.
-    first = np.empty((faces.shape[0], 3), dtype=np.int64)
-    last = np.empty((faces.shape[0], 3), dtype=np.int64)
+    first = np.empty((faces.shape[0], 3), dtype=np.int32)
+    last = np.empty((faces.shape[0], 3), dtype=np.int32)
     for r in range(faces.shape[0]):
         for a in range(3):
             first[r, a] = _cell(lo[faces[r], a], g_lo[a], h, shape[a])
             last[r, a] = _cell(hi[faces[r], a], g_lo[a], h, shape[a])
-    start = np.zeros(total + 1, dtype=np.int64)
-    _spread(faces, first, last, shape, start[1:], np.empty(0, dtype=np.int64))
+    start = np.zeros(total + 1, dtype=np.int32)
+    _spread(faces, first, last, shape, start[1:], np.empty(0, dtype=np.int32))
     for b in range(total):
         start[b + 1] += start[b]
-    slots = np.empty(start[total], dtype=np.int64)
+    slots = np.empty(start[total], dtype=np.int32)
     _spread(faces, first, last, shape, start[:-1].copy(), slots)
     return g_lo, g_hi, h, shape, start, slots, first
 
