@@ -40,13 +40,13 @@ def _uncrossed(tissue: Tissue, items: np.ndarray,
     from toolkit.morphogenesis.crossings import crossing_pairs
 
     faces = tissue.faces
+    old_cells = np.ascontiguousarray(faces, dtype=np.int64)
     while len(items):
         new, was = change(tissue, items)
         moved = row_any(new.vertices != tissue.vertices[was])
         # A cell changed if a corner moved or its corners are not an old cell's.
         changed = row_any(moved[new.faces])
-        changed |= ~kernels.known_cells(np.ascontiguousarray(faces, dtype=np.int64),
-                                        len(tissue.vertices),
+        changed |= ~kernels.known_cells(old_cells, len(tissue.vertices),
                                         np.ascontiguousarray(was[new.faces], dtype=np.int64))
         pairs = crossing_pairs(new.vertices, new.faces, changed)
         if len(pairs) == 0:

@@ -80,7 +80,7 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def dots(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(k,) dot product of each row of two (k, 3) float arrays.
 
-    Exactly what ``dots(a, b)`` gives (and what the growth cycle computed
+    Exactly what ``np.einsum("ij,ij->i", a, b)`` gives (and what the growth cycle computed
     with it), three times faster: einsum's SIMD loop adds ``x0*y0 + x2*y2`` first (two lanes)
     where both rows' values lie side by side in memory, and left to right from zero where
     they do not; either way its sum starts from zero, which turns a -0.0 into 0.0."""
