@@ -950,10 +950,19 @@ def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     is another. A bucket is wider than most faces (the grid's buckets fill the body's box,
     not its surface), and most pairs in it lie apart: sorted by their low corners along the
     axis the bucket's faces spread along most, each face meets only those that start
-    before it ends (a sweep), and the rest are never read.
+    before it ends (a sweep), and the rest are never read. Of the pairs a sweep meets, most
+    are neighbouring cells meeting in a fan; the fan test is one more term of the sweep's
+    sum, so only the few pairs left are read again, and the buckets can be larger (one per
+    face: fewer faces lie in several).
     """
     _, _, _, shape, start, slots, first = _face_grid(lo, hi, np.arange(f.shape[0]),
-                                                   2 * f.shape[0] + 64)
+                                                   f.shape[0] + 64)
+    # Each face's corners, those not in ``fans`` replaced by a number no corner has: two
+    # faces meet in a fan exactly when a corner of one equals one of these of the other.
+    fan_corners = np.empty((f.shape[0], 3), dtype=np.int64)
+    for r in range(f.shape[0]):
+        for j in range(3):
+            fan_corners[r, j] = f[r, j] if fans[f[r, j]] else -1 - j
     found = np.empty((16, 2), dtype=np.int64)
     count = 0
     most = 0
@@ -963,6 +972,9 @@ def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     keys = np.empty(most)
     starts = np.empty(most, dtype=np.int64)
     near = np.empty(most, dtype=np.int64)  # the faces a face is tested against
+    # What the sweep reads of each face of the bucket, in sweep order and side by side.
+    box = np.empty((most, 4))
+    marks = np.empty((most, 4), dtype=np.int64)  # changed, then the three fan corners
     for b in range(start.shape[0] - 1):
         if start[b + 1] - start[b] < 2:
             continue
@@ -973,27 +985,34 @@ def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         size = bucket.shape[0]
         x = (axis + 1) % 3
         y = (axis + 2) % 3
+        for u in range(size):
+            r = faces[u]
+            box[u, 0], box[u, 1], box[u, 2], box[u, 3] = lo[r, x], hi[r, x], lo[r, y], hi[r, y]
+            marks[u, 0] = changed[r]
+            marks[u, 1], marks[u, 2], marks[u, 3] = (fan_corners[r, 0], fan_corners[r, 1],
+                                                     fan_corners[r, 2])
         for s in range(size - 1):
             q = faces[s]
             end = hi[q, axis]
-            q_lo_x, q_hi_x, q_lo_y, q_hi_y = lo[q, x], hi[q, x], lo[q, y], hi[q, y]
+            q_lo_x, q_hi_x, q_lo_y, q_hi_y = box[s, 0], box[s, 1], box[s, 2], box[s, 3]
+            c0, c1, c2 = f[q, 0], f[q, 1], f[q, 2]
             # The faces that start before q's box ends, kept if the pair is at home here,
-            # has a changed face and overlaps along the other two axes: one sum of all the
-            # tests, not a branch per test (which way each goes cannot be foretold).
+            # has a changed face, overlaps along the other two axes and does not meet in a
+            # fan (such cells cannot cross): one sum of all the tests, not a branch per test
+            # (which way each goes cannot be foretold).
             kept = 0
             for u in range(s + 1, size):
                 if keys[u] > end:
                     break  # this face and all after it start beyond q's box
-                r = faces[u]
-                near[kept] = r
-                kept += (((starts[s] | starts[u]) == 7) & (changed[q] | changed[r])
-                         & (max(q_lo_x, lo[r, x]) <= min(q_hi_x, hi[r, x]))
-                         & (max(q_lo_y, lo[r, y]) <= min(q_hi_y, hi[r, y])))
-            c0, c1, c2 = f[q, 0], f[q, 1], f[q, 2]
+                a0, a1, a2 = marks[u, 1], marks[u, 2], marks[u, 3]
+                apart = ((a0 != c0) & (a0 != c1) & (a0 != c2) & (a1 != c0) & (a1 != c1)
+                         & (a1 != c2) & (a2 != c0) & (a2 != c1) & (a2 != c2))
+                near[kept] = faces[u]
+                kept += (((starts[s] | starts[u]) == 7) & ((marks[s, 0] | marks[u, 0]) != 0)
+                         & (max(q_lo_x, box[u, 0]) <= min(q_hi_x, box[u, 1]))
+                         & (max(q_lo_y, box[u, 2]) <= min(q_hi_y, box[u, 3])) & apart)
             for t in range(kept):
                 r = near[t]
-                if _meet_in_fan(f, fans, r, c0, c1, c2):
-                    continue  # cannot cross
                 if _cross(v, f, min(q, r), max(q, r)):
                     found, count = _found(found, count, q, r)
     return found[:count].copy()
@@ -1110,18 +1129,6 @@ def _spread(faces: np.ndarray, first: np.ndarray, last: np.ndarray, shape: np.nd
 def _cell(x: float, lo: float, h: float, n: int) -> int:
     """The bucket along one axis holding ``x`` (at least ``lo``), the last for any beyond."""
     return min(int((x - lo) / h), n - 1)
-
-
-@njit(cache=True)
-def _meet_in_fan(f: np.ndarray, fans: np.ndarray, r: int, c0: int, c1: int, c2: int
-                 ) -> bool:
-    """Whether face ``r`` has a corner among ``c0``, ``c1``, ``c2`` that is one of ``fans``
-    (:func:`_graph_fans`)."""
-    for j in range(3):
-        c = f[r, j]
-        if fans[c] and c in (c0, c1, c2):
-            return True
-    return False
 
 
 @njit(cache=True)
