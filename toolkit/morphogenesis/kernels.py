@@ -923,26 +923,13 @@ def _face_grid(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray, most: int
 
 
 @njit(cache=True)
-def _at_home(lo: np.ndarray, hi: np.ndarray, q: int, r: int, g_lo: np.ndarray, h: float,
-             shape: np.ndarray, b0: int, b1: int, b2: int) -> bool:
-    """Whether the boxes of faces ``q`` and ``r`` overlap and bucket (b0, b1, b2) is the
-    pair's home, the one holding the low corner of their overlap: a pair in several buckets
-    is tested in that one only."""
-    for a in range(3):
-        low = max(lo[q, a], lo[r, a])
-        if low > min(hi[q, a], hi[r, a]) or _cell(low, g_lo[a], h, shape[a]) != (
-                b0 if a == 0 else (b1 if a == 1 else b2)):
-            return False
-    return True
-
-
-@njit(cache=True)
 def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                   changed: np.ndarray, fans: np.ndarray) -> np.ndarray:
     """The crossing pairs of :func:`crossing_pairs` (boxes ``lo``, ``hi`` of every face),
     with every face bucketed: each pair of faces in a bucket, at least one ``changed``, is
-    tested there if it is the pair's home (:func:`_at_home`), and not at all if the two meet
-    at a vertex of ``fans``.
+    tested there if it is the pair's home (the bucket holding the low corner of their
+    overlap: a pair in several buckets is tested in that one only), and not at all if the
+    two meet at a vertex of ``fans``.
 
     Both faces of a pair in a bucket reach it, so the bucket is the pair's home, the one of
     the higher of their low corners along each axis, exactly when along each axis one of
@@ -1066,34 +1053,52 @@ def _query_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                  bucketed: np.ndarray, changed: np.ndarray) -> np.ndarray:
     """The crossing pairs of :func:`crossing_pairs` (boxes ``lo``, ``hi`` of every face) for
     a few ``changed`` faces, ``bucketed``: they go into the grid, and every face is tested
-    against those in the buckets its box meets, in the pair's home bucket only
-    (:func:`_at_home`). Two changed faces are tested once, from the lower."""
+    against those in the buckets its box meets, in the pair's home bucket only. Two changed
+    faces are tested once, from the lower.
+
+    The home, the bucket of the higher of the two low corners along each axis, is the one
+    where one of the two starts (as in :func:`_bucket_pairs`): both reach it, and the bucket
+    of a corner grows with the corner."""
     if bucketed.shape[0] == 0:
         return np.empty((0, 2), dtype=np.int64)
     # As many buckets as for every face: a few faces spread over the body still get buckets
     # about their own size, so each face meets only the changed faces near it.
-    g_lo, g_hi, h, shape, start, slots, _ = _face_grid(lo, hi, bucketed, 4 * f.shape[0] + 64)
+    g_lo, g_hi, h, shape, start, slots, first = _face_grid(lo, hi, bucketed,
+                                                           4 * f.shape[0] + 64)
+    position = np.empty(f.shape[0], dtype=np.int64)  # in ``bucketed`` (and ``first``)
+    for t in range(bucketed.shape[0]):
+        position[bucketed[t]] = t
     found = np.empty((16, 2), dtype=np.int64)
     count = 0
     for q in range(f.shape[0]):
         if (hi[q, 0] < g_lo[0] or lo[q, 0] > g_hi[0] or hi[q, 1] < g_lo[1]
                 or lo[q, 1] > g_hi[1] or hi[q, 2] < g_lo[2] or lo[q, 2] > g_hi[2]):
             continue  # beside every bucketed face
-        for b0 in range(_cell(max(lo[q, 0], g_lo[0]), g_lo[0], h, shape[0]),
-                        _cell(min(hi[q, 0], g_hi[0]), g_lo[0], h, shape[0]) + 1):
-            for b1 in range(_cell(max(lo[q, 1], g_lo[1]), g_lo[1], h, shape[1]),
-                            _cell(min(hi[q, 1], g_hi[1]), g_lo[1], h, shape[1]) + 1):
-                for b2 in range(_cell(max(lo[q, 2], g_lo[2]), g_lo[2], h, shape[2]),
-                                _cell(min(hi[q, 2], g_hi[2]), g_lo[2], h, shape[2]) + 1):
+        f0 = _cell(max(lo[q, 0], g_lo[0]), g_lo[0], h, shape[0])
+        f1 = _cell(max(lo[q, 1], g_lo[1]), g_lo[1], h, shape[1])
+        f2 = _cell(max(lo[q, 2], g_lo[2]), g_lo[2], h, shape[2])
+        for b0 in range(f0, _cell(min(hi[q, 0], g_hi[0]), g_lo[0], h, shape[0]) + 1):
+            for b1 in range(f1, _cell(min(hi[q, 1], g_hi[1]), g_lo[1], h, shape[1]) + 1):
+                for b2 in range(f2, _cell(min(hi[q, 2], g_hi[2]), g_lo[2], h, shape[2]) + 1):
                     b = (b0 * shape[1] + b1) * shape[2] + b2
                     for s in range(start[b], start[b + 1]):
                         r = slots[s]
                         if r == q or (changed[q] and q > r):
                             continue  # each pair once (every bucketed face is changed)
-                        if (_at_home(lo, hi, q, r, g_lo, h, shape, b0, b1, b2)
-                                and _cross(v, f, q, r)):
+                        t = position[r]
+                        if ((b0 == f0 or b0 == first[t, 0]) and (b1 == f1 or b1 == first[t, 1])
+                                and (b2 == f2 or b2 == first[t, 2])
+                                and _overlap(lo, hi, q, r) and _cross(v, f, q, r)):
                             found, count = _found(found, count, q, r)
     return found[:count].copy()
+
+
+@njit(cache=True)
+def _overlap(lo: np.ndarray, hi: np.ndarray, q: int, r: int) -> bool:
+    """Whether the boxes of faces ``q`` and ``r`` overlap."""
+    return (max(lo[q, 0], lo[r, 0]) <= min(hi[q, 0], hi[r, 0])
+            and max(lo[q, 1], lo[r, 1]) <= min(hi[q, 1], hi[r, 1])
+            and max(lo[q, 2], lo[r, 2]) <= min(hi[q, 2], hi[r, 2]))
 
 
 @njit(cache=True)
