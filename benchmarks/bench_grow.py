@@ -9,7 +9,9 @@ ratio to its goal.
 
 No public implementation of virtual morphogenesis exists to compare with, so the peer run side
 by side is the closest standard mesh workload: trimesh's Laplacian smoothing of the same final
-mesh, one pass per cycle, timed the same way and reported in the same unit.
+mesh, one pass per cycle, timed the same way and reported in the same unit. The two take
+turns, a growth then a smoothing, and the ratio is the median of the rounds' ratios: on a
+shared machine the seconds drift with the neighbours' load, the ratio much less.
 
 The compiled kernels (:mod:`toolkit.morphogenesis.kernels`) cost a fresh process time before
 its first embryo: loading them from numba's disk cache (every run after the first), or
@@ -30,6 +32,7 @@ if hasattr(os, "sched_setaffinity"):
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
 
 import argparse  # noqa: E402
+import gc  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -64,8 +67,8 @@ def fresh_process_seconds(cache_dir: str | None) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def timed_growth(cycles: int, repeats: int) -> tuple[list[float], Embryo, int]:
-    """Wall times of ``repeats`` growths, the embryo, and its cell-cycles."""
+def cell_cycles(cycles: int) -> tuple[Embryo, int]:
+    """The embryo grown for ``cycles``, and its cell-cycles."""
     alive = []
 
     def count(cycle: int, tissue: object) -> None:
@@ -73,42 +76,49 @@ def timed_growth(cycles: int, repeats: int) -> tuple[list[float], Embryo, int]:
 
     embryo = grow(rng=0, cycles=cycles, on_cycle=count)
     # Cells alive in cycle c: those the previous cycle left (20 on the icosahedron).
-    work = 20 + sum(alive[:-1])
-    times = []
+    return embryo, 20 + sum(alive[:-1])
+
+
+def rounds(embryo: Embryo, cycles: int, repeats: int) -> tuple[list[float], list[float]]:
+    """Wall times of ``repeats`` rounds, each one growth and then the peer's run: trimesh's
+    Laplacian smoothing of ``embryo``, one pass per cycle. Taken in turn, so that both meet
+    the same load (a shared machine's speed drifts by tens of percent within minutes). The
+    garbage of each run is collected before the next is timed: the peer's mesh copies hold
+    reference cycles, and collecting them inside its timing doubled it."""
+    tm = embryo.mesh.to_trimesh()
+    ours, peer = [], []
     for _ in range(repeats):
+        gc.collect()
         start = time.perf_counter()
         grow(rng=0, cycles=cycles)
-        times.append(time.perf_counter() - start)
-    return times, embryo, work
-
-
-def peer_seconds(embryo: Embryo, cycles: int, repeats: int) -> float:
-    """Median seconds of trimesh's Laplacian smoothing of ``embryo``, one pass per cycle."""
-    tm = embryo.mesh.to_trimesh()
-    times = []
-    for _ in range(repeats):
+        ours.append(time.perf_counter() - start)
         copy = tm.copy()
+        gc.collect()
         start = time.perf_counter()
         trimesh.smoothing.filter_laplacian(copy, iterations=cycles)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        peer.append(time.perf_counter() - start)
+    return ours, peer
 
 
 def report(cycles: int, repeats: int) -> None:
     goal, fewest = GOALS[cycles]
-    times, embryo, work = timed_growth(cycles, repeats)
+    embryo, work = cell_cycles(cycles)
+    times, peer_times = rounds(embryo, cycles, repeats)
     median = statistics.median(times)
     ours_us = median / work * 1e6
-    peer = peer_seconds(embryo, cycles, repeats)
+    peer = statistics.median(peer_times)
     peer_us = peer / (embryo.cells * cycles) * 1e6
+    # Per round, so that a slow spell slows both sides of the ratio.
+    ratio = statistics.median((t / work) / (p / (embryo.cells * cycles))
+                              for t, p in zip(times, peer_times, strict=True))
     size = f"{embryo.cells} cells" + (f" (goal: at least {fewest:,})" if fewest else "")
     print(f"{cycles}-cycle default embryo: {size}, {repeats} runs on one core")
     print(f"  grow median        {median:8.3f} s   (min {min(times):.3f}, max {max(times):.3f})")
     print(f"  per cell per cycle {ours_us:8.2f} us  ({work} cell-cycles)")
     print(f"  goal               {goal:8.3f} s   ratio grow/goal = {median / goal:.2f}")
-    print(f"  peer: trimesh filter_laplacian, {cycles} passes over the final mesh: "
-          f"{peer:.3f} s, {peer_us:.2f} us per cell per pass")
-    print(f"  ratio ours/peer per cell per cycle = {ours_us / peer_us:.2f}")
+    print(f"  peer: trimesh filter_laplacian, {cycles} passes over the final mesh, after each "
+          f"growth: {peer:.3f} s, {peer_us:.2f} us per cell per pass")
+    print(f"  ratio ours/peer per cell per cycle = {ratio:.2f} (median over the rounds)")
 
 
 def main() -> None:
