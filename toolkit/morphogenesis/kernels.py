@@ -41,6 +41,11 @@ and a long dot product as ``np.einsum`` does on NumPy's baseline SIMD (:func:`_d
 its fields, too, are the same to the last bit (``tests/morphogenesis/test_morphogens.py``
 holds it to a NumPy and SciPy version of the step).
 
+Helpers that take arrays and run once per vertex, probe or candidate are inlined where they
+are called (``inline="always"``): a compiled call with array arguments counts references to
+each array and reloads its shape every time, which cost :func:`vertex_normals` 40 % of its
+time and :func:`wall_ahead` a third.
+
 Compiled on first use in a process and cached on disk beside this file (``__pycache__``), so
 a later process loads them instead of compiling (``benchmarks/bench_grow.py`` reports both).
 """
@@ -113,7 +118,7 @@ def build_grid(points: np.ndarray, size: float, most_buckets: int
     return lo, shape, h, start, order, sorted_points
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _insert(d2: float, j: int, key: np.ndarray, best_d2: np.ndarray, best_j: np.ndarray,
             count: int) -> int:
     """Insert (d2, j) into the ascending list of the ``count`` best (ties: lower ``key[j]``
@@ -146,7 +151,7 @@ def _gap(q: float, b: int, lo: float, h: float) -> float:
     return max(lo + b * h - q, q - (lo + (b + 1) * h), 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nearest_within(q0: float, q1: float, q2: float, radius: float, lo: np.ndarray,
                     shape: np.ndarray, h: float, start: np.ndarray, order: np.ndarray,
                     sorted_points: np.ndarray, key: np.ndarray, skip: np.ndarray, stamp: int,
@@ -189,7 +194,7 @@ def _nearest_within(q0: float, q1: float, q2: float, radius: float, lo: np.ndarr
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nearest(q0: float, q1: float, q2: float, first: int, first_d2: float, lo: np.ndarray,
              shape: np.ndarray, h: float, start: np.ndarray, order: np.ndarray,
              sorted_points: np.ndarray, key: np.ndarray) -> int:
@@ -212,7 +217,7 @@ def _nearest(q0: float, q1: float, q2: float, first: int, first_d2: float, lo: n
                        start, order, sorted_points, key)[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nearest_in(q0: float, q1: float, q2: float, l0: int, h0: int, l1: int, h1: int, l2: int,
                 h2: int, best_j: int, best_d2: float, lo: np.ndarray, shape: np.ndarray,
                 h: float, start: np.ndarray, order: np.ndarray, sorted_points: np.ndarray,
@@ -296,7 +301,7 @@ def build_cones(normals: np.ndarray, start: np.ndarray, order: np.ndarray
     return axis, below
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _may_face(q0: float, q1: float, q2: float, bound: float, n0: float, n1: float, n2: float,
               vertices: np.ndarray, normals: np.ndarray, lo: np.ndarray, shape: np.ndarray,
               h: float, start: np.ndarray, order: np.ndarray, sorted_points: np.ndarray,
@@ -338,7 +343,7 @@ def _may_face(q0: float, q1: float, q2: float, bound: float, n0: float, n1: floa
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _ahead(vertices: np.ndarray, normals: np.ndarray, i: int, sign: float, reach: float,
            grid: tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray],
            coarse: tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray],
@@ -420,7 +425,7 @@ RINGS = 2.0
 bound the search for its nearest better than the step does (speed only, not results)."""
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _two_rings(i: int, vertices: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.ndarray,
                key: np.ndarray, mark: np.ndarray, best_d2: np.ndarray, best_j: np.ndarray
                ) -> int:
@@ -1093,7 +1098,7 @@ def _query_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     return found[:count].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _overlap(lo: np.ndarray, hi: np.ndarray, q: int, r: int) -> bool:
     """Whether the boxes of faces ``q`` and ``r`` overlap."""
     return (max(lo[q, 0], lo[r, 0]) <= min(hi[q, 0], hi[r, 0])
@@ -1243,7 +1248,7 @@ def _put_unit(out: np.ndarray, t: int, d0: float, d1: float, d2: float, floor: f
     out[t, 2] = d2 / length
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _row_sum(x: np.ndarray, indptr: np.ndarray, indices: np.ndarray, i: int
              ) -> tuple[float, float, float]:
     """The rows of the (k, 3) ``x`` that row ``i`` of a CSR pattern names, summed in stored
@@ -1335,7 +1340,7 @@ def local_scale(v: np.ndarray, edges: np.ndarray, degree: np.ndarray) -> np.ndar
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _length(v: np.ndarray, p: int, q: int) -> float:
     """|v[p] - v[q]| as :func:`toolkit.morphogenesis.tissue.norms` computes it."""
     d0, d1, d2 = v[p, 0] - v[q, 0], v[p, 1] - v[q, 1], v[p, 2] - v[q, 2]
