@@ -1222,6 +1222,21 @@ def _segment_hits(v: np.ndarray, p: int, q: int, t: np.ndarray) -> bool:
 
 
 @njit(cache=True)
+def row_dots(a: np.ndarray, b: np.ndarray, paired: bool) -> np.ndarray:
+    """(k,) the dot products of the rows of two (k, 3) arrays in the order of
+    :func:`toolkit.morphogenesis.tissue.dots` (``paired``: both rows lie side by side in
+    memory, and einsum adds ``x0*y0 + x2*y2`` first; else left to right from zero)."""
+    out = np.empty(a.shape[0])
+    if paired:
+        for i in range(a.shape[0]):
+            out[i] = ((a[i, 0] * b[i, 0] + a[i, 2] * b[i, 2]) + a[i, 1] * b[i, 1]) + 0.0
+    else:
+        for i in range(a.shape[0]):
+            out[i] = ((0.0 + a[i, 0] * b[i, 0]) + a[i, 1] * b[i, 1]) + a[i, 2] * b[i, 2]
+    return out
+
+
+@njit(cache=True)
 def face_cross(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(m, 3) cross product of each face's edges from its first corner, as
     :func:`toolkit.morphogenesis.tissue.face_cross` computed it in NumPy."""

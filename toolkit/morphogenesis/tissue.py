@@ -83,8 +83,14 @@ def dots(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     Exactly what ``np.einsum("ij,ij->i", a, b)`` gives (and what the growth cycle computed
     with it), three times faster: einsum's SIMD loop adds ``x0*y0 + x2*y2`` first (two lanes)
     where both rows' values lie side by side in memory, and left to right from zero where
-    they do not; either way its sum starts from zero, which turns a -0.0 into 0.0."""
-    if a.strides[1] == a.itemsize and b.strides[1] == b.itemsize:
+    they do not; either way its sum starts from zero, which turns a -0.0 into 0.0. Float64
+    arrays (the growth cycle's) go to a compiled loop, one pass instead of six."""
+    paired = a.strides[1] == a.itemsize and b.strides[1] == b.itemsize
+    if a.dtype == np.float64 and b.dtype == np.float64:
+        from toolkit.morphogenesis import kernels  # numba loads with the first embryo
+
+        return kernels.row_dots(a, b, paired)
+    if paired:
         return ((a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2]) + a[:, 1] * b[:, 1]) + 0.0
     return ((0.0 + a[:, 0] * b[:, 0]) + a[:, 1] * b[:, 1]) + a[:, 2] * b[:, 2]
 
