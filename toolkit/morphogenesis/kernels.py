@@ -178,19 +178,17 @@ def _nearest_within(q0: float, q1: float, q2: float, radius: float, lo: np.ndarr
             if g01 > bound_d2:
                 continue
             row = (b0 * shape[1] + b1) * shape[2]
-            for b2 in range(l2, h2 + 1):
-                g2 = _gap(q2, b2, lo[2], h)
-                if g01 + g2 * g2 > bound_d2:
-                    continue
-                for s in range(start[row + b2], start[row + b2 + 1]):
-                    d0 = sorted_points[s, 0] - q0
-                    d1 = sorted_points[s, 1] - q1
-                    d2 = sorted_points[s, 2] - q2
-                    dd = d0 * d0 + d1 * d1 + d2 * d2
-                    if dd <= bound_d2 and (count < k or dd <= best_d2[k - 1]):
-                        j = order[s]
-                        if skip[j] != stamp:
-                            count = _insert(dd, j, key, best_d2, best_j, count)
+            # The row's buckets l2..h2 hold consecutive slots: one run, not a loop per bucket
+            # (a point beyond the bound is passed over by its distance).
+            for s in range(start[row + l2], start[row + h2 + 1]):
+                d0 = sorted_points[s, 0] - q0
+                d1 = sorted_points[s, 1] - q1
+                d2 = sorted_points[s, 2] - q2
+                dd = d0 * d0 + d1 * d1 + d2 * d2
+                if dd <= bound_d2 and (count < k or dd <= best_d2[k - 1]):
+                    j = order[s]
+                    if skip[j] != stamp:
+                        count = _insert(dd, j, key, best_d2, best_j, count)
     return count
 
 
@@ -234,20 +232,16 @@ def _nearest_in(q0: float, q1: float, q2: float, l0: int, h0: int, l1: int, h1: 
             if g01 > best_d2 * (1.0 + _SLACK) + slack_d2:
                 continue
             row = (b0 * shape[1] + b1) * shape[2]
-            for b2 in range(l2, h2 + 1):
-                g2 = _gap(q2, b2, lo[2], h)
-                if g01 + g2 * g2 > best_d2 * (1.0 + _SLACK) + slack_d2:
-                    continue
-                for s in range(start[row + b2], start[row + b2 + 1]):
-                    d0 = sorted_points[s, 0] - q0
-                    d1 = sorted_points[s, 1] - q1
-                    d2 = sorted_points[s, 2] - q2
-                    dd = d0 * d0 + d1 * d1 + d2 * d2
-                    if dd <= best_d2:
-                        j = order[s]
-                        if dd < best_d2 or key[j] < key[best_j]:
-                            best_d2 = dd
-                            best_j = j
+            for s in range(start[row + l2], start[row + h2 + 1]):  # one run, as above
+                d0 = sorted_points[s, 0] - q0
+                d1 = sorted_points[s, 1] - q1
+                d2 = sorted_points[s, 2] - q2
+                dd = d0 * d0 + d1 * d1 + d2 * d2
+                if dd <= best_d2:
+                    j = order[s]
+                    if dd < best_d2 or key[j] < key[best_j]:
+                        best_d2 = dd
+                        best_j = j
     return best_j, best_d2
 
 
