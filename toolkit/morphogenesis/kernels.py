@@ -1067,6 +1067,8 @@ def _query_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     position = np.empty(f.shape[0], dtype=np.int64)  # in ``bucketed`` (and ``first``)
     for t in range(bucketed.shape[0]):
         position[bucketed[t]] = t
+    met = np.full(bucketed.shape[0], -1, dtype=np.int64)  # the last run each was met in
+    run = 0
     found = np.empty((16, 2), dtype=np.int64)
     count = 0
     for q in range(f.shape[0]):
@@ -1076,19 +1078,25 @@ def _query_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         f0 = _cell(max(lo[q, 0], g_lo[0]), g_lo[0], h, shape[0])
         f1 = _cell(max(lo[q, 1], g_lo[1]), g_lo[1], h, shape[1])
         f2 = _cell(max(lo[q, 2], g_lo[2]), g_lo[2], h, shape[2])
+        last2 = _cell(min(hi[q, 2], g_hi[2]), g_lo[2], h, shape[2])
         for b0 in range(f0, _cell(min(hi[q, 0], g_hi[0]), g_lo[0], h, shape[0]) + 1):
             for b1 in range(f1, _cell(min(hi[q, 1], g_hi[1]), g_lo[1], h, shape[1]) + 1):
-                for b2 in range(f2, _cell(min(hi[q, 2], g_hi[2]), g_lo[2], h, shape[2]) + 1):
-                    b = (b0 * shape[1] + b1) * shape[2] + b2
-                    for s in range(start[b], start[b + 1]):
-                        r = slots[s]
-                        if r == q or (changed[q] and q > r):
-                            continue  # each pair once (every bucketed face is changed)
-                        t = position[r]
-                        if ((b0 == f0 or b0 == first[t, 0]) and (b1 == f1 or b1 == first[t, 1])
-                                and (b2 == f2 or b2 == first[t, 2])
-                                and _overlap(lo, hi, q, r) and _cross(v, f, q, r)):
-                            found, count = _found(found, count, q, r)
+                # The row's buckets f2..last2 hold consecutive slots: one run. A face first
+                # met in it is met in its home along the last axis (the first of its buckets
+                # there, or f2), and passed over in the rest.
+                row = (b0 * shape[1] + b1) * shape[2]
+                run += 1
+                for s in range(start[row + f2], start[row + last2 + 1]):
+                    r = slots[s]
+                    if r == q or (changed[q] and q > r):
+                        continue  # each pair once (every bucketed face is changed)
+                    t = position[r]
+                    if met[t] == run:
+                        continue
+                    met[t] = run
+                    if ((b0 == f0 or b0 == first[t, 0]) and (b1 == f1 or b1 == first[t, 1])
+                            and _overlap(lo, hi, q, r) and _cross(v, f, q, r)):
+                        found, count = _found(found, count, q, r)
     return found[:count].copy()
 
 
