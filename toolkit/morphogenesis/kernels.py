@@ -1626,40 +1626,46 @@ EINSUM_BUFFER = 8192
 
 @njit(cache=True)
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
-    """``np.einsum("i,i->", a, b)`` to the last bit. NumPy's baseline SIMD kernel keeps two
-    lanes (even and odd elements), adds blocks of eight from the last pair down, then the
-    rest pair by pair, and sums the lanes; einsum calls it on :data:`EINSUM_BUFFER` elements
-    at a time and adds each chunk's sum to the total.
+    """``np.einsum("i,i->", a, b)`` to the last bit: einsum hands NumPy's SIMD kernel
+    (:func:`_chunk_dot`) :data:`EINSUM_BUFFER` elements at a time and adds each chunk's sum
+    to the total."""
+    total = 0.0
+    for first in range(0, a.shape[0], EINSUM_BUFFER):
+        last = min(first + EINSUM_BUFFER, a.shape[0])
+        total = _chunk_dot(a[first:last], b[first:last]) + total
+    return total
+
+
+@njit(cache=True, inline="always")
+def _chunk_dot(a: np.ndarray, b: np.ndarray) -> float:
+    """``a . b`` as NumPy's baseline SIMD kernel sums it: two lanes (even and odd elements),
+    blocks of eight added from the last pair down, then the rest pair by pair, then the lanes.
 
     The blocks are read as rows of an (blocks, 8) view: indexed by a loop counter and a
     constant, each row compiles to paired (SIMD) products and sums, the same operations in
     the same order, in half the time of indexing the flat array."""
     n = a.shape[0]
-    total = 0.0
-    for first in range(0, n, EINSUM_BUFFER):
-        last = min(first + EINSUM_BUFFER, n)
-        blocks = (last - first) // 8
-        rows_a = a[first:first + 8 * blocks].reshape((blocks, 8))
-        rows_b = b[first:first + 8 * blocks].reshape((blocks, 8))
-        even = 0.0
-        odd = 0.0
-        for k in range(blocks):
-            t0 = rows_a[k, 6] * rows_b[k, 6] + even
-            t1 = rows_a[k, 7] * rows_b[k, 7] + odd
-            t0 = rows_a[k, 4] * rows_b[k, 4] + t0
-            t1 = rows_a[k, 5] * rows_b[k, 5] + t1
-            t0 = rows_a[k, 2] * rows_b[k, 2] + t0
-            t1 = rows_a[k, 3] * rows_b[k, 3] + t1
-            even = rows_a[k, 0] * rows_b[k, 0] + t0
-            odd = rows_a[k, 1] * rows_b[k, 1] + t1
-        i = first + 8 * blocks
-        while i < last:
-            even = a[i] * b[i] + even
-            if i + 1 < last:
-                odd = a[i + 1] * b[i + 1] + odd
-            i += 2
-        total = (even + odd) + total
-    return total
+    blocks = n // 8
+    rows_a = a[:8 * blocks].reshape((blocks, 8))
+    rows_b = b[:8 * blocks].reshape((blocks, 8))
+    even = 0.0
+    odd = 0.0
+    for k in range(blocks):
+        t0 = rows_a[k, 6] * rows_b[k, 6] + even
+        t1 = rows_a[k, 7] * rows_b[k, 7] + odd
+        t0 = rows_a[k, 4] * rows_b[k, 4] + t0
+        t1 = rows_a[k, 5] * rows_b[k, 5] + t1
+        t0 = rows_a[k, 2] * rows_b[k, 2] + t0
+        t1 = rows_a[k, 3] * rows_b[k, 3] + t1
+        even = rows_a[k, 0] * rows_b[k, 0] + t0
+        odd = rows_a[k, 1] * rows_b[k, 1] + t1
+    i = 8 * blocks
+    while i < n:
+        even = a[i] * b[i] + even
+        if i + 1 < n:
+            odd = a[i + 1] * b[i + 1] + odd
+        i += 2
+    return even + odd
 
 
 @njit(cache=True)
@@ -1735,6 +1741,63 @@ def _rows_of_four(indptr: np.ndarray) -> bool:
 
 
 @njit(cache=True)
+def _advance(x: np.ndarray, r: np.ndarray, z: np.ndarray, p: np.ndarray, q: np.ndarray,
+             inv_diag: np.ndarray, alpha: float) -> tuple[float, float]:
+    """One conjugate-gradient update, ``x += alpha p``, ``r -= alpha q``, ``z = r / diag``,
+    and the new ``r . z`` and ``r . r`` as :func:`_dot` sums them: a chunk of
+    :data:`EINSUM_BUFFER` at a time, both sums in one pass (each is a chain of dependent
+    additions; side by side, each runs while the other waits)."""
+    m = x.shape[0]
+    rz = 0.0
+    rr = 0.0
+    for first in range(0, m, EINSUM_BUFFER):
+        last = min(first + EINSUM_BUFFER, m)
+        # Views: a loop from a variable start compiles to scalar code, three times slower.
+        xs, rs, zs = x[first:last], r[first:last], z[first:last]
+        ps, qs, ds = p[first:last], q[first:last], inv_diag[first:last]
+        for i in range(xs.shape[0]):
+            xs[i] += alpha * ps[i]
+            rs[i] -= alpha * qs[i]
+            zs[i] = rs[i] * ds[i]
+        n = xs.shape[0]
+        blocks = n // 8
+        rows_r = rs[:8 * blocks].reshape((blocks, 8))
+        rows_z = zs[:8 * blocks].reshape((blocks, 8))
+        e_rz = 0.0
+        o_rz = 0.0
+        e_rr = 0.0
+        o_rr = 0.0
+        for k in range(blocks):  # _chunk_dot's order, for both sums
+            t0 = rows_r[k, 6] * rows_z[k, 6] + e_rz
+            t1 = rows_r[k, 7] * rows_z[k, 7] + o_rz
+            u0 = rows_r[k, 6] * rows_r[k, 6] + e_rr
+            u1 = rows_r[k, 7] * rows_r[k, 7] + o_rr
+            t0 = rows_r[k, 4] * rows_z[k, 4] + t0
+            t1 = rows_r[k, 5] * rows_z[k, 5] + t1
+            u0 = rows_r[k, 4] * rows_r[k, 4] + u0
+            u1 = rows_r[k, 5] * rows_r[k, 5] + u1
+            t0 = rows_r[k, 2] * rows_z[k, 2] + t0
+            t1 = rows_r[k, 3] * rows_z[k, 3] + t1
+            u0 = rows_r[k, 2] * rows_r[k, 2] + u0
+            u1 = rows_r[k, 3] * rows_r[k, 3] + u1
+            e_rz = rows_r[k, 0] * rows_z[k, 0] + t0
+            o_rz = rows_r[k, 1] * rows_z[k, 1] + t1
+            e_rr = rows_r[k, 0] * rows_r[k, 0] + u0
+            o_rr = rows_r[k, 1] * rows_r[k, 1] + u1
+        i = 8 * blocks
+        while i < n:
+            e_rz = rs[i] * zs[i] + e_rz
+            e_rr = rs[i] * rs[i] + e_rr
+            if i + 1 < n:
+                o_rz = rs[i + 1] * zs[i + 1] + o_rz
+                o_rr = rs[i + 1] * rs[i + 1] + o_rr
+            i += 2
+        rz = (e_rz + o_rz) + rz
+        rr = (e_rr + o_rr) + rr
+    return rz, rr
+
+
+@njit(cache=True)
 def conjugate_gradient(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray,
                        rhs: np.ndarray, x0: np.ndarray, diagonal: np.ndarray,
                        stop_factor: float, max_iter: int) -> np.ndarray:
@@ -1757,16 +1820,13 @@ def conjugate_gradient(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray
         z[i] = r[i] * inv_diag[i]
     p = z.copy()
     rz = _dot(r, z)
+    rr = _dot(r, r)
     for _ in range(max_iter):
-        if _dot(r, r) <= stop or rz == 0.0:
+        if rr <= stop or rz == 0.0:
             break
         _matvec(indptr, indices, data, p, q, four)
         alpha = rz / _dot(p, q)
-        for i in range(m):
-            x[i] += alpha * p[i]
-            r[i] -= alpha * q[i]
-            z[i] = r[i] * inv_diag[i]
-        rz_new = _dot(r, z)
+        rz_new, rr = _advance(x, r, z, p, q, inv_diag, alpha)
         beta = rz_new / rz
         for i in range(m):
             p[i] = z[i] + beta * p[i]
