@@ -46,6 +46,10 @@ are called (``inline="always"``): a compiled call with array arguments counts re
 each array and reloads its shape every time, which cost :func:`vertex_normals` 40 % of its
 time and :func:`wall_ahead` a third.
 
+Every kernel takes NumPy's error model (``error_model="numpy"``): a division by zero gives
+``inf`` or ``nan``, as the NumPy code did, instead of raising, so a division compiles to one
+instruction without a test of its divisor (:func:`held_back` 6 % faster).
+
 Compiled on first use in a process and cached on disk beside this file (``__pycache__``), so
 a later process loads them instead of compiling (``benchmarks/bench_grow.py`` reports both).
 """
@@ -61,7 +65,7 @@ from numba import njit
 _SLACK = 1e-9
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def build_grid(points: np.ndarray, size: float, most_buckets: int
                ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray]:
     """Bucket ``points`` on a uniform grid of cubes of side ``size`` (grown if the box would
@@ -118,7 +122,7 @@ def build_grid(points: np.ndarray, size: float, most_buckets: int
     return lo, shape, h, start, order, sorted_points
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _insert(d2: float, j: int, key: np.ndarray, best_d2: np.ndarray, best_j: np.ndarray,
             count: int) -> int:
     """Insert (d2, j) into the ascending list of the ``count`` best (ties: lower ``key[j]``
@@ -138,20 +142,20 @@ def _insert(d2: float, j: int, key: np.ndarray, best_d2: np.ndarray, best_j: np.
     return count + 1 if count < k else count
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _box(q: float, bound: float, lo: float, h: float, n: int) -> tuple[int, int]:
     """First and last bucket along one axis that the interval ``q +- bound`` meets."""
     return (max(int(np.floor((q - bound - lo) / h)), 0),
             min(int(np.floor((q + bound - lo) / h)), n - 1))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _gap(q: float, b: int, lo: float, h: float) -> float:
     """Distance along one axis from ``q`` to bucket ``b``'s slab (0 inside it)."""
     return max(lo + b * h - q, q - (lo + (b + 1) * h), 0.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _nearest_within(q0: float, q1: float, q2: float, radius: float, lo: np.ndarray,
                     shape: np.ndarray, h: float, start: np.ndarray, order: np.ndarray,
                     sorted_points: np.ndarray, key: np.ndarray, skip: np.ndarray, stamp: int,
@@ -192,7 +196,7 @@ def _nearest_within(q0: float, q1: float, q2: float, radius: float, lo: np.ndarr
     return count
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _nearest(q0: float, q1: float, q2: float, first: int, first_d2: float, lo: np.ndarray,
              shape: np.ndarray, h: float, start: np.ndarray, order: np.ndarray,
              sorted_points: np.ndarray, key: np.ndarray) -> int:
@@ -215,7 +219,7 @@ def _nearest(q0: float, q1: float, q2: float, first: int, first_d2: float, lo: n
                        start, order, sorted_points, key)[0]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _nearest_in(q0: float, q1: float, q2: float, l0: int, h0: int, l1: int, h1: int, l2: int,
                 h2: int, best_j: int, best_d2: float, lo: np.ndarray, shape: np.ndarray,
                 h: float, start: np.ndarray, order: np.ndarray, sorted_points: np.ndarray,
@@ -249,7 +253,7 @@ FACING = -0.3
 """Two vertices face each other when the cosine between their normals is below this."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _unit_or_zero(normals: np.ndarray) -> bool:
     """Whether every normal is of unit length (or zero): the cone test below relies on it."""
     for i in range(normals.shape[0]):
@@ -259,7 +263,7 @@ def _unit_or_zero(normals: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def build_cones(normals: np.ndarray, start: np.ndarray, order: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """For each bucket, a cone holding the normals of its vertices: its axis (b, 3) and the
@@ -295,7 +299,7 @@ def build_cones(normals: np.ndarray, start: np.ndarray, order: np.ndarray
     return axis, below
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _may_face(q0: float, q1: float, q2: float, bound: float, n0: float, n1: float, n2: float,
               vertices: np.ndarray, normals: np.ndarray, lo: np.ndarray, shape: np.ndarray,
               h: float, start: np.ndarray, order: np.ndarray, sorted_points: np.ndarray,
@@ -337,7 +341,7 @@ def _may_face(q0: float, q1: float, q2: float, bound: float, n0: float, n1: floa
     return False
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _ahead(vertices: np.ndarray, normals: np.ndarray, i: int, sign: float, reach: float,
            grid: tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray],
            coarse: tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray],
@@ -376,7 +380,7 @@ def _ahead(vertices: np.ndarray, normals: np.ndarray, i: int, sign: float, reach
     return np.inf
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _screen(vertices: np.ndarray, normals: np.ndarray, size: float
             ) -> tuple[tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray],
                        np.ndarray, np.ndarray, bool]:
@@ -386,7 +390,7 @@ def _screen(vertices: np.ndarray, normals: np.ndarray, size: float
     return coarse, axis, below, _unit_or_zero(normals)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wall_ahead(vertices: np.ndarray, normals: np.ndarray, reach: np.ndarray,
                among: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:
     """For each vertex ``i`` of ``among``: the vertex nearest the point ``reach[i]`` along
@@ -419,7 +423,7 @@ RINGS = 2.0
 bound the search for its nearest better than the step does (speed only, not results)."""
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _two_rings(i: int, vertices: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.ndarray,
                key: np.ndarray, mark: np.ndarray, best_d2: np.ndarray, best_j: np.ndarray
                ) -> int:
@@ -448,7 +452,7 @@ _ROOM = 1.0 + 1e-9
 over the step's computed length, and a computed limit this share under the exact one."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _binding(move: float, share: float, slack: float) -> float:
     """How near a wall must be (a little further, for rounding) for a move of ``move`` toward
     it to close more than its limit, ``share`` of the gap less ``slack``: no further wall can
@@ -456,7 +460,7 @@ def _binding(move: float, share: float, slack: float) -> float:
     return (move * _ROOM / share + slack) * _ROOM
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
               adj_indptr: np.ndarray, adj_indices: np.ndarray, step: np.ndarray, k: int,
               probe: float, size: float, share: float, corner_slack: float
@@ -494,7 +498,7 @@ def held_back(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
     return factor, held
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _renumbered(indptr: np.ndarray, indices: np.ndarray, order: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """The CSR adjacency ``indptr``, ``indices`` of the vertices ``order[0]``, ``order[1]``,
@@ -517,7 +521,7 @@ def _renumbered(indptr: np.ndarray, indices: np.ndarray, order: np.ndarray
     return new_indptr, new_indices
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _shares(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
             adj_indptr: np.ndarray, adj_indices: np.ndarray, step: np.ndarray, k: int,
             probe: float, size: float, share: float, corner_slack: float, mean_scale: float,
@@ -597,7 +601,7 @@ def _shares(vertices: np.ndarray, normals: np.ndarray, scale: np.ndarray,
     return factor, held
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _by_rows(rows: np.ndarray, cols: np.ndarray, n_rows: int) -> tuple[np.ndarray, np.ndarray]:
     """CSR ``indptr`` and ``indices`` (int32) of entries ``(rows[t], cols[t])``, each row's
     entries in the order given (a stable counting sort)."""
@@ -615,14 +619,14 @@ def _by_rows(rows: np.ndarray, cols: np.ndarray, n_rows: int) -> tuple[np.ndarra
     return indptr, indices
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def vertex_cells(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """CSR ``indptr`` (n + 1,) and ``indices`` (int32) of the cells around each of ``n``
     vertices, ascending."""
     return _by_rows(faces.ravel(), np.arange(faces.size) // 3, n)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sorted3(a: int, b: int, c: int) -> tuple[int, int, int]:
     """``a``, ``b``, ``c`` in ascending order."""
     if a > b:
@@ -634,7 +638,7 @@ def _sorted3(a: int, b: int, c: int) -> tuple[int, int, int]:
     return a, b, c
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def known_cells(faces: np.ndarray, n: int, cells: np.ndarray) -> np.ndarray:
     """(k,) bool: whether the corners of each of ``cells`` (k, 3) are those of one of
     ``faces`` (m, 3), as sets of vertices (below ``n``). The cells around each vertex are
@@ -651,7 +655,7 @@ def known_cells(faces: np.ndarray, n: int, cells: np.ndarray) -> np.ndarray:
     return known
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _key_order(low: np.ndarray, high: np.ndarray, n: int) -> np.ndarray:
     """``np.argsort(low * n + high)`` for distinct pairs (``low < n``): a counting sort by
     ``low``, then each low's few entries sorted by ``high`` in place."""
@@ -677,7 +681,7 @@ def _key_order(low: np.ndarray, high: np.ndarray, n: int) -> np.ndarray:
     return order
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def topology(faces: np.ndarray, n: int) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray,
                                                    np.ndarray, np.ndarray, np.ndarray,
                                                    np.ndarray]:
@@ -781,7 +785,7 @@ FAN_THINNEST = 1e-6
 at least 0.06 degrees), so that no sign below is a rounding error."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray, closed: bool
                    ) -> np.ndarray:
     """(k, 2) pairs of faces (low, high) that cross, at least one of each ``changed``; see
@@ -804,7 +808,7 @@ def crossing_pairs(v: np.ndarray, f: np.ndarray, changed: np.ndarray, closed: bo
     return _bucket_pairs(v, f, lo, hi, changed, fans)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _graph_fans(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(n,) bool: vertices whose fan of cells is the graph of a function over a plane, so
     that no two of its cells cross (``f`` closed, 2-manifold at its edges, consistently
@@ -876,7 +880,7 @@ def _graph_fans(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return fans
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _face_grid(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray, most: int
                ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray,
                           np.ndarray]:
@@ -921,7 +925,7 @@ def _face_grid(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray, most: int
     return g_lo, g_hi, h, shape, start, slots, first
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                   changed: np.ndarray, fans: np.ndarray) -> np.ndarray:
     """The crossing pairs of :func:`crossing_pairs` (boxes ``lo``, ``hi`` of every face),
@@ -1004,7 +1008,7 @@ def _bucket_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     return found[:count].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _spread_axis(lo: np.ndarray, faces: np.ndarray) -> int:
     """The axis along which the low corners of ``faces`` spread most."""
     widest = -1.0
@@ -1021,7 +1025,7 @@ def _spread_axis(lo: np.ndarray, faces: np.ndarray) -> int:
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sweep_order(lo: np.ndarray, first: np.ndarray, bucket: np.ndarray, axis: int,
                  home: tuple[int, int, int], faces: np.ndarray, keys: np.ndarray,
                  starts: np.ndarray) -> None:
@@ -1047,7 +1051,7 @@ def _sweep_order(lo: np.ndarray, first: np.ndarray, bucket: np.ndarray, axis: in
         starts[t] = mask
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _query_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                  bucketed: np.ndarray, changed: np.ndarray) -> np.ndarray:
     """The crossing pairs of :func:`crossing_pairs` (boxes ``lo``, ``hi`` of every face) for
@@ -1100,7 +1104,7 @@ def _query_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     return found[:count].copy()
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _overlap(lo: np.ndarray, hi: np.ndarray, q: int, r: int) -> bool:
     """Whether the boxes of faces ``q`` and ``r`` overlap."""
     return (max(lo[q, 0], lo[r, 0]) <= min(hi[q, 0], hi[r, 0])
@@ -1108,7 +1112,7 @@ def _overlap(lo: np.ndarray, hi: np.ndarray, q: int, r: int) -> bool:
             and max(lo[q, 2], lo[r, 2]) <= min(hi[q, 2], hi[r, 2]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _found(found: np.ndarray, count: int, q: int, r: int) -> tuple[np.ndarray, int]:
     """``found`` (room grown if full) with the pair (low, high) of ``q`` and ``r`` added at
     ``count``, and the new count."""
@@ -1121,7 +1125,7 @@ def _found(found: np.ndarray, count: int, q: int, r: int) -> tuple[np.ndarray, i
     return found, count + 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _spread(faces: np.ndarray, first: np.ndarray, last: np.ndarray, shape: np.ndarray,
             at: np.ndarray, slots: np.ndarray) -> None:
     """Each of ``faces`` into every bucket from its ``first`` to its ``last`` along each
@@ -1137,13 +1141,13 @@ def _spread(faces: np.ndarray, first: np.ndarray, last: np.ndarray, shape: np.nd
                     at[b] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cell(x: float, lo: float, h: float, n: int) -> int:
     """The bucket along one axis holding ``x`` (at least ``lo``), the last for any beyond."""
     return min(int((x - lo) / h), n - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cross(v: np.ndarray, f: np.ndarray, t: int, u: int) -> bool:
     """Whether faces ``t`` and ``u`` cross (see :func:`crossing_pairs`)."""
     shared = 0
@@ -1170,7 +1174,7 @@ def _cross(v: np.ndarray, f: np.ndarray, t: int, u: int) -> bool:
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _normal_cosine(v: np.ndarray, s: np.ndarray, t: np.ndarray) -> float:
     """Cosine of the angle between the normals of triangles ``s`` and ``t`` (vertex ids)."""
     n0, n1, n2 = _twice_area_normal(v, s)
@@ -1182,7 +1186,7 @@ def _normal_cosine(v: np.ndarray, s: np.ndarray, t: np.ndarray) -> float:
     return (n0 * m0 + n1 * m1 + n2 * m2) / (ln * lm)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _twice_area_normal(v: np.ndarray, t: np.ndarray) -> tuple[float, float, float]:
     a, b, c = t[0], t[1], t[2]
     x0, x1, x2 = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
@@ -1190,7 +1194,7 @@ def _twice_area_normal(v: np.ndarray, t: np.ndarray) -> tuple[float, float, floa
     return x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _segment_hits(v: np.ndarray, p: int, q: int, t: np.ndarray) -> bool:
     """Whether the segment from vertex ``p`` to ``q`` passes through the interior of the
     triangle ``t`` (vertex ids), by Moller and Trumbore's test."""
@@ -1223,7 +1227,7 @@ def _segment_hits(v: np.ndarray, p: int, q: int, t: np.ndarray) -> bool:
 # -- cells and edges (toolkit.morphogenesis.tissue, .mechanics) ------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def row_dots(a: np.ndarray, b: np.ndarray, paired: bool) -> np.ndarray:
     """(k,) the dot products of the rows of two (k, 3) arrays in the order of
     :func:`toolkit.morphogenesis.tissue.dots` (``paired``: both rows lie side by side in
@@ -1238,7 +1242,7 @@ def row_dots(a: np.ndarray, b: np.ndarray, paired: bool) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def face_cross(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(m, 3) cross product of each face's edges from its first corner, as
     :func:`toolkit.morphogenesis.tissue.face_cross` computed it in NumPy."""
@@ -1254,7 +1258,7 @@ def face_cross(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _put_unit(out: np.ndarray, t: int, d0: float, d1: float, d2: float, floor: float
               ) -> None:
     """Row ``t`` of ``out``: (d0, d1, d2) over its length (at least ``floor``), as NumPy's
@@ -1265,7 +1269,7 @@ def _put_unit(out: np.ndarray, t: int, d0: float, d1: float, d2: float, floor: f
     out[t, 2] = d2 / length
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _row_sum(x: np.ndarray, indptr: np.ndarray, indices: np.ndarray, i: int
              ) -> tuple[float, float, float]:
     """The rows of the (k, 3) ``x`` that row ``i`` of a CSR pattern names, summed in stored
@@ -1281,7 +1285,7 @@ def _row_sum(x: np.ndarray, indptr: np.ndarray, indices: np.ndarray, i: int
     return s0, s1, s2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def unit_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(m, 3) each face's unit normal (zero's stays zero), as
     :func:`toolkit.morphogenesis.mechanics.within` computed it in NumPy."""
@@ -1291,7 +1295,7 @@ def unit_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fold_cosines(unit: np.ndarray, edge_faces: np.ndarray) -> np.ndarray:
     """(e,) cosine between the ``unit`` normals of each edge's two faces (as ``np.einsum``
     sums it)."""
@@ -1302,7 +1306,7 @@ def fold_cosines(unit: np.ndarray, edge_faces: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def vertex_normals(face_crosses: np.ndarray, inc_indptr: np.ndarray, inc_indices: np.ndarray
                    ) -> np.ndarray:
     """(n, 3) area-weighted unit vertex normals, as
@@ -1316,7 +1320,7 @@ def vertex_normals(face_crosses: np.ndarray, inc_indptr: np.ndarray, inc_indices
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def face_to_vertex(values: np.ndarray, areas: np.ndarray, inc_indptr: np.ndarray,
                    inc_indices: np.ndarray) -> np.ndarray:
     """(n, k) the area-weighted average of the per-face ``values`` (m, k) over each vertex's
@@ -1338,7 +1342,7 @@ def face_to_vertex(values: np.ndarray, areas: np.ndarray, inc_indptr: np.ndarray
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def local_scale(v: np.ndarray, edges: np.ndarray, degree: np.ndarray) -> np.ndarray:
     """(n,) mean length of the edges at each vertex, as
     :func:`toolkit.morphogenesis.mechanics.local_scale` computed it in NumPy: the lengths
@@ -1357,14 +1361,14 @@ def local_scale(v: np.ndarray, edges: np.ndarray, degree: np.ndarray) -> np.ndar
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _length(v: np.ndarray, p: int, q: int) -> float:
     """|v[p] - v[q]| as :func:`toolkit.morphogenesis.tissue.norms` computes it."""
     d0, d1, d2 = v[p, 0] - v[q, 0], v[p, 1] - v[q, 1], v[p, 2] - v[q, 2]
     return np.sqrt(_dot3(d0, d1, d2, d0, d1, d2))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def relax(v: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.ndarray,
           inv_degree: np.ndarray, normals: np.ndarray, rest_depth: np.ndarray,
           dents: np.ndarray, slide: float, rest_offset: np.ndarray, stiff: float,
@@ -1397,7 +1401,7 @@ def relax(v: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.ndarray,
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def umbrella_curvature(v: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.ndarray,
                        degree: np.ndarray, normals: np.ndarray, scale: np.ndarray
                        ) -> np.ndarray:
@@ -1416,7 +1420,7 @@ def umbrella_curvature(v: np.ndarray, adj_indptr: np.ndarray, adj_indices: np.nd
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def surface_gradient(v: np.ndarray, f: np.ndarray, face_crosses: np.ndarray,
                      inc_indptr: np.ndarray, inc_indices: np.ndarray, normals: np.ndarray,
                      values: np.ndarray) -> np.ndarray:
@@ -1463,7 +1467,7 @@ def surface_gradient(v: np.ndarray, f: np.ndarray, face_crosses: np.ndarray,
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def six_volumes(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(m,) six times the signed volume of each face's tetrahedron with the origin,
     ``a . (b x c)``, and (3,) the sum over faces of that times ``a + b + c`` (in face order),
@@ -1485,7 +1489,7 @@ def six_volumes(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return out, moment
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cell_directions(material: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(m, 3) each cell's unit material direction, the sum of its corners' (first two
     first, as NumPy's sum over them adds) over its length (at least 1e-12), as
@@ -1504,7 +1508,7 @@ def cell_directions(material: np.ndarray, f: np.ndarray) -> np.ndarray:
 # -- rearrangement (toolkit.morphogenesis.division) ------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def swap_geometry(v: np.ndarray, f: np.ndarray, edge_faces: np.ndarray,
                   edge_slots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each cell's unit normal (m, 3), and each edge's Delaunay excess and its two cells'
@@ -1542,7 +1546,7 @@ def swap_geometry(v: np.ndarray, f: np.ndarray, edge_faces: np.ndarray,
     return unit, excess, cosine
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def terminal_edges(wanted: np.ndarray, edge_len: np.ndarray, face_edges: np.ndarray,
                    edge_faces: np.ndarray) -> np.ndarray:
     """The edges to bisect (ascending) for the ``wanted`` cells: the terminal edges of their
@@ -1586,7 +1590,7 @@ def terminal_edges(wanted: np.ndarray, edge_len: np.ndarray, face_edges: np.ndar
     return np.flatnonzero(chosen)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smallest_angle_cosines(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(m,) cosine of each cell's smallest angle, by the law of cosines on its sides, for
     :func:`toolkit.morphogenesis.division.extrude_squeezed`, as its NumPy code computed it
@@ -1614,7 +1618,7 @@ def smallest_angle_cosines(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 # -- morphogens (toolkit.morphogenesis.morphogens) -------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _dot3(x0: float, x1: float, x2: float, y0: float, y1: float, y2: float) -> float:
     """``np.einsum("ij,ij->i")``'s dot product of two 3-vectors."""
     return (x0 * y0 + x2 * y2) + x1 * y1
@@ -1624,7 +1628,7 @@ EINSUM_BUFFER = 8192
 """Elements NumPy's einsum hands its inner loop at a time (its iterator's buffer size)."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
     """``np.einsum("i,i->", a, b)`` to the last bit: einsum hands NumPy's SIMD kernel
     (:func:`_chunk_dot`) :data:`EINSUM_BUFFER` elements at a time and adds each chunk's sum
@@ -1636,7 +1640,7 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
     return total
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _chunk_dot(a: np.ndarray, b: np.ndarray) -> float:
     """``a . b`` as NumPy's baseline SIMD kernel sums it: two lanes (even and odd elements),
     blocks of eight added from the last pair down, then the rest pair by pair, then the lanes.
@@ -1668,7 +1672,7 @@ def _chunk_dot(a: np.ndarray, b: np.ndarray) -> float:
     return even + odd
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def flux_laplacian(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray,
                    face_edges: np.ndarray, edge_faces: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1711,7 +1715,7 @@ def flux_laplacian(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray,
     return indices, data, diagonal
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _matvec(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, x: np.ndarray,
             out: np.ndarray, four: bool) -> None:
     """``out = A @ x`` for a CSR matrix, each row summed in stored order from zero, as
@@ -1734,13 +1738,13 @@ def _matvec(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, x: np.nda
         out[i] = total
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rows_of_four(indptr: np.ndarray) -> bool:
     """Whether every row of a CSR matrix holds exactly four entries."""
     return bool(np.all(np.diff(indptr) == 4))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _advance(x: np.ndarray, r: np.ndarray, z: np.ndarray, p: np.ndarray, q: np.ndarray,
              inv_diag: np.ndarray, alpha: float) -> tuple[float, float]:
     """One conjugate-gradient update, ``x += alpha p``, ``r -= alpha q``, ``z = r / diag``,
@@ -1797,7 +1801,7 @@ def _advance(x: np.ndarray, r: np.ndarray, z: np.ndarray, p: np.ndarray, q: np.n
     return rz, rr
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def conjugate_gradient(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray,
                        rhs: np.ndarray, x0: np.ndarray, diagonal: np.ndarray,
                        stop_factor: float, max_iter: int) -> np.ndarray:
@@ -1834,7 +1838,7 @@ def conjugate_gradient(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def diffuse(indices: np.ndarray, data: np.ndarray, laplacian_diagonal: np.ndarray,
             areas: np.ndarray, concentration: np.ndarray, secretion: np.ndarray,
             diffusion: np.ndarray, decay: np.ndarray, dt: float, stop_factor: float,
