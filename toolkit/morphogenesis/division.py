@@ -68,14 +68,19 @@ def divide(tissue: Tissue, topology: Topology, genes: Division, rng: np.random.G
     """
     from toolkit.morphogenesis import kernels  # numba loads with the first embryo
 
+    # Drawn every cycle, budget or not, so that the jitter of later cycles stays as it was.
     size = division_size(tissue.concentration[:, genes.morphogen], genes, rng)
-    edge_len = norms(tissue.vertices[topology.edges[:, 0]]
-                              - tissue.vertices[topology.edges[:, 1]])
-    wanted = row_max(edge_len[topology.face_edges]) > size
-    split = kernels.terminal_edges(wanted, edge_len, topology.face_edges, topology.edge_faces)
     room = max((int(genes.most_cells) - len(tissue.faces)) // 2, 0)  # a split adds two cells
-    if len(split) > room:
-        split = np.sort(split[np.lexsort((split, -edge_len[split]))][:room])
+    if room == 0:  # a full embryo: no cell divides, only neighbours rearrange
+        split = np.zeros(0, dtype=np.int64)
+    else:
+        edge_len = norms(tissue.vertices[topology.edges[:, 0]]
+                         - tissue.vertices[topology.edges[:, 1]])
+        wanted = row_max(edge_len[topology.face_edges]) > size
+        split = kernels.terminal_edges(wanted, edge_len, topology.face_edges,
+                                       topology.edge_faces)
+        if len(split) > room:
+            split = np.sort(split[np.lexsort((split, -edge_len[split]))][:room])
     busy = np.zeros(len(tissue.faces), dtype=bool)
     busy[topology.edge_faces[split].ravel()] = True
     tissue, flipped = rearrange(tissue, topology, busy)
