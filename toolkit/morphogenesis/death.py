@@ -13,7 +13,13 @@ import numpy as np
 from toolkit.morphogenesis.collapse import collapse_cells
 from toolkit.morphogenesis.genotype import Death
 from toolkit.morphogenesis.mechanics import capped, local_scale
-from toolkit.morphogenesis.tissue import Tissue, face_cross, face_to_vertex, norms, vertex_normals
+from toolkit.morphogenesis.tissue import (
+    Tissue,
+    cell_areas,
+    face_cross,
+    face_to_vertex,
+    vertex_normals,
+)
 from toolkit.morphogenesis.topology import Topology
 
 FEWEST_CELLS = 20
@@ -37,7 +43,7 @@ def pull(tissue: Tissue, topology: Topology, genes: Death) -> np.ndarray:
     kept clear of other walls with the others)."""
     fate = doom(tissue.concentration, genes)
     twice_area_normal = face_cross(tissue.vertices, tissue.faces)
-    areas = 0.5 * norms(twice_area_normal)
+    areas = cell_areas(tissue.vertices, tissue.faces)
     depth = face_to_vertex(genes.depth * fate, areas, topology.incidence)
     step = -vertex_normals(twice_area_normal, topology.incidence) * depth[:, None]
     return capped(step, local_scale(tissue.vertices, topology))

@@ -21,6 +21,7 @@ from toolkit.morphogenesis.tissue import (
     Recent,
     Tissue,
     cell_angles,
+    cell_areas,
     cross,
     dots,
     face_cross,
@@ -72,7 +73,7 @@ def grow(tissue: Tissue, topology: Topology, genes: Growth, gap: float = 0.0,
     such as a stem on a swelling base, somewhat further).
     """
     twice_area_normal = face_cross(tissue.vertices, tissue.faces)
-    areas = 0.5 * norms(twice_area_normal)
+    areas = cell_areas(tissue.vertices, tissue.faces)
     excess = tissue.concentration[:, genes.morphogen] - genes.threshold
     per_cell = genes.basal + genes.rate * excess.clip(0.0)
     speed = face_to_vertex(per_cell, areas, topology.incidence) * vigour

@@ -13,7 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from toolkit.morphogenesis.genotype import Genotype
-from toolkit.morphogenesis.tissue import Tissue, face_cross, norms
+from toolkit.morphogenesis.tissue import Tissue, cell_areas, face_cross, norms
 from toolkit.morphogenesis.topology import Topology
 
 
@@ -77,7 +77,7 @@ def step(tissue: Tissue, topology: Topology, genotype: Genotype, dt: float = 1.0
     """
     from toolkit.morphogenesis import kernels  # numba loads with the first embryo, not before
 
-    areas = 0.5 * norms(face_cross(tissue.vertices, tissue.faces))
+    areas = cell_areas(tissue.vertices, tissue.faces)
     laplacian, laplacian_diagonal = flux_laplacian(tissue, topology)
     out = kernels.diffuse(
         laplacian.indices, laplacian.data, laplacian_diagonal, areas,

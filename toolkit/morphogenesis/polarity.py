@@ -26,6 +26,7 @@ from toolkit.morphogenesis.genotype import Elongation, Flattening, Invagination,
 from toolkit.morphogenesis.tissue import (
     Recent,
     Tissue,
+    cell_areas,
     cross,
     dots,
     face_cross,
@@ -44,7 +45,7 @@ def response(tissue: Tissue, topology: Topology, morphogen: int, threshold: floa
     saturating law, ``x / (x + saturation)``: a region well above threshold moves as a whole
     at nearly its full rate, and only its fringe lags behind.
     """
-    areas = 0.5 * norms(face_cross(tissue.vertices, tissue.faces))
+    areas = cell_areas(tissue.vertices, tissue.faces)
     at_vertex = face_to_vertex(tissue.concentration[:, morphogen], areas, topology.incidence)
     above = (at_vertex - threshold).clip(0.0)
     return above / (above + saturation)
@@ -62,7 +63,7 @@ def region_axes(tissue: Tissue, topology: Topology, weight: np.ndarray,
     """
     twice_area_normal = face_cross(tissue.vertices, tissue.faces)
     normals = vertex_normals(twice_area_normal, topology.incidence)
-    area = topology.incidence @ (0.5 * norms(twice_area_normal)) / 3.0
+    area = _vertex_areas(tissue, topology)
     cosines = tissue.material @ directions.T  # (n, k)
     member = np.exp((cosines - 1.0) / (0.5 * reach**2))
     mass = member * (weight * area)[:, None]  # (n, k)
@@ -75,6 +76,19 @@ def region_axes(tissue: Tissue, topology: Topology, weight: np.ndarray,
     axis /= norms(axis)[:, None].clip(1e-300)
     centre = (blend @ centres) / blend.sum(axis=1, keepdims=True).clip(1e-300)
     return axis, centre
+
+
+_VERTEX_AREAS: Recent[np.ndarray] = Recent()
+
+
+def _vertex_areas(tissue: Tissue, topology: Topology) -> np.ndarray:
+    """(n,) a third of the area of the cells around each vertex (read-only; remembered for
+    the last few tissues, as each oriented process asks for the same one's)."""
+    areas = cell_areas(tissue.vertices, tissue.faces)
+    known = _VERTEX_AREAS.get(areas, topology.incidence)
+    if known is not None:
+        return known
+    return _VERTEX_AREAS.put((areas, topology.incidence), topology.incidence @ areas / 3.0)
 
 
 _BODIES: Recent[tuple[np.ndarray, float]] = Recent()

@@ -153,6 +153,7 @@ class Recent(Generic[Result]):
 
 
 _FACE_CROSSES: Recent[np.ndarray] = Recent()
+_CELL_AREAS: Recent[np.ndarray] = Recent()
 _VERTEX_NORMALS: Recent[np.ndarray] = Recent()
 
 
@@ -181,6 +182,18 @@ def face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return _FACE_CROSSES.put((vertices, faces), kernels.face_cross(
         np.ascontiguousarray(vertices, dtype=np.float64),
         np.ascontiguousarray(faces, dtype=np.int64)))
+
+
+def cell_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(m,) area of each cell: half the length of its :func:`face_cross`.
+
+    Read-only, and remembered as :func:`face_cross` is (each oriented process asks for the
+    areas of the same tissue).
+    """
+    known = _CELL_AREAS.get(vertices, faces)
+    if known is not None:
+        return known
+    return _CELL_AREAS.put((vertices, faces), 0.5 * norms(face_cross(vertices, faces)))
 
 
 def vertex_normals(face_crosses: np.ndarray, incidence: sp.csr_matrix) -> np.ndarray:
