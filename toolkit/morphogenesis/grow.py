@@ -183,8 +183,10 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
     # embryo's other walls at once.
     start = tissue.vertices
     scale = mechanics.local_scale(start, topology)
-    push = oriented_growth(tissue, topology, genotype)
     vigour = division.vigour(len(tissue.faces), genotype.division)
+    # A grown embryo (no vigour left) grows no more, along an axis or not: its oriented
+    # growth is not worked out.
+    push = oriented_growth(tissue, topology, genotype) if vigour > 0 else None
     if genotype.death.enabled:
         tissue = tissue.with_(vertices=tissue.vertices
                               + death.pull(tissue, topology, genotype.death))
@@ -193,7 +195,7 @@ def develop(tissue: Tissue, topology: Topology, genotype: Genotype, rng: np.rand
     if genotype.growth.enabled and vigour > 0:
         tissue = mechanics.grow(tissue, topology, genotype.growth, genotype.mechanics.contact,
                                 vigour, frame)
-    if push is not None and vigour > 0:
+    if push is not None:
         push = push * vigour
         tissue = tissue.with_(vertices=tissue.vertices
                               + mechanics.capped(push, scale, ORIENTED_STEP))
