@@ -56,4 +56,14 @@ if [ "$(cat "$js_stamp" 2>/dev/null)" != "$js_want" ]; then
     || { echo "setup.sh: npm ci failed (jsPsych for embryo web)" >&2; exit 2; }
   echo "$js_want" > "$js_stamp"
 fi
+# The growth kernels, compiled once into numba's cache beside their source (half a minute),
+# so that a lab's first embryo does not wait for them; again whenever they or numba change.
+k_stamp=toolkit/morphogenesis/__pycache__/.embryo-compiled
+k_want=$(cat toolkit/morphogenesis/kernels.py "$stamp" | sha256sum | cut -d' ' -f1)
+if [ "$(cat "$k_stamp" 2>/dev/null)" != "$k_want" ]; then
+  echo "setup.sh: compiling the growth kernels (once, about half a minute)"
+  .venv/bin/python -c "from toolkit.morphogenesis import grow; grow(rng=0, cycles=2)" \
+    || { echo "setup.sh: compiling the growth kernels failed" >&2; exit 2; }
+  mkdir -p "$(dirname "$k_stamp")" && echo "$k_want" > "$k_stamp"
+fi
 echo "setup.sh: ready (.venv/bin/embryo $(.venv/bin/python -c 'import toolkit; print(toolkit.__version__)'))"
