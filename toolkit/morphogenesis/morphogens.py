@@ -13,7 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from toolkit.morphogenesis.genotype import Genotype
-from toolkit.morphogenesis.tissue import Tissue, cell_areas, face_cross, norms
+from toolkit.morphogenesis.tissue import Tissue, cell_areas
 from toolkit.morphogenesis.topology import Topology
 
 
