@@ -912,10 +912,11 @@ def _face_grid(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray, most: int
     # Count, then fill.
     first = np.empty((faces.shape[0], 3), dtype=np.int32)
     last = np.empty((faces.shape[0], 3), dtype=np.int32)
+    per = 1.0 / h
     for r in range(faces.shape[0]):
         for a in range(3):
-            first[r, a] = _cell(lo[faces[r], a], g_lo[a], h, shape[a])
-            last[r, a] = _cell(hi[faces[r], a], g_lo[a], h, shape[a])
+            first[r, a] = _cell(lo[faces[r], a], g_lo[a], per, shape[a])
+            last[r, a] = _cell(hi[faces[r], a], g_lo[a], per, shape[a])
     start = np.zeros(total + 1, dtype=np.int32)
     _spread(faces, first, last, shape, start[1:], np.empty(0, dtype=np.int32))
     for b in range(total):
@@ -1068,6 +1069,7 @@ def _query_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     # about their own size, so each face meets only the changed faces near it.
     g_lo, g_hi, h, shape, start, slots, first = _face_grid(lo, hi, bucketed,
                                                            4 * f.shape[0] + 64)
+    per = 1.0 / h
     position = np.empty(f.shape[0], dtype=np.int64)  # in ``bucketed`` (and ``first``)
     for t in range(bucketed.shape[0]):
         position[bucketed[t]] = t
@@ -1079,12 +1081,12 @@ def _query_pairs(v: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         if (hi[q, 0] < g_lo[0] or lo[q, 0] > g_hi[0] or hi[q, 1] < g_lo[1]
                 or lo[q, 1] > g_hi[1] or hi[q, 2] < g_lo[2] or lo[q, 2] > g_hi[2]):
             continue  # beside every bucketed face
-        f0 = _cell(max(lo[q, 0], g_lo[0]), g_lo[0], h, shape[0])
-        f1 = _cell(max(lo[q, 1], g_lo[1]), g_lo[1], h, shape[1])
-        f2 = _cell(max(lo[q, 2], g_lo[2]), g_lo[2], h, shape[2])
-        last2 = _cell(min(hi[q, 2], g_hi[2]), g_lo[2], h, shape[2])
-        for b0 in range(f0, _cell(min(hi[q, 0], g_hi[0]), g_lo[0], h, shape[0]) + 1):
-            for b1 in range(f1, _cell(min(hi[q, 1], g_hi[1]), g_lo[1], h, shape[1]) + 1):
+        f0 = _cell(max(lo[q, 0], g_lo[0]), g_lo[0], per, shape[0])
+        f1 = _cell(max(lo[q, 1], g_lo[1]), g_lo[1], per, shape[1])
+        f2 = _cell(max(lo[q, 2], g_lo[2]), g_lo[2], per, shape[2])
+        last2 = _cell(min(hi[q, 2], g_hi[2]), g_lo[2], per, shape[2])
+        for b0 in range(f0, _cell(min(hi[q, 0], g_hi[0]), g_lo[0], per, shape[0]) + 1):
+            for b1 in range(f1, _cell(min(hi[q, 1], g_hi[1]), g_lo[1], per, shape[1]) + 1):
                 # The row's buckets f2..last2 hold consecutive slots: one run. A face first
                 # met in it is met in its home along the last axis (the first of its buckets
                 # there, or f2), and passed over in the rest.
@@ -1142,9 +1144,10 @@ def _spread(faces: np.ndarray, first: np.ndarray, last: np.ndarray, shape: np.nd
 
 
 @njit(cache=True, error_model="numpy")
-def _cell(x: float, lo: float, h: float, n: int) -> int:
-    """The bucket along one axis holding ``x`` (at least ``lo``), the last for any beyond."""
-    return min(int((x - lo) / h), n - 1)
+def _cell(x: float, lo: float, per: float, n: int) -> int:
+    """The bucket along one axis holding ``x`` (at least ``lo``), the last for any beyond;
+    ``per``: buckets per unit length."""
+    return min(int((x - lo) * per), n - 1)
 
 
 @njit(cache=True, error_model="numpy")
