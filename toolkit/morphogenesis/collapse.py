@@ -110,7 +110,7 @@ def _collapse_cells(tissue: Tissue, cells: np.ndarray, edge: int = 0
         to = _collapse_point(a, b, v, faces, vertex_faces)
         if to is not None:
             _collapse(a, b, to, v, mat, rest, faces, alive, vertex_faces)
-    used = np.unique(faces[alive])
+    used = np.flatnonzero(np.bincount(faces[alive].ravel(), minlength=len(v)))  # ascending
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     mat_used = mat[used]
