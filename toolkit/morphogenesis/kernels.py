@@ -1646,7 +1646,8 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
 @njit(cache=True, error_model="numpy", inline="always")
 def _chunk_dot(a: np.ndarray, b: np.ndarray) -> float:
     """``a . b`` as NumPy's baseline SIMD kernel sums it: two lanes (even and odd elements),
-    blocks of eight added from the last pair down, then the rest pair by pair, then the lanes.
+    blocks of eight added from the last pair down, then the rest pair by pair, then the lanes
+    (:func:`_advance` sums two products in this order at once: change both or neither).
 
     The blocks are read as rows of an (blocks, 8) view: indexed by a loop counter and a
     constant, each row compiles to paired (SIMD) products and sums, the same operations in
@@ -1774,7 +1775,9 @@ def _advance(x: np.ndarray, r: np.ndarray, z: np.ndarray, p: np.ndarray, q: np.n
         o_rz = 0.0
         e_rr = 0.0
         o_rr = 0.0
-        for k in range(blocks):  # _chunk_dot's order, for both sums
+        # _chunk_dot's order, for both sums side by side; written out, since through a
+        # shared helper the compiler no longer sees that three of its four arrays are one.
+        for k in range(blocks):
             t0 = rows_r[k, 6] * rows_z[k, 6] + e_rz
             t1 = rows_r[k, 7] * rows_z[k, 7] + o_rz
             u0 = rows_r[k, 6] * rows_r[k, 6] + e_rr
